@@ -1,0 +1,180 @@
+"""What a run measured: the throughput ceiling, the time series, and the run summary.
+
+Everything here reads the plant's counters after (or between) simulation steps; nothing runs
+inside the AGV loop.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+import simpy
+
+from fms.layout import Layout
+from fms.plant import AgvActivity, MachineState, Plant
+from fms.scenario import Scenario
+
+
+@dataclass(frozen=True, slots=True)
+class Ceiling:
+    """The best throughput any dispatcher could reach (agv-domain.md section 7).
+
+    Attributes:
+        per_min: the ceiling, assemblies per minute.
+        rate_limit_per_min: per type, min(arrival rate, machine rate), per minute.
+        fleet_seconds: per type, the least AGV time one assembly costs, seconds.
+        fleet_bound: whether the fleet, not the machines and arrivals, sets the ceiling.
+    """
+
+    per_min: float
+    rate_limit_per_min: tuple[float, ...]
+    fleet_seconds: tuple[float, ...]
+    fleet_bound: bool
+
+
+def ceiling(scenario: Scenario, layout: Layout) -> Ceiling:
+    """The throughput ceiling: a small linear programme solved greedily.
+
+    Maximise sum x_i subject to x_i <= min(arrival rate i, 1 / mean assembly time i) and
+    sum x_i t_i <= N, where t_i is the least AGV time an assembly of type i costs: the loaded
+    legs Load -> Di and Pi -> Unload, after each drop an empty leg to the nearest pick-up
+    point (Load or any Pj), and four load/unload actions, every one at its mean time. With a
+    single resource constraint, filling the cheapest t_i first is optimal.
+    """
+    n = scenario.n_types
+    stations = layout.stations
+    dist = layout.distance
+    load, unload = stations["Load"], stations["Unload"]
+    pickups = [load] + [stations[f"P{i + 1}"] for i in range(n)]
+    primitive = scenario.agvs.primitive_mean_s
+    arrival_rate = 1.0 / scenario.arrivals.interarrival_mean_s
+    limits = []
+    costs = []
+    for i in range(n):
+        drop, pick = stations[f"D{i + 1}"], stations[f"P{i + 1}"]
+        moves = (
+            dist[load][drop]
+            + min(dist[drop][p] for p in pickups)
+            + dist[pick][unload]
+            + min(dist[unload][p] for p in pickups)
+        )
+        costs.append((moves + 4) * primitive)
+        limits.append(
+            min(arrival_rate * scenario.arrivals.part_mix[i], 1.0 / scenario.machines.assembly_mean_s[i])
+        )
+    budget = float(scenario.agvs.count)  # N AGVs supply N seconds of work per second
+    total = 0.0
+    fleet_bound = False
+    for i in sorted(range(n), key=lambda j: costs[j]):
+        x = min(limits[i], budget / costs[i])
+        if x < limits[i]:
+            fleet_bound = True
+        total += x
+        budget -= x * costs[i]
+    return Ceiling(
+        per_min=total * 60.0,
+        rate_limit_per_min=tuple(x * 60.0 for x in limits),
+        fleet_seconds=tuple(costs),
+        fleet_bound=fleet_bound,
+    )
+
+
+TIMESERIES_COLUMNS = (
+    "t_s",
+    "throughput_per_min",
+    "assemblies_delivered",
+    "parts_arrived",
+    "warehouse_parts",
+    "wip",
+    "reward",
+)
+"""Columns of ``timeseries.csv``; one row per throughput window."""
+
+
+def record_timeseries(
+    plant: Plant, window_s: float, rows: list[tuple[float, ...]]
+) -> Iterator[simpy.Event]:
+    """SimPy process: append one row of ``TIMESERIES_COLUMNS`` at the end of every window."""
+    env = plant.env
+    delivered_before = 0
+    while True:
+        yield env.timeout(window_s)
+        delivered = plant.assemblies_delivered
+        rows.append(
+            (
+                env.now,
+                (delivered - delivered_before) * 60.0 / window_s,
+                delivered,
+                plant.parts_arrived,
+                sum(len(q) for q in plant.warehouse),
+                plant.shop_wip(),
+                sum(plant.reward_total),
+            )
+        )
+        delivered_before = delivered
+
+
+def _mean(values: list[float]) -> float | None:
+    return float(np.mean(values)) if values else None
+
+
+def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
+    """The measured figures of a finished run, as JSON-ready values (times in seconds)."""
+    plant.advance_to_now()
+    scenario = plant.scenario
+    warmup = min(scenario.metrics.warmup_s, horizon_s)
+    n = plant.n_types
+    delivered_after = int(np.searchsorted(plant.delivery_times, warmup, side="right"))
+    counted = plant.assemblies_delivered - delivered_after
+    measured_s = horizon_s - warmup
+    throughput = counted * 60.0 / measured_s if measured_s > 0 else math.nan
+    bound = ceiling(scenario, plant.layout)
+    agv_shares = {}
+    total_agv = sum(sum(row) for row in plant.agv_time) or 1.0
+    for activity in AgvActivity:
+        share = sum(row[activity] for row in plant.agv_time) / total_agv
+        agv_shares[activity.name.lower()] = share
+    machine_shares = []
+    for i in range(n):
+        total = sum(plant.machine_time[i]) or 1.0
+        machine_shares.append(
+            {state.name.lower(): plant.machine_time[i][state] / total for state in MachineState}
+        )
+    horizon = horizon_s or 1.0
+    return {
+        "scenario": scenario.name,
+        "seed": plant.seed,
+        "horizon_s": horizon_s,
+        "warmup_s": warmup,
+        "throughput_per_min": throughput,
+        "bound_per_min": bound.per_min,
+        "share_of_bound": throughput / bound.per_min if bound.per_min > 0 else math.nan,
+        "fleet_bound": bound.fleet_bound,
+        "assemblies_delivered": plant.assemblies_delivered,
+        "assemblies_after_warmup": counted,
+        "parts_arrived": plant.parts_arrived,
+        "parts_rejected": plant.parts_rejected,
+        "parts_in_system": plant.parts_in_system(),
+        "primitive_actions": sum(plant.primitive_actions),
+        "failed_actions": sum(plant.failed_actions),
+        "decisions": sum(plant.decisions),
+        "reward_total": sum(plant.reward_total),
+        "flow_time_mean_s": _mean(plant.flow_times),
+        "shop_time_mean_s": _mean(plant.shop_times),
+        "wip_mean": plant.integral_wip / horizon,
+        "warehouse_parts_mean": plant.integral_warehouse / horizon,
+        "warehouse_parts_max": plant.max_warehouse,
+        "agv_time_shares": agv_shares,
+        "agv_utilisation": 1.0 - agv_shares["idle"] - agv_shares["waiting"],
+        "machine_time_shares": machine_shares,
+        "input_buffer_mean": [x / horizon for x in plant.integral_input],
+        "input_buffer_max": list(plant.max_input),
+        "output_buffer_mean": [x / horizon for x in plant.integral_output],
+        "output_buffer_max": list(plant.max_output),
+        "agv_node_time_s": {
+            plant.layout.node_ids[j]: t for j, t in enumerate(plant.agv_node_time) if t > 0
+        },
+    }

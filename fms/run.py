@@ -1,0 +1,162 @@
+"""Running the plant: in process with a controller (the fast path), or stepped from outside.
+
+``simulate`` runs a whole horizon with an in-process controller. ``Stepper`` hands every
+decision to its caller instead: the caller asks which AGV decides next, answers with an action,
+and the simulation runs on to the next decision. Both drive the very same ``Plant``.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+import simpy
+
+from fms.control import Controller, Level
+from fms.layout import Layout, load_layout
+from fms.metrics import record_timeseries, summarize
+from fms.plant import Plant
+from fms.scenario import Scenario
+
+
+@dataclass
+class RunResult:
+    """What one run produced.
+
+    Attributes:
+        summary: the figures of ``fms.metrics.summarize``.
+        timeseries: one row of ``fms.metrics.TIMESERIES_COLUMNS`` per window.
+        plant: the plant at the end of the run, for inspection.
+    """
+
+    summary: dict[str, object]
+    timeseries: list[tuple[float, ...]]
+    plant: Plant
+
+
+def layout_for(scenario: Scenario, layout: Layout | None = None) -> Layout:
+    """The layout object for ``scenario``: the one given, or loaded from ``scenario.layout``."""
+    return layout if layout is not None else load_layout(scenario.layout)
+
+
+def _check_horizon(horizon_s: float) -> None:
+    if not horizon_s > 0:
+        raise ValueError(f"horizon must be a positive number of seconds (got {horizon_s})")
+
+
+def simulate(
+    scenario: Scenario,
+    controller: Controller,
+    *,
+    seed: int,
+    horizon_s: float,
+    layout: Layout | None = None,
+    debug: bool = False,
+) -> RunResult:
+    """Run ``scenario`` for ``horizon_s`` simulated seconds with ``controller`` deciding.
+
+    Args:
+        scenario: the plant's parameters.
+        controller: decides for every AGV.
+        seed: the run's seed (common random numbers across controllers).
+        horizon_s: simulated seconds to run.
+        layout: the scenario's layout if already loaded (saves reloading in sweeps).
+        debug: check the plant's invariants after every event.
+    """
+    _check_horizon(horizon_s)
+    plant = Plant(scenario, layout_for(scenario, layout), controller, seed=seed, debug=debug)
+    rows: list[tuple[float, ...]] = []
+    plant.env.process(record_timeseries(plant, scenario.metrics.window_s, rows))
+    plant.run(until=horizon_s)
+    plant.check_invariants()
+    return RunResult(summary=summarize(plant, horizon_s=horizon_s), timeseries=rows, plant=plant)
+
+
+@dataclass
+class _Deferred:
+    """A controller that defers every decision to the stepper's caller."""
+
+    level: Level
+    pending: deque[tuple[int, simpy.Event]] = field(default_factory=deque)
+    env: simpy.Environment | None = None
+
+    def bind(self, plant: Plant, rng: np.random.Generator) -> None:
+        self.env = plant.env
+
+    def decide(self, agv: int) -> simpy.Event:
+        assert self.env is not None
+        event = self.env.event()
+        self.pending.append((agv, event))
+        return event
+
+
+class Stepper:
+    """Steps the plant one decision at a time from outside, with no threads.
+
+    Usage::
+
+        stepper = Stepper(scenario, seed=1, horizon_s=600, level=Level.TASK)
+        while (agv := stepper.next_agent()) is not None:
+            stepper.act(choose(stepper.plant, agv))
+        result = stepper.result()
+
+    Args:
+        scenario: the plant's parameters.
+        seed: the run's seed; the same seed gives the same streams as ``simulate``.
+        horizon_s: simulated seconds after which ``next_agent`` returns None.
+        level: whether actions are task codes or primitive codes.
+        layout: the scenario's layout if already loaded.
+        debug: check the invariants after every event.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        seed: int,
+        horizon_s: float,
+        level: Level,
+        layout: Layout | None = None,
+        debug: bool = False,
+    ) -> None:
+        _check_horizon(horizon_s)
+        self._controller = _Deferred(level=level)
+        self.plant = Plant(
+            scenario, layout_for(scenario, layout), self._controller, seed=seed, debug=debug
+        )
+        self.horizon_s = horizon_s
+        self.timeseries: list[tuple[float, ...]] = []
+        self.plant.env.process(
+            record_timeseries(self.plant, scenario.metrics.window_s, self.timeseries)
+        )
+
+    def next_agent(self) -> int | None:
+        """Run until an AGV awaits a decision and return it; None once the horizon is reached."""
+        env = self.plant.env
+        pending = self._controller.pending
+        debug = self.plant.debug
+        while not pending:
+            if env.peek() >= self.horizon_s:
+                env.run(until=self.horizon_s)
+                return None
+            env.step()
+            if debug:
+                self.plant.check_invariants()
+        return pending[0][0]
+
+    def act(self, action: int) -> None:
+        """Answer the decision of the AGV that ``next_agent`` returned."""
+        if not self._controller.pending:
+            raise RuntimeError("no AGV is awaiting a decision; call next_agent() first")
+        _, event = self._controller.pending.popleft()
+        event.succeed(action)
+
+    def result(self) -> RunResult:
+        """The run's figures so far (call after ``next_agent`` returned None)."""
+        self.plant.check_invariants()
+        return RunResult(
+            summary=summarize(self.plant, horizon_s=self.plant.env.now),
+            timeseries=self.timeseries,
+            plant=self.plant,
+        )

@@ -1,0 +1,78 @@
+"""Random streams: one ``SeedSequence`` per run, one ``Generator`` per source of randomness.
+
+Every source draws from its own stream, so what one source consumes never shifts another's
+numbers. Part arrivals, part types and each machine's assembly times do not depend on what the
+AGVs do, so for a given seed every dispatcher sees the same ones (common random numbers).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+BATCH = 4096
+"""Draws are made this many at a time: one numpy call per batch, not per action."""
+
+
+@dataclass(frozen=True, slots=True)
+class RunStreams:
+    """The named generators of one run, spawned from ``SeedSequence(seed)`` in a fixed order.
+
+    Attributes:
+        arrivals: inter-arrival times of parts.
+        part_types: the type of each arriving part.
+        assembly: one generator per machine, for its assembly times.
+        action_times: one generator per AGV, for its primitive and idle durations.
+        dispatcher: for the dispatcher's own randomness (random rules, exploration).
+    """
+
+    arrivals: np.random.Generator
+    part_types: np.random.Generator
+    assembly: tuple[np.random.Generator, ...]
+    action_times: tuple[np.random.Generator, ...]
+    dispatcher: np.random.Generator
+
+    @classmethod
+    def from_seed(cls, seed: int, *, n_machines: int, n_agvs: int) -> RunStreams:
+        """Spawn the run's streams. The spawn order is part of the results' definition."""
+        root = np.random.SeedSequence(seed)
+        arrivals, part_types, assembly, action_times, dispatcher = root.spawn(5)
+        return cls(
+            arrivals=np.random.default_rng(arrivals),
+            part_types=np.random.default_rng(part_types),
+            assembly=tuple(np.random.default_rng(s) for s in assembly.spawn(n_machines)),
+            action_times=tuple(np.random.default_rng(s) for s in action_times.spawn(n_agvs)),
+            dispatcher=np.random.default_rng(dispatcher),
+        )
+
+
+def standard_normals(rng: np.random.Generator) -> Iterator[float]:
+    """Endless standard normal draws from ``rng``, made ``BATCH`` at a time."""
+    while True:
+        yield from rng.standard_normal(BATCH).tolist()
+
+
+def uniforms(rng: np.random.Generator, low: float, high: float) -> Iterator[float]:
+    """Endless Uniform(low, high) draws from ``rng``, made ``BATCH`` at a time."""
+    while True:
+        yield from rng.uniform(low, high, BATCH).tolist()
+
+
+def categorical(rng: np.random.Generator, probabilities: tuple[float, ...]) -> Iterator[int]:
+    """Endless 0-based category draws with the given probabilities, ``BATCH`` at a time."""
+    cumulative = np.cumsum(probabilities)
+    cumulative[-1] = 1.0  # guard the last bin against rounding
+    while True:
+        yield from np.searchsorted(cumulative, rng.random(BATCH), side="right").tolist()
+
+
+def truncated_normal(
+    normals: Iterator[float], mean: float, sd: float, floor: float
+) -> Iterator[float]:
+    """Normal(mean, sd) truncated below at ``floor``: draws under it are drawn again."""
+    for z in normals:
+        value = mean + sd * z
+        if value >= floor:
+            yield value

@@ -51,7 +51,8 @@ class _Recorder:
         if self.inner.level == Level.TASK:
             if not 0 <= answer < plant.n_task_actions:
                 raise DispatcherCheckError(
-                    f"{name} chose task {answer} for AGV {agv}: tasks are 0..{plant.n_task_actions - 1}"
+                    f"{name} chose task {answer} for AGV {agv}: "
+                    f"tasks are 0..{plant.n_task_actions - 1}"
                 )
             if answer != IDLE_TASK and not plant.is_open(answer):
                 raise DispatcherCheckError(
@@ -60,7 +61,8 @@ class _Recorder:
                 )
         elif not 0 <= answer < plant.n_actions:
             raise DispatcherCheckError(
-                f"{name} chose primitive {answer} for AGV {agv}: primitives are 0..{plant.n_actions - 1}"
+                f"{name} chose primitive {answer} for AGV {agv}: "
+                f"primitives are 0..{plant.n_actions - 1}"
             )
         self.trace.append((plant.now, agv, answer))
         return answer
@@ -115,9 +117,11 @@ def check_dispatcher(
     if not traces[0]:
         raise DispatcherCheckError("the dispatcher was never asked to decide")
     if traces[0] != traces[1]:
-        first = next(
-            (a, b) for a, b in zip(traces[0], traces[1], strict=False) if a != b
-        ) if any(a != b for a, b in zip(traces[0], traces[1], strict=False)) else None
+        first = (
+            next((a, b) for a, b in zip(traces[0], traces[1], strict=False) if a != b)
+            if any(a != b for a, b in zip(traces[0], traces[1], strict=False))
+            else None
+        )
         raise DispatcherCheckError(
             f"not deterministic under seed {seed}: decision traces differ"
             + (f" (first difference: {first[0]} vs {first[1]})" if first else " in length")

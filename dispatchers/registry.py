@@ -85,7 +85,7 @@ class DispatcherSpec:
             raise UnknownDispatcherError(
                 f"dispatcher {self.id!r}: entry point {self.entry_point!r} is not callable"
             )
-        return target  # type: ignore[no-any-return]
+        return target
 
 
 _registry: dict[str, DispatcherSpec] = {}
@@ -103,7 +103,7 @@ def _split(dispatcher_id: str) -> tuple[str, int]:
 
 
 def register(
-    id: str,  # noqa: A002 - the registry's vocabulary, as in Gymnasium
+    id: str,
     entry_point: str,
     *,
     kwargs: Mapping[str, Any] | None = None,

@@ -11,14 +11,19 @@ threads.
 
 from __future__ import annotations
 
+from collections.abc import Generator
 from enum import StrEnum
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 import simpy
 
 if TYPE_CHECKING:
     from fms.plant import Plant
+
+
+ProcessGenerator = Generator[simpy.Event, Any, None]
+"""The type of a SimPy process function's generator."""
 
 
 class Level(StrEnum):
@@ -32,13 +37,12 @@ class Level(StrEnum):
 
 @runtime_checkable
 class Controller(Protocol):
-    """What the plant needs from a decider. Dispatchers and learners implement it.
+    """What the plant needs from a decider. Dispatchers and learners implement it."""
 
-    Attributes:
-        level: whether ``decide`` answers with task codes or primitive codes.
-    """
-
-    level: Level
+    @property
+    def level(self) -> Level:
+        """Whether ``decide`` answers with task codes or primitive codes."""
+        ...
 
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """Attach to a new run before it starts; ``rng`` is the run's dispatcher stream."""

@@ -7,12 +7,11 @@ inside the AGV loop.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
-import simpy
 
+from fms.control import ProcessGenerator
 from fms.layout import Layout
 from fms.plant import AgvActivity, MachineState, Plant
 from fms.scenario import Scenario
@@ -63,7 +62,10 @@ def ceiling(scenario: Scenario, layout: Layout) -> Ceiling:
         )
         costs.append((moves + 4) * primitive)
         limits.append(
-            min(arrival_rate * scenario.arrivals.part_mix[i], 1.0 / scenario.machines.assembly_mean_s[i])
+            min(
+                arrival_rate * scenario.arrivals.part_mix[i],
+                1.0 / scenario.machines.assembly_mean_s[i],
+            )
         )
     budget = float(scenario.agvs.count)  # N AGVs supply N seconds of work per second
     total = 0.0
@@ -96,7 +98,7 @@ TIMESERIES_COLUMNS = (
 
 def record_timeseries(
     plant: Plant, window_s: float, rows: list[tuple[float, ...]]
-) -> Iterator[simpy.Event]:
+) -> ProcessGenerator:
     """SimPy process: append one row of ``TIMESERIES_COLUMNS`` at the end of every window."""
     env = plant.env
     delivered_before = 0

@@ -19,7 +19,7 @@ from enum import IntEnum
 import simpy
 
 from fms.actions import EMPTY, IDLE_TASK, Primitive, n_primitive_actions, n_tasks
-from fms.control import Controller, ControllerError, Level
+from fms.control import Controller, ControllerError, Level, ProcessGenerator
 from fms.layout import Layout
 from fms.scenario import Scenario
 from fms.streams import RunStreams, categorical, standard_normals, truncated_normal, uniforms
@@ -361,7 +361,7 @@ class Plant:
 
     # ------------------------------------------------------------------ processes
 
-    def _arrivals(self) -> Iterator[simpy.Event]:
+    def _arrivals(self) -> ProcessGenerator:
         arrivals = self.scenario.arrivals
         low, high = arrivals.interarrival_bounds
         gaps = uniforms(self.streams.arrivals, low, high)
@@ -389,7 +389,7 @@ class Plant:
         self._machine_since[i] = now
         self.machine_state[i] = state
 
-    def _machine(self, i: int) -> Iterator[simpy.Event]:
+    def _machine(self, i: int) -> ProcessGenerator:
         machines = self.scenario.machines
         durations = truncated_normal(
             standard_normals(self.streams.assembly[i]),
@@ -531,7 +531,7 @@ class Plant:
             f"a {self.controller.level.value}-level action is an int in 0..{limit - 1}"
         )
 
-    def _wait_for_room(self, k: int, node: int) -> Iterator[simpy.Event]:
+    def _wait_for_room(self, k: int, node: int) -> ProcessGenerator:
         """Zone control: wait until ``node`` is free, counting the time as waiting."""
         start = self.env.now
         while self._occupancy[node]:
@@ -548,7 +548,7 @@ class Plant:
             self._vacated[node] = None
             vacated.succeed()
 
-    def _task_agv(self, k: int) -> Iterator[simpy.Event]:
+    def _task_agv(self, k: int) -> ProcessGenerator:
         """An AGV driven by task codes; the router turns each task into primitives."""
         env = self.env
         timeout = env.timeout
@@ -565,13 +565,13 @@ class Plant:
         n = self.n_types
         limit = self.n_task_actions
         r_success, r_failure, r_step = self._r_success, self._r_failure, self._r_step
-        empty_travel, idle, unload, load, right = _EMPTY_TRAVEL, _IDLE, _UNLOAD, _LOAD, _RIGHT
+        empty_travel, idle, unload, load = _EMPTY_TRAVEL, _IDLE, _UNLOAD, _LOAD
         load_node, unload_node = self.load_node, self.unload_node
         while True:
             action[k] = -1
             task = decide(k)
             if task.__class__ is not int:
-                task = yield task
+                task = yield task  # type: ignore[misc]  # a deferred decision (an Event)
             if not (task.__class__ is int and 0 <= task < limit):
                 raise self._bad_answer(k, task, limit)
             self.decisions[k] += 1
@@ -651,7 +651,7 @@ class Plant:
                     break
             self._release_claims(k)
 
-    def _primitive_agv(self, k: int) -> Iterator[simpy.Event]:
+    def _primitive_agv(self, k: int) -> ProcessGenerator:
         """An AGV driven one primitive action at a time."""
         env = self.env
         timeout = env.timeout
@@ -672,7 +672,7 @@ class Plant:
             action[k] = -1
             a = decide(k)
             if a.__class__ is not int:
-                a = yield a
+                a = yield a  # type: ignore[misc]  # a deferred decision (an Event)
             if not (a.__class__ is int and 0 <= a < limit):
                 raise self._bad_answer(k, a, limit)
             self.decisions[k] += 1
@@ -711,10 +711,7 @@ class Plant:
                 reward = r_step
             else:
                 yield timeout(d)
-                if a == unload:
-                    done = self._try_unload(k)
-                else:
-                    done = self._try_load(k, a - load)
+                done = self._try_unload(k) if a == unload else self._try_load(k, a - load)
                 if done:
                     times[_LOAD_UNLOAD] += d
                     reward = r_success

@@ -1,0 +1,142 @@
+"""Run directories: where each run's files go, written atomically, with provenance."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import fms
+
+RESULT_COLUMNS = (
+    "scenario",
+    "dispatcher",
+    "seed",
+    "status",
+    "horizon_s",
+    "warmup_s",
+    "throughput_per_min",
+    "bound_per_min",
+    "share_of_bound",
+    "assemblies_delivered",
+    "parts_arrived",
+    "primitive_actions",
+    "flow_time_mean_s",
+    "wip_mean",
+    "agv_utilisation",
+    "wall_s",
+    "error",
+)
+"""Columns of ``results.csv``: one row per run."""
+
+
+def run_dir(root: Path, scenario: str, dispatcher: str, seed: int) -> Path:
+    """``root/<scenario>/<dispatcher>/seed-<seed>``."""
+    return root / scenario / dispatcher / f"seed-{seed}"
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so a reader never sees a half-written file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _json_default(value: object) -> object:
+    if hasattr(value, "item"):
+        return value.item()  # numpy scalars
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+def _finite(value: Any) -> Any:
+    """JSON has no NaN or infinity: write them as null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {key: _finite(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(item) for item in value]
+    return value
+
+
+def to_json(data: Mapping[str, Any]) -> str:
+    """Pretty, strict JSON (non-finite floats become null)."""
+    return json.dumps(_finite(dict(data)), indent=2, default=_json_default) + "\n"
+
+
+def to_csv(columns: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
+    """CSV text with a header row."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(columns)
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def package_version() -> str:
+    """The installed distribution's version, else the source tree's."""
+    try:
+        return metadata.version("fms-bench")
+    except metadata.PackageNotFoundError:
+        return fms.__version__
+
+
+def git_commit() -> str | None:
+    """The commit of the source tree the package was imported from, if it is a git checkout."""
+    source = Path(fms.__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(source), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(source), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return f"{commit}-dirty" if dirty else commit
+
+
+def provenance(*, wall_s: float, started_utc: str) -> dict[str, Any]:
+    """What produced a run: versions, commit, interpreter, command line, timing."""
+    versions: dict[str, str | None] = {}
+    for name in ("simpy", "numpy"):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return {
+        "package": "fms-bench",
+        "version": package_version(),
+        "git_commit": git_commit(),
+        "python": sys.version.split()[0],
+        "implementation": platform.python_implementation(),
+        "platform": platform.platform(),
+        "dependencies": versions,
+        "command_line": sys.argv,
+        "started_utc": started_utc,
+        "wall_s": wall_s,
+    }

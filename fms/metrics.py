@@ -96,19 +96,42 @@ TIMESERIES_COLUMNS = (
 """Columns of ``timeseries.csv``; one row per throughput window."""
 
 
-def record_timeseries(
-    plant: Plant, window_s: float, rows: list[tuple[float, ...]]
-) -> ProcessGenerator:
-    """SimPy process: append one row of ``TIMESERIES_COLUMNS`` at the end of every window."""
-    env = plant.env
-    delivered_before = 0
-    while True:
-        yield env.timeout(window_s)
+class TimeseriesRecorder:
+    """Records one row of ``TIMESERIES_COLUMNS`` at the end of every throughput window.
+
+    Start ``process()`` as a SimPy process; call ``sample()`` once the run has stopped, to
+    close the last window (a run stopped at a window's end has not yet processed that
+    window's event; a horizon that is no multiple of the window leaves a shorter last one).
+
+    Attributes:
+        rows: the rows recorded so far.
+    """
+
+    def __init__(self, plant: Plant, window_s: float) -> None:
+        self.plant = plant
+        self.window_s = window_s
+        self.rows: list[tuple[float, ...]] = []
+        self._window_start = 0.0
+        self._delivered_before = 0
+
+    def process(self) -> ProcessGenerator:
+        """SimPy process: sample at the end of every window."""
+        timeout = self.plant.env.timeout
+        while True:
+            yield timeout(self.window_s)
+            self.sample()
+
+    def sample(self) -> None:
+        """Close the window that ends now (nothing if it is empty)."""
+        plant = self.plant
+        now = plant.env.now
+        if now <= self._window_start:
+            return
         delivered = plant.assemblies_delivered
-        rows.append(
+        self.rows.append(
             (
-                env.now,
-                (delivered - delivered_before) * 60.0 / window_s,
+                now,
+                (delivered - self._delivered_before) * 60.0 / (now - self._window_start),
                 delivered,
                 plant.parts_arrived,
                 sum(len(q) for q in plant.warehouse),
@@ -116,7 +139,8 @@ def record_timeseries(
                 sum(plant.reward_total),
             )
         )
-        delivered_before = delivered
+        self._window_start = now
+        self._delivered_before = delivered
 
 
 def _mean(values: list[float]) -> float | None:

@@ -727,15 +727,22 @@ class Plant:
     # ------------------------------------------------------------------ running
 
     def run(self, until: float) -> None:
-        """Advance the simulation to time ``until`` (seconds)."""
-        if not self.debug:
-            self.env.run(until=until)
-            return
+        """Advance the simulation to time ``until`` (seconds), events at ``until`` included."""
+        # Rule: a run covers [0, until]. SimPy's run(until) stops before the events at exactly
+        # ``until``, which would drop the last throughput window whenever the horizon is a
+        # multiple of the window, so those are stepped here.
         env = self.env
-        while env.peek() < until:
+        if not self.debug:
+            if env.now < until:
+                env.run(until=until)
+            while env.peek() <= until:
+                env.step()
+            return
+        while env.peek() <= until:
             env.step()
             self.check_invariants()
-        env.run(until=until)
+        if env.now < until:
+            env.run(until=until)
         self.check_invariants()
 
     def parts_in_system(self) -> dict[str, int]:

@@ -15,7 +15,7 @@ import simpy
 
 from fms.control import Controller, Level
 from fms.layout import Layout, load_layout
-from fms.metrics import record_timeseries, summarize
+from fms.metrics import TimeseriesRecorder, summarize
 from fms.plant import Plant
 from fms.scenario import Scenario
 
@@ -66,11 +66,14 @@ def simulate(
     """
     _check_horizon(horizon_s)
     plant = Plant(scenario, layout_for(scenario, layout), controller, seed=seed, debug=debug)
-    rows: list[tuple[float, ...]] = []
-    plant.env.process(record_timeseries(plant, scenario.metrics.window_s, rows))
+    recorder = TimeseriesRecorder(plant, scenario.metrics.window_s)
+    plant.env.process(recorder.process())
     plant.run(until=horizon_s)
     plant.check_invariants()
-    return RunResult(summary=summarize(plant, horizon_s=horizon_s), timeseries=rows, plant=plant)
+    recorder.sample()
+    return RunResult(
+        summary=summarize(plant, horizon_s=horizon_s), timeseries=recorder.rows, plant=plant
+    )
 
 
 @dataclass
@@ -126,10 +129,13 @@ class Stepper:
             scenario, layout_for(scenario, layout), self._controller, seed=seed, debug=debug
         )
         self.horizon_s = horizon_s
-        self.timeseries: list[tuple[float, ...]] = []
-        self.plant.env.process(
-            record_timeseries(self.plant, scenario.metrics.window_s, self.timeseries)
-        )
+        self._recorder = TimeseriesRecorder(self.plant, scenario.metrics.window_s)
+        self.plant.env.process(self._recorder.process())
+
+    @property
+    def timeseries(self) -> list[tuple[float, ...]]:
+        """The time-series rows recorded so far."""
+        return self._recorder.rows
 
     def next_agent(self) -> int | None:
         """Run until an AGV awaits a decision and return it; None once the horizon is reached."""
@@ -137,8 +143,10 @@ class Stepper:
         pending = self._controller.pending
         debug = self.plant.debug
         while not pending:
-            if env.peek() >= self.horizon_s:
-                env.run(until=self.horizon_s)
+            if env.peek() > self.horizon_s:
+                # Events at exactly the horizon are part of the run, as in Plant.run.
+                if env.now < self.horizon_s:
+                    env.run(until=self.horizon_s)
                 return None
             env.step()
             if debug:
@@ -151,12 +159,22 @@ class Stepper:
             raise RuntimeError("no AGV is awaiting a decision; call next_agent() first")
         _, event = self._controller.pending.popleft()
         event.succeed(action)
+        # Rule: the AGV takes its action up (declaring its task, claiming what it serves)
+        # before the next decision is handed out, as it does when a controller answers at
+        # once; otherwise two AGVs deciding at the same instant could claim the same request.
+        env = self.plant.env
+        debug = self.plant.debug
+        while not event.processed:
+            env.step()
+            if debug:
+                self.plant.check_invariants()
 
     def result(self) -> RunResult:
         """The run's figures so far (call after ``next_agent`` returned None)."""
         self.plant.check_invariants()
+        self._recorder.sample()
         return RunResult(
             summary=summarize(self.plant, horizon_s=self.plant.env.now),
-            timeseries=self.timeseries,
+            timeseries=self._recorder.rows,
             plant=self.plant,
         )

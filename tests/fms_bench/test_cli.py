@@ -1,0 +1,155 @@
+"""The fms-bench command line: files written, determinism, user errors exit 2."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from fms_bench.cli import main
+
+SUMMARY_KEYS = {
+    "scenario",
+    "dispatcher",
+    "seed",
+    "horizon_s",
+    "warmup_s",
+    "throughput_per_min",
+    "bound_per_min",
+    "assemblies_delivered",
+    "parts_arrived",
+    "primitive_actions",
+    "wall_s",
+}
+
+
+def _summary(out: Path, scenario: str, dispatcher: str, seed: int) -> dict[str, object]:
+    path = out / scenario / dispatcher / f"seed-{seed}" / "summary.json"
+    return json.loads(path.read_text())
+
+
+def _without_wall(summary: dict[str, object]) -> dict[str, object]:
+    return {key: value for key, value in summary.items() if not key.startswith("wall")}
+
+
+def test_run_writes_the_run_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "x"
+    args = ["run", "--scenario", "paper", "--dispatcher", "nsf", "--seed", "1"]
+    assert main([*args, "--horizon", "3000", "--out", str(out)]) == 0
+    run = out / "paper" / "nsf-v0" / "seed-1"
+    assert sorted(p.name for p in run.iterdir()) == [
+        "provenance.json",
+        "scenario.toml",
+        "summary.json",
+        "timeseries.csv",
+    ]
+    summary = _summary(out, "paper", "nsf-v0", 1)
+    assert SUMMARY_KEYS <= summary.keys()
+    assert summary["bound_per_min"] == 10.0
+    assert 0 < summary["throughput_per_min"] <= summary["bound_per_min"]  # type: ignore[operator]
+    provenance = json.loads((run / "provenance.json").read_text())
+    assert {"version", "git_commit", "python", "command_line", "wall_s"} <= provenance.keys()
+    with (run / "timeseries.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert [float(row["t_s"]) for row in rows] == [600.0, 1200.0, 1800.0, 2400.0, 3000.0]
+    with (out / "results.csv").open() as handle:
+        results = list(csv.DictReader(handle))
+    assert len(results) == 1 and results[0]["dispatcher"] == "nsf-v0"
+    printed = capsys.readouterr().out
+    assert "nsf-v0" in printed and "thr/min" in printed
+
+
+def test_the_resolved_scenario_file_reruns_to_the_same_summary(tmp_path: Path) -> None:
+    first, second = tmp_path / "a", tmp_path / "b"
+    base = ["run", "--dispatcher", "fcfs", "--horizon", "2000"]
+    assert main([*base, "--scenario", "paper-slow", "--out", str(first)]) == 0
+    resolved = first / "paper-slow" / "fcfs-v0" / "seed-1" / "scenario.toml"
+    assert main([*base, "--scenario", str(resolved), "--out", str(second)]) == 0
+    assert _without_wall(_summary(first, "paper-slow", "fcfs-v0", 1)) == _without_wall(
+        _summary(second, "paper-slow", "fcfs-v0", 1)
+    )
+
+
+def test_same_command_twice_gives_identical_summaries(tmp_path: Path) -> None:
+    summaries = []
+    for name in ("one", "two"):
+        out = tmp_path / name
+        argv = ["run", "--dispatcher", "random", "--seed", "5", "--horizon", "2000"]
+        assert main([*argv, "--out", str(out)]) == 0
+        summaries.append(_summary(out, "paper", "random-v0", 5))
+    assert _without_wall(summaries[0]) == _without_wall(summaries[1])
+    assert "wall_s" in summaries[0]
+
+
+def test_parts_arrived_is_the_same_under_every_dispatcher(tmp_path: Path) -> None:
+    assert main(["run", "--horizon", "2000", "--seed", "2", "--out", str(tmp_path)]) == 0
+    with (tmp_path / "results.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert [row["dispatcher"] for row in rows] == [
+        "fcfs-v0",
+        "hqf-v0",
+        "nsf-v0",
+        "mroqs-v0",
+        "random-v0",
+    ]
+    assert len({row["parts_arrived"] for row in rows}) == 1
+
+
+def test_list_names_scenarios_and_dispatchers(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["list"]) == 0
+    printed = capsys.readouterr().out
+    for name in ("paper", "paper-slow", "paper-cap1", "fcfs-v0", "hqf-v0", "nsf-v0", "mroqs-v0"):
+        assert name in printed
+
+
+def _user_error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    with pytest.raises(SystemExit) as exit_info:
+        raise SystemExit(main(argv))
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return err
+
+
+def test_misspelt_scenario_key_exits_2_naming_the_key(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text('extends = "paper"\n[agvs]\ncuont = 3\n')
+    err = _user_error(["run", "--scenario", str(bad), "--out", str(tmp_path / "o")], capsys)
+    assert "agvs.cuont" in err and "did you mean 'count'" in err and "bad.toml" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_unknown_dispatcher_exits_2_with_a_suggestion(capsys: pytest.CaptureFixture[str]) -> None:
+    err = _user_error(["run", "--dispatcher", "nfs"], capsys)
+    assert "unknown dispatcher 'nfs'" in err and "did you mean 'nsf'" in err
+
+
+def test_unknown_scenario_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+    err = _user_error(["run", "--scenario", "papr"], capsys)
+    assert "papr" in err and "paper" in err
+
+
+def test_bad_toml_and_bad_value_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[agvs\ncount = 3\n")
+    assert "broken.toml" in _user_error(["run", "--scenario", str(broken)], capsys)
+    negative = tmp_path / "negative.toml"
+    negative.write_text("[machines]\ninput_capacity = 0\n")
+    assert "machines.input_capacity" in _user_error(["run", "--scenario", str(negative)], capsys)
+
+
+def test_bad_horizon_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(["run", "--horizon", "-5"])
+    assert exit_info.value.code == 2
+    assert "must be positive" in capsys.readouterr().err
+
+
+def test_bench_prints_its_figures(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "--horizon", "200", "--repeat", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert "primitive actions per s" in printed and "cost per action / bare event" in printed

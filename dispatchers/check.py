@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -68,8 +69,10 @@ class _Recorder:
         return answer
 
 
-def _comparable(summary: dict[str, object]) -> dict[str, object]:
-    return {key: value for key, value in summary.items() if not key.startswith("wall")}
+def _comparable(summary: dict[str, object]) -> str:
+    # JSON text, so that NaN equals NaN and nested values compare exactly.
+    kept = {key: value for key, value in summary.items() if not key.startswith("wall")}
+    return json.dumps(kept, sort_keys=True, default=repr)
 
 
 def check_dispatcher(
@@ -97,7 +100,7 @@ def check_dispatcher(
     """
     plant_scenario = load_scenario(scenario) if isinstance(scenario, str) else scenario
     traces: list[list[tuple[float, int, int]]] = []
-    summaries = []
+    summaries: list[dict[str, object]] = []
     for _ in range(2):
         dispatcher = factory()
         if not isinstance(dispatcher, Controller):
@@ -113,19 +116,20 @@ def check_dispatcher(
         recorder = _Recorder(inner=dispatcher, trace=[])
         result = simulate(plant_scenario, recorder, seed=seed, horizon_s=horizon_s, debug=True)
         traces.append(recorder.trace)
-        summaries.append(_comparable(result.summary))
+        summaries.append(result.summary)
     if not traces[0]:
         raise DispatcherCheckError("the dispatcher was never asked to decide")
     if traces[0] != traces[1]:
-        first = (
-            next((a, b) for a, b in zip(traces[0], traces[1], strict=False) if a != b)
-            if any(a != b for a, b in zip(traces[0], traces[1], strict=False))
-            else None
+        differences = [(a, b) for a, b in zip(*traces, strict=False) if a != b]
+        where = (
+            f"first difference: {differences[0][0]} vs {differences[0][1]}"
+            if differences
+            else f"{len(traces[0])} vs {len(traces[1])} decisions"
         )
         raise DispatcherCheckError(
-            f"not deterministic under seed {seed}: decision traces differ"
-            + (f" (first difference: {first[0]} vs {first[1]})" if first else " in length")
+            f"not deterministic under seed {seed}: decision traces differ ({where}); "
+            "draw all randomness from the rng given to bind()"
         )
-    if summaries[0] != summaries[1]:
+    if _comparable(summaries[0]) != _comparable(summaries[1]):
         raise DispatcherCheckError(f"not deterministic under seed {seed}: summaries differ")
     return summaries[0]

@@ -151,7 +151,8 @@ def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
     """The measured figures of a finished run, as JSON-ready values (times in seconds)."""
     plant.advance_to_now()
     scenario = plant.scenario
-    warmup = min(scenario.metrics.warmup_s, horizon_s)
+    # A run no longer than its warm-up is measured from the start (warmup_s says so).
+    warmup = scenario.metrics.warmup_s if scenario.metrics.warmup_s < horizon_s else 0.0
     n = plant.n_types
     delivered_after = int(np.searchsorted(plant.delivery_times, warmup, side="right"))
     counted = plant.assemblies_delivered - delivered_after

@@ -46,7 +46,7 @@ def test_run_writes_the_run_files(tmp_path: Path, capsys: pytest.CaptureFixture[
         "timeseries.csv",
     ]
     summary = _summary(out, "paper", "nsf-v0", 1)
-    assert SUMMARY_KEYS <= summary.keys()
+    assert summary.keys() >= SUMMARY_KEYS
     assert summary["bound_per_min"] == 10.0
     assert 0 < summary["throughput_per_min"] <= summary["bound_per_min"]  # type: ignore[operator]
     provenance = json.loads((run / "provenance.json").read_text())

@@ -38,11 +38,20 @@ class _Recorder:
         self.inner.bind(plant, rng)
 
     def decide(self, agv: int) -> int | simpy.Event:
-        plant = self.plant
-        assert plant is not None
         answer = self.inner.decide(agv)
         if isinstance(answer, simpy.Event):
-            return answer  # a deferred decision: the plant checks its value's range
+            # A deferred decision: check and record its value when it comes.
+            if answer.callbacks is None:
+                self._check(agv, answer.value)
+            else:
+                answer.callbacks.append(lambda event: self._check(agv, event.value))
+            return answer
+        self._check(agv, answer)
+        return answer
+
+    def _check(self, agv: int, answer: object) -> None:
+        plant = self.plant
+        assert plant is not None
         name = type(self.inner).__name__
         if not isinstance(answer, int) or isinstance(answer, bool):
             raise DispatcherCheckError(
@@ -66,7 +75,6 @@ class _Recorder:
                 f"primitives are 0..{plant.n_actions - 1}"
             )
         self.trace.append((plant.now, agv, answer))
-        return answer
 
 
 def _comparable(summary: dict[str, object]) -> str:
@@ -118,7 +126,9 @@ def check_dispatcher(
         traces.append(recorder.trace)
         summaries.append(result.summary)
     if not traces[0]:
-        raise DispatcherCheckError("the dispatcher was never asked to decide")
+        raise DispatcherCheckError(
+            "the dispatcher made no decision (never asked, or its deferred events never fired)"
+        )
     if traces[0] != traces[1]:
         differences = [(a, b) for a, b in zip(*traces, strict=False) if a != b]
         where = (

@@ -17,6 +17,7 @@ from __future__ import annotations
 import difflib
 import importlib
 import re
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -139,13 +140,21 @@ def load_plugins() -> None:
         if entry.name in _registry:
             continue  # a built-in id wins; a plugin cannot shadow it
         distribution = entry.dist.name if entry.dist is not None else "unknown package"
-        register(
-            entry.name,
-            entry.value,
-            summary=f"plugin from {distribution}",
-            family="plugin",
-            source=distribution,
-        )
+        try:
+            register(
+                entry.name,
+                entry.value,
+                summary=f"plugin from {distribution}",
+                family="plugin",
+                source=distribution,
+            )
+        except ValueError as error:
+            # One broken plugin must not break make() for every other dispatcher.
+            warnings.warn(
+                f"ignoring dispatcher plugin {entry.name!r} from {distribution}: {error}",
+                RuntimeWarning,
+                stacklevel=2,
+            )
 
 
 def registered() -> list[DispatcherSpec]:

@@ -15,13 +15,14 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Iterator
 from enum import IntEnum
+from typing import Any
 
 import simpy
 
 from fms.actions import EMPTY, IDLE_TASK, Primitive, n_primitive_actions, n_tasks
 from fms.control import Controller, ControllerError, Level, ProcessGenerator
 from fms.layout import Layout
-from fms.scenario import Scenario
+from fms.scenario import Scenario, ScenarioError
 from fms.streams import RunStreams, categorical, standard_normals, truncated_normal, uniforms
 
 Item = tuple[float, float]
@@ -64,6 +65,36 @@ _IDLE = int(Primitive.IDLE)
 _LOAD = int(Primitive.LOAD)
 
 
+def _plain_int(answer: Any) -> Any:
+    """An int subclass such as ``Primitive.IDLE`` as a plain int; anything else unchanged."""
+    if isinstance(answer, int) and not isinstance(answer, bool):
+        return int(answer)
+    return answer
+
+
+def _check_truncation(scenario: Scenario) -> None:
+    """Refuse a normal duration whose mean lies below the truncation point.
+
+    Durations below ``agvs.min_duration_s`` are drawn again; with the mean below that floor
+    almost every draw is, and the run never advances.
+    """
+    floor = scenario.agvs.min_duration_s
+    means = {
+        "agvs.primitive_mean_s": scenario.agvs.primitive_mean_s,
+        "agvs.idle_mean_s": scenario.agvs.idle_mean_s,
+    }
+    for i, mean in enumerate(scenario.machines.assembly_mean_s):
+        means[f"machines.assembly_mean_s[{i}]"] = mean
+    for key, mean in means.items():
+        if mean < floor:
+            raise ScenarioError(
+                f"{key} ({mean:g} s) is below agvs.min_duration_s ({floor:g} s), where its "
+                "normal durations are truncated; almost every draw would be redrawn",
+                key=key,
+                source=scenario.name,
+            )
+
+
 class Plant:
     """One run of the plant model.
 
@@ -91,6 +122,8 @@ class Plant:
         agv_task: per AGV, the task it is carrying out (task code; -1 before its first).
         agv_action: per AGV, the primitive it is executing now (-1 while deciding).
         request_since: per request id (see ``fms.actions``), when it opened; -1.0 if closed.
+        levels_version: a counter that moves whenever a warehouse, buffer, claim or
+            reservation changes, so deciders can cache what they derive from them.
         last_reward: per AGV, the reward of its last primitive action.
     """
 
@@ -115,6 +148,7 @@ class Plant:
                 f"{layout.source} has stations for {layout.n_types}"
             )
         agvs = scenario.agvs
+        _check_truncation(scenario)
         self.n_agvs = agvs.count
         self.env = simpy.Environment()
         self.streams = RunStreams.from_seed(seed, n_machines=n, n_agvs=agvs.count)
@@ -160,6 +194,7 @@ class Plant:
         self._claim_assembly = [_NO_CLAIM] * agvs.count
         self.last_reward = [0.0] * agvs.count
         self.request_since = [-1.0] * (2 * n)
+        self.levels_version = 0
 
         self.zone_control = agvs.zone_control
         self._occupancy = [0] * len(layout.node_ids)
@@ -298,6 +333,7 @@ class Plant:
     def _refresh_material(self, i: int) -> None:
         # Rule: material request i is open iff an unclaimed part i waits in the warehouse
         # and Di has a slot nobody has reserved.
+        self.levels_version += 1
         is_open = (
             len(self.warehouse[i]) > self.warehouse_claimed[i]
             and len(self.input_buffer[i]) + self.input_reserved[i] < self.input_capacity
@@ -311,6 +347,7 @@ class Plant:
 
     def _refresh_assembly(self, i: int) -> None:
         # Rule: assembly request i is open iff Pi holds an assembly nobody has claimed.
+        self.levels_version += 1
         r = self.n_types + i
         since = self.request_since
         if len(self.output_buffer[i]) > self.output_claimed[i]:
@@ -571,7 +608,9 @@ class Plant:
             action[k] = -1
             task = decide(k)
             if task.__class__ is not int:
-                task = yield task  # type: ignore[misc]  # a deferred decision (an Event)
+                if isinstance(task, simpy.Event):
+                    task = yield task  # a deferred decision
+                task = _plain_int(task)
             if not (task.__class__ is int and 0 <= task < limit):
                 raise self._bad_answer(k, task, limit)
             self.decisions[k] += 1
@@ -672,7 +711,9 @@ class Plant:
             action[k] = -1
             a = decide(k)
             if a.__class__ is not int:
-                a = yield a  # type: ignore[misc]  # a deferred decision (an Event)
+                if isinstance(a, simpy.Event):
+                    a = yield a  # a deferred decision
+                a = _plain_int(a)
             if not (a.__class__ is int and 0 <= a < limit):
                 raise self._bad_answer(k, a, limit)
             self.decisions[k] += 1

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import simpy
+from simpy.core import URGENT
 
 from fms.control import Controller, Level
 from fms.layout import Layout, load_layout
@@ -76,12 +77,29 @@ def simulate(
     )
 
 
+class _Answer(simpy.Event):
+    """A deferred decision, answered by the stepper's caller.
+
+    Rule: an answer is processed before any other event due at the same instant, as an
+    in-process controller's answer is (it returns inside the AGV's own resumption). With a
+    plain ``succeed`` the answer would queue behind events already scheduled for now (say a
+    machine woken by the AGV's last unload), and the stepped run would drift from
+    ``simulate``.
+    """
+
+    def answer(self, action: int) -> None:
+        """Trigger the event with ``action`` as its value, ahead of the other events now."""
+        self._ok = True
+        self._value = action
+        self.env.schedule(self, URGENT)
+
+
 @dataclass
 class _Deferred:
     """A controller that defers every decision to the stepper's caller."""
 
     level: Level
-    pending: deque[tuple[int, simpy.Event]] = field(default_factory=deque)
+    pending: deque[tuple[int, _Answer]] = field(default_factory=deque)
     env: simpy.Environment | None = None
 
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
@@ -89,7 +107,7 @@ class _Deferred:
 
     def decide(self, agv: int) -> simpy.Event:
         assert self.env is not None
-        event = self.env.event()
+        event = _Answer(self.env)
         self.pending.append((agv, event))
         return event
 
@@ -158,7 +176,7 @@ class Stepper:
         if not self._controller.pending:
             raise RuntimeError("no AGV is awaiting a decision; call next_agent() first")
         _, event = self._controller.pending.popleft()
-        event.succeed(action)
+        event.answer(action)
         # Rule: the AGV takes its action up (declaring its task, claiming what it serves)
         # before the next decision is handed out, as it does when a controller answers at
         # once; otherwise two AGVs deciding at the same instant could claim the same request.

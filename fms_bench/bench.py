@@ -1,13 +1,17 @@
-"""``fms-bench bench``: the model's speed against a bare SimPy loop, measured in one process.
+"""Benchmarks: the model's speed (``fms-bench bench``) and a sweep's (``bench-sweep``).
 
-Both are timed in the same process, alternately, best of ``repeat``: the ratio of the two
-costs is what to read on a noisy machine; the absolute rates move with the machine.
+``bench`` times the model and a bare SimPy loop in the same process, alternately, best of
+``repeat``: the ratio of the two costs is what to read on a noisy machine; the absolute rates
+move with the machine. ``bench-sweep`` times one sweep end to end (executor start-up and
+shut-down included) with each executor configuration, so the speed-up from more workers is
+what a user gets, not what the runs alone would give.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import simpy
 
@@ -15,6 +19,9 @@ from dispatchers import make, resolve
 from fms.control import ProcessGenerator
 from fms.run import simulate
 from fms.scenario import Scenario
+from fms_bench.executors import make_executor
+from fms_bench.runner import RunSpec
+from fms_bench.sweep import run_sweep
 
 
 @dataclass(frozen=True)
@@ -76,3 +83,40 @@ def run_bench(
         actions = int(result.summary["primitive_actions"])  # type: ignore[call-overload]
         bare_times.append(_bare_loop(actions))
     return BenchResult(primitive_actions=actions, model_s=min(model_times), bare_s=min(bare_times))
+
+
+@dataclass(frozen=True)
+class SweepTiming:
+    """One configuration of the sweep benchmark.
+
+    Attributes:
+        executor: ``"local"`` or ``"dask"``.
+        workers: worker processes.
+        wall_s: wall time of the whole sweep, executor start-up and shut-down included.
+        runs: runs in the sweep.
+        run_wall_s: the runs' own wall times, summed.
+    """
+
+    executor: str
+    workers: int
+    wall_s: float
+    runs: int
+    run_wall_s: float
+
+
+def time_sweep(specs: list[RunSpec], *, executor: str, workers: int, out: Path) -> SweepTiming:
+    """Run ``specs`` into ``out`` with one executor configuration and time it end to end."""
+    start = time.perf_counter()
+    runner = make_executor(executor, workers=workers, n_jobs=len(specs), scheduler=None)
+    result = run_sweep(specs, out, runner, resume=False, bar=False, quiet=True)
+    wall = time.perf_counter() - start
+    failed = [name for name, _ in result.failed]
+    if failed or result.interrupted:
+        raise RuntimeError(f"benchmark runs failed: {', '.join(failed) or 'interrupted'}")
+    return SweepTiming(
+        executor=executor,
+        workers=workers,
+        wall_s=wall,
+        runs=len(specs),
+        run_wall_s=sum(float(row["wall_s"]) for row in result.ran.values()),
+    )

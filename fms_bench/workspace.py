@@ -40,6 +40,10 @@ RESULT_COLUMNS = (
 """Columns of ``results.csv``: one row per run."""
 
 
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
 def run_dir(root: Path, scenario: str, dispatcher: str, seed: int) -> Path:
     """``root/<scenario>/<dispatcher>/seed-<seed>``."""
     return root / scenario / dispatcher / f"seed-{seed}"
@@ -52,6 +56,7 @@ def write_atomic(path: Path, text: str) -> None:
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
             handle.write(text)
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -61,6 +66,10 @@ def write_atomic(path: Path, text: str) -> None:
 def _json_default(value: object) -> object:
     if hasattr(value, "item"):
         return value.item()  # numpy scalars
+    if hasattr(value, "isoformat"):
+        return value.isoformat()  # TOML dates and times in dispatcher kwargs
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
     raise TypeError(f"{type(value).__name__} is not JSON serialisable")
 
 
@@ -78,6 +87,11 @@ def _finite(value: Any) -> Any:
 def to_json(data: Mapping[str, Any]) -> str:
     """Pretty, strict JSON (non-finite floats become null)."""
     return json.dumps(_finite(dict(data)), indent=2, default=_json_default) + "\n"
+
+
+def normalise_json(data: Any) -> Any:
+    """``data`` as it reads back from ``to_json``: for comparing settings with a summary."""
+    return json.loads(json.dumps(_finite(data), default=_json_default))
 
 
 def to_csv(columns: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
@@ -120,8 +134,25 @@ def git_commit() -> str | None:
     return f"{commit}-dirty" if dirty else commit
 
 
-def provenance(*, wall_s: float, started_utc: str) -> dict[str, Any]:
-    """What produced a run: versions, commit, interpreter, command line, timing."""
+_git_commit = git_commit
+
+
+def provenance(
+    *,
+    wall_s: float,
+    started_utc: str,
+    command_line: Sequence[str] | None = None,
+    commit: str | None = None,
+) -> dict[str, Any]:
+    """What produced a run: versions, commit, interpreter, command line, timing.
+
+    Args:
+        wall_s: the run's wall time.
+        started_utc: when it started, ISO 8601.
+        command_line: the command that started it (default: this process's ``sys.argv``; a
+            worker process passes its parent's).
+        commit: the source tree's git commit (default: looked up now).
+    """
     versions: dict[str, str | None] = {}
     for name in ("simpy", "numpy"):
         try:
@@ -131,12 +162,12 @@ def provenance(*, wall_s: float, started_utc: str) -> dict[str, Any]:
     return {
         "package": "fms-bench",
         "version": package_version(),
-        "git_commit": git_commit(),
+        "git_commit": _git_commit() if commit is None else commit,
         "python": sys.version.split()[0],
         "implementation": platform.python_implementation(),
         "platform": platform.platform(),
         "dependencies": versions,
-        "command_line": sys.argv,
+        "command_line": list(sys.argv if command_line is None else command_line),
         "started_utc": started_utc,
         "wall_s": wall_s,
     }

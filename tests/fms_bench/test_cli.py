@@ -37,7 +37,7 @@ def _without_wall(summary: dict[str, object]) -> dict[str, object]:
 def test_run_writes_the_run_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "x"
     args = ["run", "--scenario", "paper", "--dispatcher", "nsf", "--seed", "1"]
-    assert main([*args, "--horizon", "3000", "--out", str(out)]) == 0
+    assert main([*args, "--horizon", "3000", "--out", str(out), "--no-report"]) == 0
     run = out / "paper" / "nsf-v0" / "seed-1"
     assert sorted(p.name for p in run.iterdir()) == [
         "provenance.json",
@@ -63,7 +63,7 @@ def test_run_writes_the_run_files(tmp_path: Path, capsys: pytest.CaptureFixture[
 
 def test_the_resolved_scenario_file_reruns_to_the_same_summary(tmp_path: Path) -> None:
     first, second = tmp_path / "a", tmp_path / "b"
-    base = ["run", "--dispatcher", "fcfs", "--horizon", "2000"]
+    base = ["run", "--dispatcher", "fcfs", "--horizon", "2000", "--no-report"]
     assert main([*base, "--scenario", "paper-slow", "--out", str(first)]) == 0
     resolved = first / "paper-slow" / "fcfs-v0" / "seed-1" / "scenario.toml"
     assert main([*base, "--scenario", str(resolved), "--out", str(second)]) == 0
@@ -76,7 +76,7 @@ def test_same_command_twice_gives_identical_summaries(tmp_path: Path) -> None:
     summaries = []
     for name in ("one", "two"):
         out = tmp_path / name
-        argv = ["run", "--dispatcher", "random", "--seed", "5", "--horizon", "2000"]
+        argv = ["run", "--dispatcher", "random", "--seed", "5", "--horizon", "2000", "--no-report"]
         assert main([*argv, "--out", str(out)]) == 0
         summaries.append(_summary(out, "paper", "random-v0", 5))
     assert _without_wall(summaries[0]) == _without_wall(summaries[1])
@@ -84,7 +84,8 @@ def test_same_command_twice_gives_identical_summaries(tmp_path: Path) -> None:
 
 
 def test_parts_arrived_is_the_same_under_every_dispatcher(tmp_path: Path) -> None:
-    assert main(["run", "--horizon", "2000", "--seed", "2", "--out", str(tmp_path)]) == 0
+    argv = ["run", "--horizon", "2000", "--seed", "2", "--no-report", "--out", str(tmp_path)]
+    assert main(argv) == 0
     with (tmp_path / "results.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert [row["dispatcher"] for row in rows] == [

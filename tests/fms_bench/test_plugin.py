@@ -83,7 +83,7 @@ def test_an_installed_plugin_is_listed_and_runs_through_the_cli(
         plugin_site,
         tmp_path,
         *("-m", "fms_bench.cli", "run", "--dispatcher", "assemblies-first"),
-        *("--dispatcher", "nsf", "--horizon", "2000", "--out", str(out)),
+        *("--dispatcher", "nsf", "--horizon", "2000", "--out", str(out), "--no-report"),
     )
     assert ran.returncode == 0, ran.stderr
     plugin = json.loads((out / "paper/assemblies-first-v0/seed-1/summary.json").read_text())

@@ -1,0 +1,27 @@
+"""Gymnasium and PettingZoo interfaces to the plant (the ``rl`` extra: ``pip install 'fms-bench[rl]'``).
+
+* ``aec_env(scenario=..., level="task" | "primitive", horizon_s=...)``: the plant as a
+  PettingZoo AEC environment, one agent per AGV, following the simulation's decision epochs;
+  ``raw_env`` is the same without PettingZoo's checking wrappers.
+* ``AGV-v0``: the one-AGV plant as a Gymnasium environment, registered when this package is
+  imported, so ``gymnasium.make("fms.envs:AGV-v0", scenario="paper")`` works with nothing
+  imported first.
+
+Both run the very plant ``fms.run.simulate`` runs (through ``fms.run.Stepper``), with the
+same random streams for the same seed. This package is an interface layer: ``fms`` itself
+never imports it, nor gymnasium or pettingzoo.
+"""
+
+import gymnasium
+
+from fms.envs.aec import FmsAecEnv, aec_env, raw_env
+from fms.envs.core import Observer
+from fms.envs.gym_env import AgvEnv
+
+__all__ = ["AgvEnv", "FmsAecEnv", "Observer", "aec_env", "raw_env"]
+
+GYM_ID = "AGV-v0"
+"""The Gymnasium id of ``AgvEnv``; make it as ``"fms.envs:AGV-v0"``."""
+
+if GYM_ID not in gymnasium.registry:
+    gymnasium.register(id=GYM_ID, entry_point="fms.envs.gym_env:AgvEnv")

@@ -1,0 +1,419 @@
+"""What the environments share: argument checks, the observation, the action masks, the text view.
+
+An ``Observer`` turns a plant's public state into the observation of one AGV (a flat vector of
+small integers, ``observation_fields`` names each entry) and the mask of the actions that would
+succeed now. Both are written into arrays allocated once per environment; the environments
+hand out copies, so an observation a learner keeps never changes under it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import inspect
+import math
+import os
+from collections import deque
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from fms.actions import EMPTY, Primitive, n_primitive_actions, n_tasks, primitive_name, task_name
+from fms.control import Level
+from fms.layout import Heading, Layout
+from fms.plant import Plant
+from fms.scenario import Scenario, load_scenario, replace_in
+
+RENDER_MODES = ("ansi", "rgb_array")
+"""The render modes both environments support."""
+
+DEFAULT_HORIZON_S = 20_000.0
+"""Default episode length in simulated seconds: the CLI's default horizon."""
+
+
+_UNLOAD = int(Primitive.UNLOAD)
+
+
+def resolve_level(level: Level | str) -> Level:
+    """The ``Level`` named by ``level``; a clear error naming the allowed values otherwise."""
+    try:
+        return Level(level)
+    except ValueError:
+        allowed = ", ".join(repr(item.value) for item in Level)
+        raise ValueError(f"level must be one of {allowed} (got {level!r})") from None
+
+
+def resolve_scenario(scenario: Scenario | str | os.PathLike[str]) -> Scenario:
+    """A scenario object, a built-in scenario name or a path to a scenario TOML file."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, str | os.PathLike):
+        return load_scenario(scenario)
+    raise TypeError(
+        "scenario must be a built-in scenario name, a path to a scenario TOML file or a "
+        f"fms.scenario.Scenario (got {type(scenario).__name__} {scenario!r})"
+    )
+
+
+def one_agv(scenario: Scenario) -> Scenario:
+    """``scenario`` with its first AGV only (unchanged if it has one); the name says so."""
+    if scenario.agvs.count == 1:
+        return scenario
+    return replace_in(
+        scenario,
+        **{
+            "name": f"{scenario.name}-1agv",
+            "agvs.count": 1,
+            "agvs.start": (scenario.agvs.start[0],),
+        },
+    )
+
+
+def check_kwargs(cls: type, kwargs: Mapping[str, Any]) -> None:
+    """Reject any of ``kwargs`` (the ``**unknown`` of ``cls``), naming it and the allowed ones."""
+    allowed = [
+        name
+        for name, parameter in inspect.signature(cls).parameters.items()
+        if parameter.kind is inspect.Parameter.KEYWORD_ONLY
+    ]
+    for key in kwargs:
+        if key not in allowed:
+            close = difflib.get_close_matches(key, allowed, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise TypeError(
+                f"{cls.__name__}: unknown argument {key!r}{hint} (allowed: {', '.join(allowed)})"
+            )
+
+
+def check_horizon(horizon_s: float) -> float:
+    """``horizon_s`` as a float if it is a positive finite number of seconds."""
+    if isinstance(horizon_s, bool) or not isinstance(horizon_s, int | float):
+        raise TypeError(f"horizon_s must be a number of seconds (got {horizon_s!r})")
+    if not (horizon_s > 0 and math.isfinite(horizon_s)):
+        raise ValueError(f"horizon_s must be a positive finite number of seconds (got {horizon_s})")
+    return float(horizon_s)
+
+
+def check_render_mode(render_mode: str | None) -> str | None:
+    """``render_mode`` if it is None or one of ``RENDER_MODES``."""
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        allowed = ", ".join(repr(mode) for mode in RENDER_MODES)
+        raise ValueError(f"render_mode must be None or one of {allowed} (got {render_mode!r})")
+    return render_mode
+
+
+def check_seed(seed: Any) -> int | None:
+    """``seed`` if it is None or a non-negative int (what ``numpy.random.SeedSequence`` takes)."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed must be None or a non-negative int (got {seed!r})")
+    return int(seed)
+
+
+def episode_seed(rng: np.random.Generator) -> int:
+    """A plant seed drawn from the environment's generator, for a reset without a seed."""
+    return int(rng.integers(2**63 - 1))
+
+
+class Observer:
+    """The observation and action mask of each AGV of one plant, built in place.
+
+    The observation vector, in order (``observation_fields`` gives names and sizes):
+
+    * ``location``: the AGV's node index (``layout.node_ids`` names it);
+    * ``heading``: its compass heading (``fms.layout.Heading``: 0 north .. 3 west);
+    * ``load``: its load status: 0 empty, i part i, n + i assembly i;
+    * ``D1``..``Dn``, ``P1``..``Pn``: the parts in each input buffer and assemblies in each
+      output buffer;
+    * ``has1``..``hasn``: whether the warehouse holds a part of each type (the paper's state);
+    * ``stock1``..``stockn``: how many, capped at ``count_cap``;
+    * ``open1``..``open2n``: whether each request is open (request r + 1, i.e. the request
+      that task r + 1 serves: DM1..DMn, then DA1..DAn);
+    * for each other AGV, in the order k + 1, k + 2, ... (cyclic, so the vector has the same
+      meaning for every AGV): ``task`` + 1 (0 before its first task) and ``action`` + 1, the
+      primitive it is executing now (0 while it decides).
+
+    Action masks mark the actions that would succeed now. At task level: idle, and every task
+    whose request is open (an empty AGV); an AGV still carrying a load (only after a task
+    chosen against the mask failed) may only idle or deliver it. At primitive level: idle; a
+    move where the layout has a branch; unload where the load may be put down (its Di with a
+    free slot, or Unload for an assembly); load-i where an item of type i waits unclaimed
+    (part i at Load, the assembly at Pi).
+
+    Args:
+        plant_scenario: the scenario the plants are built from.
+        layout: its layout.
+        level: the environment's action level.
+        count_cap: the cap of the warehouse counts ``stock1..stockn``.
+    """
+
+    def __init__(
+        self, plant_scenario: Scenario, layout: Layout, *, level: Level, count_cap: int
+    ) -> None:
+        if isinstance(count_cap, bool) or not isinstance(count_cap, int) or count_cap < 1:
+            raise ValueError(f"count_cap must be an int >= 1 (got {count_cap!r})")
+        n = self.n_types = plant_scenario.n_types
+        m = self.n_agvs = plant_scenario.agvs.count
+        self.level = level
+        self.layout = layout
+        self.count_cap = count_cap
+        self.n_actions = n_tasks(n) if level == Level.TASK else n_primitive_actions(n)
+        n_prim = n_primitive_actions(n)
+        in_cap = plant_scenario.machines.input_capacity
+        out_cap = plant_scenario.machines.output_capacity
+        fields: list[tuple[str, int]] = [
+            ("location", len(layout.node_ids)),
+            ("heading", len(Heading)),
+            ("load", 2 * n + 1),
+        ]
+        fields += [(f"D{i + 1}", in_cap + 1) for i in range(n)]
+        fields += [(f"P{i + 1}", out_cap + 1) for i in range(n)]
+        fields += [(f"has{i + 1}", 2) for i in range(n)]
+        fields += [(f"stock{i + 1}", count_cap + 1) for i in range(n)]
+        fields += [(f"open{r + 1}", 2) for r in range(2 * n)]
+        fields += [(f"other{j}_task", n_tasks(n) + 1) for j in range(1, m)]
+        fields += [(f"other{j}_action", n_prim + 1) for j in range(1, m)]
+        self.observation_fields: tuple[tuple[str, int], ...] = tuple(fields)
+        """(name, number of values) of each observation entry, in order."""
+        self.observation_space = gymnasium.spaces.Dict(
+            {
+                "observation": gymnasium.spaces.MultiDiscrete(
+                    [size for _, size in fields], dtype=np.int64
+                ),
+                "action_mask": gymnasium.spaces.Box(0, 1, (self.n_actions,), dtype=np.int8),
+            }
+        )
+        self.action_space = gymnasium.spaces.Discrete(self.n_actions)
+        state_fields: list[tuple[str, int]] = []
+        for k in range(m):
+            state_fields += [
+                (f"agv{k}_location", len(layout.node_ids)),
+                (f"agv{k}_heading", len(Heading)),
+                (f"agv{k}_load", 2 * n + 1),
+                (f"agv{k}_task", n_tasks(n) + 1),
+                (f"agv{k}_action", n_prim + 1),
+            ]
+        state_fields += fields[3 : 3 + 6 * n]  # buffers, warehouse, requests
+        self.state_fields: tuple[tuple[str, int], ...] = tuple(state_fields)
+        """(name, number of values) of each entry of the global state, in order."""
+        self.state_space = gymnasium.spaces.MultiDiscrete(
+            [size for _, size in state_fields], dtype=np.int64
+        )
+
+        stations = layout.stations
+        self._load_node = stations["Load"]
+        self._unload_node = stations["Unload"]
+        self._drop_at = [-1] * len(layout.node_ids)
+        self._pick_at = [-1] * len(layout.node_ids)
+        for i in range(n):
+            self._drop_at[stations[f"D{i + 1}"]] = i
+            self._pick_at[stations[f"P{i + 1}"]] = i
+        # [node][heading] -> (left ok, forward ok, right ok), the mask's move entries.
+        self._moves = [
+            [tuple(int(succ >= 0) for succ in turns) for turns in per_heading]
+            for per_heading in layout.branch
+        ]
+        # Per AGV, a getter of the other AGVs' entries of a per-AGV list, in cyclic order.
+        self._others = [[(k + j) % m for j in range(1, m)] for k in range(m)]
+        self._input_capacity = in_cap
+        self.plant: Plant | None = None
+        self._queues: list[deque[Any]] = []
+
+    def bind(self, plant: Plant) -> None:
+        """Observe ``plant`` from now on (one per episode)."""
+        self.plant = plant
+        # Rule: the plant never replaces its queue objects, only appends and pops, so one
+        # list of them read with map(len, ...) gives every buffer and stock level at once.
+        self._queues = [*plant.input_buffer, *plant.output_buffer]
+
+    # ------------------------------------------------------------------ observation
+
+    def observation(self, k: int) -> dict[str, np.ndarray]:
+        """AGV ``k``'s observation and action mask now, as fresh arrays."""
+        # Building the arrays from lists costs less than filling buffers and copying them
+        # (measured: one conversion against a conversion plus a copy), and the arrays
+        # handed out must be fresh, since learners keep observations.
+        return {
+            "observation": np.array(self.observation_values(k), dtype=np.int64),
+            "action_mask": np.array(self.mask_values(k), dtype=np.int8),
+        }
+
+    def fill_observation(self, k: int, out: np.ndarray) -> np.ndarray:
+        """Write AGV ``k``'s observation vector into ``out`` (e.g. a row of a batch); return it."""
+        out[:] = self.observation_values(k)
+        return out
+
+    def fill_mask(self, k: int, out: np.ndarray) -> np.ndarray:
+        """Write AGV ``k``'s action mask into ``out``; return it."""
+        out[:] = self.mask_values(k)
+        return out
+
+    def observation_values(self, k: int) -> list[int]:
+        """AGV ``k``'s observation vector as a list (``observation_fields`` names the entries)."""
+        plant = self.plant
+        assert plant is not None, "bind() first"
+        cap = self.count_cap
+        values = [plant.agv_location[k], plant.agv_heading[k], plant.agv_load[k]]
+        values += map(len, self._queues)
+        stock = [len(queue) for queue in plant.warehouse]
+        values += [c > 0 for c in stock]
+        values += [c if c < cap else cap for c in stock]
+        values += [since >= 0.0 for since in plant.request_since]
+        others = self._others[k]
+        if others:
+            task = plant.agv_task
+            values += [task[j] + 1 for j in others]
+            action = plant.agv_action
+            values += [action[j] + 1 for j in others]
+        return values
+
+    def mask_values(self, k: int) -> list[bool]:
+        """AGV ``k``'s action mask as a list of booleans, one per action code."""
+        plant = self.plant
+        assert plant is not None, "bind() first"
+        load = plant.agv_load[k]
+        if self.level == Level.TASK:
+            if load == EMPTY:
+                return [True, *[since >= 0.0 for since in plant.request_since]]
+            # The task code that delivers a load equals its load status (fms.actions).
+            mask = [False] * self.n_actions
+            mask[0] = mask[load] = True
+            return mask
+        loc = plant.agv_location[k]
+        n = self.n_types
+        mask = [*self._moves[loc][plant.agv_heading[k]], False, True]
+        if load == EMPTY:
+            if loc == self._load_node:
+                claimed = plant.warehouse_claimed
+                mask += [len(q) > claimed[i] for i, q in enumerate(plant.warehouse)]
+            else:
+                loads = [False] * n
+                i = self._pick_at[loc]
+                if i >= 0:
+                    loads[i] = len(plant.output_buffer[i]) > plant.output_claimed[i]
+                mask += loads
+        else:
+            mask += [False] * n
+            if load > n:
+                mask[_UNLOAD] = loc == self._unload_node
+            else:
+                i = load - 1
+                mask[_UNLOAD] = self._drop_at[loc] == i and (
+                    len(plant.input_buffer[i]) + plant.input_reserved[i] < self._input_capacity
+                )
+        return mask
+
+    def state(self) -> np.ndarray:
+        """The global state (``state_fields``): every AGV, the buffers, warehouse, requests."""
+        plant = self.plant
+        assert plant is not None, "bind() first"
+        values: list[int] = []
+        for k in range(self.n_agvs):
+            values += [
+                plant.agv_location[k],
+                plant.agv_heading[k],
+                plant.agv_load[k],
+                plant.agv_task[k] + 1,
+                plant.agv_action[k] + 1,
+            ]
+        values += self.observation_values(0)[3 : 3 + 6 * self.n_types]
+        return np.array(values, dtype=np.int64)
+
+    # ------------------------------------------------------------------ views
+
+    def action_name(self, action: int) -> str:
+        """The name of an action code of this level: ``"DM2"``, ``"load-3"``, ..."""
+        if self.level == Level.TASK:
+            return task_name(action, self.n_types)
+        return primitive_name(action)
+
+    def buffer_levels(self) -> dict[str, int]:
+        """Station name -> items there now: D1..Dn, P1..Pn, and the parts waiting at Load."""
+        plant = self.plant
+        assert plant is not None, "bind() first"
+        levels = {f"D{i + 1}": len(q) for i, q in enumerate(plant.input_buffer)}
+        levels.update({f"P{i + 1}": len(q) for i, q in enumerate(plant.output_buffer)})
+        levels["Load"] = sum(len(q) for q in plant.warehouse)
+        return levels
+
+
+def info_of(plant: Plant) -> dict[str, float | int]:
+    """What ``infos`` carry: simulated time, deliveries and throughput per minute so far."""
+    now = float(plant.env.now)
+    delivered = plant.assemblies_delivered
+    return {
+        "time_s": now,
+        "assemblies_delivered": delivered,
+        "throughput_per_min": delivered * 60.0 / now if now > 0.0 else 0.0,
+    }
+
+
+def ansi_text(observer: Observer, plant: Plant, names: Mapping[int, str]) -> str:
+    """A text view of the plant now: time, AGVs, buffers, warehouse and throughput."""
+    n = plant.n_types
+    info = info_of(plant)
+    node_ids = plant.layout.node_ids
+    lines = [
+        f"t = {plant.env.now:.3f} s   delivered {plant.assemblies_delivered}   "
+        f"throughput {info['throughput_per_min']:.2f}/min   arrived {plant.parts_arrived}"
+    ]
+    for k in range(plant.n_agvs):
+        load = plant.agv_load[k]
+        carrying = "empty" if load == EMPTY else (f"part {load}" if load <= n else f"assembly {load - n}")
+        task = plant.agv_task[k]
+        action = plant.agv_action[k]
+        lines.append(
+            f"  {names[k]:<7} at {node_ids[plant.agv_location[k]]:<9} "
+            f"heading {Heading(plant.agv_heading[k]).name.lower():<5} {carrying:<11} "
+            f"task {task_name(task, n) if task >= 0 else '-':<5} "
+            f"doing {primitive_name(action) if action >= 0 else 'deciding'}"
+        )
+    levels = observer.buffer_levels()
+    lines.append(
+        "  buffers  "
+        + "  ".join(f"D{i + 1} {levels[f'D{i + 1}']} P{i + 1} {levels[f'P{i + 1}']}" for i in range(n))
+    )
+    lines.append(
+        "  warehouse "
+        + "  ".join(f"type {i + 1}: {len(q)}" for i, q in enumerate(plant.warehouse))
+    )
+    lines.append(
+        "  open requests: "
+        + (", ".join(task_name(r + 1, n) for r in plant.open_requests()) or "none")
+    )
+    return "\n".join(lines) + "\n"
+
+
+def rgb_frame(observer: Observer, plant: Plant) -> np.ndarray:
+    """The plant drawn with matplotlib (AGVs, loads, buffer levels) as an RGB array (H, W, 3).
+
+    The layout drawing is the report's (``reports.plant_figure.draw_plant``), imported here
+    so that the environments need matplotlib and the reports only when a frame is drawn.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from reports.plant_figure import draw_plant
+
+    figure = Figure(figsize=(7.0, 5.0), dpi=80)
+    FigureCanvasAgg(figure)
+    ax = figure.add_subplot()
+    draw_plant(
+        ax,
+        plant.layout,
+        agvs=list(zip(plant.agv_location, plant.agv_load, strict=True)),
+        buffers=observer.buffer_levels(),
+    )
+    info = info_of(plant)
+    ax.set_title(
+        f"t = {plant.env.now:.1f} s   delivered {plant.assemblies_delivered}   "
+        f"{info['throughput_per_min']:.2f}/min",
+        fontsize=9,
+    )
+    figure.tight_layout()
+    canvas = figure.canvas
+    canvas.draw()
+    rgba = np.asarray(canvas.buffer_rgba())  # type: ignore[attr-defined]
+    return np.array(rgba[:, :, :3])

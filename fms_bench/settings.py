@@ -1,0 +1,185 @@
+"""Dispatcher settings from the command line: ``--set KEY=VALUE`` and ``--config FILE.toml``.
+
+Both become keyword arguments of ``dispatchers.make(id, **kwargs)``. A ``--set`` value is a
+TOML value (``--set alpha=0.1``, ``--set 'epsilon.schedule="paper"'``; dotted keys make
+nested tables) and applies to every dispatcher of the sweep, or with a ``NAME:`` prefix
+(``--set coop-hrl:alpha=0.1``) to one. A config file has one table per dispatcher, named by
+its bare name or its versioned id (``[coop-hrl]``, ``[coop-hrl-v0]``), whose keys become the
+kwargs. Precedence, lowest first: the name's table, the id's table, global ``--set``, scoped
+``--set``. Every mistake raises :class:`SettingsError` with one line naming the file or
+option and the key.
+"""
+
+from __future__ import annotations
+
+import inspect
+import tomllib
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dispatchers import UnknownDispatcherError, resolve
+from fms_bench.runner import POLICY_HOOKS, DispatcherRecipe
+
+
+class SettingsError(Exception):
+    """A dispatcher setting the user gave is malformed or not accepted."""
+
+
+def merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``over`` merged into ``base``, tables key by key, other values replaced."""
+    merged = dict(base)
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
+            merged[key] = merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One ``--set``: the kwargs it makes, and the dispatcher it is scoped to, if any."""
+
+    text: str
+    kwargs: Mapping[str, Any]
+    scope: str | None = None
+
+
+def parse_set(text: str) -> Setting:
+    """Parse one ``--set [NAME:]KEY=VALUE``."""
+    key, sep, value = text.partition("=")
+    usage = "expected [DISPATCHER:]KEY=VALUE, e.g. --set alpha=0.1"
+    if not sep or not key.strip() or not value.strip():
+        raise SettingsError(f"--set {text!r}: {usage}")
+    if "\n" in text:
+        raise SettingsError(f"--set {text!r}: one setting per --set, on one line")
+    scope = None
+    if ":" in key:
+        scope, _, key = key.partition(":")
+        scope = scope.strip()
+        if not scope:
+            raise SettingsError(f"--set {text!r}: {usage}")
+    try:
+        kwargs = tomllib.loads(f"{key.strip()} = {value.strip()}")
+    except tomllib.TOMLDecodeError as error:
+        raise SettingsError(
+            f"--set {text!r}: {value.strip()!r} is not a TOML value ({error}); strings need "
+            f"quotes, e.g. --set '{key.strip()}=\"text\"'"
+        ) from None
+    if scope is not None:
+        try:
+            resolve(scope)
+        except UnknownDispatcherError as error:
+            raise SettingsError(f"--set {text!r}: {error}") from None
+    return Setting(text=text, kwargs=kwargs, scope=scope)
+
+
+@dataclass(frozen=True)
+class ConfigFile:
+    """A ``--config`` file: dispatcher name or id -> its kwargs."""
+
+    path: Path
+    tables: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+
+def load_config(path: Path) -> ConfigFile:
+    """Read and check a ``--config`` file."""
+    if not path.is_file():
+        raise SettingsError(f"--config {path}: no such file")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as error:
+        raise SettingsError(f"{path}: cannot read: {error}") from None
+    except tomllib.TOMLDecodeError as error:
+        raise SettingsError(f"{path}: not valid TOML: {error}") from None
+    for key, value in data.items():
+        if not isinstance(value, dict):
+            raise SettingsError(
+                f"{path}: key {key!r} is outside a table; put settings in a table named by "
+                f"the dispatcher, e.g. [nsf] or [nsf-v0]"
+            )
+        try:
+            resolve(key)
+        except UnknownDispatcherError as error:
+            raise SettingsError(f"{path}: table [{key}] names no dispatcher: {error}") from None
+    return ConfigFile(path=path, tables=data)
+
+
+def kwargs_for(
+    dispatcher_id: str, configs: Sequence[ConfigFile], settings: Sequence[Setting]
+) -> dict[str, Any]:
+    """The kwargs of one dispatcher, merged from the config files and ``--set`` options."""
+    name = dispatcher_id.rsplit("-v", 1)[0]
+    kwargs: dict[str, Any] = {}
+    for config in configs:
+        for table in (name, dispatcher_id):
+            if table in config.tables:
+                kwargs = merge(kwargs, config.tables[table])
+    for setting in settings:
+        if setting.scope is None:
+            kwargs = merge(kwargs, setting.kwargs)
+    for setting in settings:
+        if setting.scope is not None and resolve(setting.scope).id == dispatcher_id:
+            kwargs = merge(kwargs, setting.kwargs)
+    return kwargs
+
+
+def _accepted(factory: Any) -> list[str] | None:
+    """The keyword arguments ``factory`` accepts; None if it takes any (``**kwargs``)."""
+    try:
+        signature = inspect.signature(factory)
+    except (TypeError, ValueError):
+        return None
+    names = []
+    for parameter in signature.parameters.values():
+        if parameter.kind is inspect.Parameter.VAR_KEYWORD:
+            return None
+        if parameter.kind in (
+            inspect.Parameter.POSITIONAL_OR_KEYWORD,
+            inspect.Parameter.KEYWORD_ONLY,
+        ):
+            names.append(parameter.name)
+    return names
+
+
+def validate(recipe: DispatcherRecipe, hooks: Iterable[str] = ()) -> None:
+    """Build the dispatcher once, before a sweep, so a bad setting fails before any run.
+
+    Args:
+        recipe: the dispatcher and its kwargs.
+        hooks: keys of ``POLICY_HOOKS`` the sweep will call (``"save"``, ``"load"``,
+            ``"eval"``); each must be a method of the dispatcher.
+
+    Raises:
+        SettingsError: a kwarg the dispatcher does not take or rejects, or a hook it lacks.
+        UnknownDispatcherError: its entry point cannot be loaded.
+    """
+    factory = recipe.factory()
+    accepted = _accepted(factory)
+    if accepted is not None:
+        for key in recipe.kwargs:
+            if key not in accepted:
+                allowed = ", ".join(accepted) or "none"
+                raise SettingsError(
+                    f"dispatcher {recipe.id} takes no setting {key!r} (its settings: {allowed})"
+                )
+    instance: Any = None
+    try:
+        instance = factory(**{**recipe.defaults, **recipe.kwargs})
+    except (TypeError, ValueError) as error:
+        shown = ", ".join(f"{k}={v!r}" for k, v in recipe.kwargs.items()) or "no settings"
+        raise SettingsError(
+            f"dispatcher {recipe.id} rejected its settings ({shown}): {error}"
+        ) from None
+    except Exception:
+        instance = None  # a broken dispatcher: each run records its failure
+    target = instance if instance is not None else factory
+    for hook in hooks:
+        method = POLICY_HOOKS[hook]
+        if not callable(getattr(target, method, None)):
+            what = {"save": "to save", "load": "to load", "eval": "to evaluate"}[hook]
+            raise SettingsError(
+                f"dispatcher {recipe.id} has no policy {what} (it has no {method}() method)"
+            )

@@ -1,0 +1,280 @@
+"""A sweep: many runs into one output directory, resumable, with a progress bar.
+
+The output directory is the sweep's state: each run's directory holds either a complete
+run (``summary.json``, written last) or a failure (``error.json``), and ``results.csv`` is
+rebuilt from the run directories after every sweep, so it is never ahead of or behind them.
+``--resume`` skips the runs whose summary matches their spec and reruns the others.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import threading
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from fms.scenario import scenario_to_toml
+from fms_bench.executors import Executor
+from fms_bench.runner import RunSpec, row_from_error, row_from_summary
+from fms_bench.workspace import RESULT_COLUMNS, normalise_json, to_csv, write_atomic
+
+RESULTS = "results.csv"
+_RUN_GLOB = "*/*/seed-*"
+
+
+def run_directories(out: Path) -> list[Path]:
+    """Every run directory under ``out`` (``<scenario>/<dispatcher>/seed-<n>``), sorted."""
+    return sorted(path for path in out.glob(_RUN_GLOB) if path.is_dir())
+
+
+def holds_results(out: Path) -> bool:
+    """Whether ``out`` already holds a sweep's results (a results.csv or any run outcome)."""
+    if (out / RESULTS).exists():
+        return True
+    return any(
+        (path / "summary.json").exists() or (path / "error.json").exists()
+        for path in run_directories(out)
+    )
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+_IDENTITY_DEFAULTS: dict[str, Any] = {
+    "dispatcher_kwargs": {},
+    "load_policy": None,
+    "evaluation": False,
+}
+
+
+def is_complete(spec: RunSpec, out: Path) -> bool:
+    """Whether ``spec``'s run directory holds a finished run of exactly this spec.
+
+    The summary must exist and match the spec's dispatcher id, seed, horizon, dispatcher
+    kwargs, loaded policy and evaluation flag; the resolved scenario TOML must be identical;
+    a policy the spec saves must exist.
+    """
+    directory = spec.directory(out)
+    summary = _read_json(directory / "summary.json")
+    if summary is None:
+        return False
+    for key, wanted in spec.identity().items():
+        if summary.get(key, _IDENTITY_DEFAULTS.get(key)) != wanted:
+            return False
+    try:
+        scenario_text = (directory / "scenario.toml").read_text(encoding="utf-8")
+    except OSError:
+        return False
+    if scenario_text != scenario_to_toml(spec.scenario):
+        return False
+    return spec.save_policy is None or spec.save_policy.exists()
+
+
+def row_of(directory: Path) -> dict[str, Any] | None:
+    """The ``results.csv`` row of a run directory; None while it holds no outcome."""
+    summary = _read_json(directory / "summary.json")
+    if summary is not None:
+        return row_from_summary(summary)
+    error = _read_json(directory / "error.json")
+    if error is not None:
+        return row_from_error(error)
+    return None
+
+
+def collect_rows(out: Path, specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
+    """The rows of every run directory under ``out``: the sweep's in spec order, then others.
+
+    Runs of earlier sweeps into the same directory stay in ``results.csv`` (the report reads
+    every run directory too), sorted by their path.
+    """
+    rows = []
+    seen = set()
+    for spec in specs:
+        directory = spec.directory(out)
+        seen.add(directory.resolve())
+        row = row_of(directory)
+        if row is not None:
+            rows.append(row)
+    for directory in run_directories(out):
+        if directory.resolve() not in seen:
+            row = row_of(directory)
+            if row is not None:
+                rows.append(row)
+    return rows
+
+
+def write_results(out: Path, rows: Iterable[dict[str, Any]]) -> None:
+    """Write ``out/results.csv`` atomically."""
+    write_atomic(
+        out / RESULTS, to_csv(RESULT_COLUMNS, ([row[c] for c in RESULT_COLUMNS] for row in rows))
+    )
+
+
+class SweepProgress:
+    """The progress bar over a sweep's runs (tqdm, on stderr), or one line per finished run.
+
+    The bar counts runs in fractions: a run in progress contributes the share of its horizon
+    simulated so far, so the estimate of the time left moves during long runs, and the bar's
+    postfix shows each run in flight with its own percentage.
+
+    Args:
+        specs: the sweep's specs, by index.
+        total: runs to do.
+        bar: draw a bar (when stderr is a terminal and not ``--quiet``).
+        quiet: print nothing per run.
+        stream: where to write (stderr).
+    """
+
+    def __init__(
+        self,
+        specs: Sequence[RunSpec],
+        total: int,
+        *,
+        bar: bool,
+        quiet: bool,
+        stream: TextIO | None = None,
+    ) -> None:
+        self._specs = specs
+        self._total = total
+        self._quiet = quiet
+        self._stream = stream if stream is not None else sys.stderr
+        self._lock = threading.Lock()
+        self._fraction: dict[int, float] = {}
+        self._finished = 0
+        self._bar: Any = None
+        if bar and not quiet and total > 0:
+            from tqdm import tqdm
+
+            # No monitor thread: pool workers are forked while the bar exists.
+            tqdm.monitor_interval = 0
+            self._bar = tqdm(
+                total=total,
+                unit="run",
+                file=self._stream,
+                dynamic_ncols=True,
+                bar_format="{l_bar}{bar}| {n:.1f}/{total_fmt} runs "
+                "[{elapsed}<{remaining}{postfix}]",
+            )
+
+    def advance(self, index: int, t_s: float) -> None:
+        """Run ``index`` has simulated ``t_s`` seconds."""
+        if self._bar is None:
+            return
+        with self._lock:
+            fraction = min(1.0, t_s / self._specs[index].horizon_s)
+            delta = fraction - self._fraction.get(index, 0.0)
+            self._fraction[index] = fraction
+            self._bar.update(delta)
+            self._show_in_flight()
+
+    def _show_in_flight(self) -> None:
+        flying = [
+            f"{self._specs[i].recipe.name}/s{self._specs[i].seed} {f:.0%}"
+            for i, f in sorted(self._fraction.items())
+            if f < 1.0
+        ]
+        self._bar.set_postfix_str(", ".join(flying[:4]), refresh=False)
+
+    def finished(self, index: int, row: dict[str, Any]) -> None:
+        """Run ``index`` has finished with ``row``."""
+        with self._lock:
+            self._finished += 1
+            spec = self._specs[index]
+            if row["status"] == "ok":
+                line = (
+                    f"[{self._finished}/{self._total}] {spec.scenario.name} {spec.recipe.id} "
+                    f"seed {spec.seed}: {row['throughput_per_min']:.3f}/min "
+                    f"in {row['wall_s']:.1f} s"
+                )
+            else:
+                line = (
+                    f"[{self._finished}/{self._total}] {spec.scenario.name} {spec.recipe.id} "
+                    f"seed {spec.seed}: FAILED: {row['error']}"
+                )
+            if self._bar is not None:
+                self._bar.update(1.0 - self._fraction.get(index, 0.0))
+                self._fraction[index] = 1.0
+                self._show_in_flight()
+                if row["status"] != "ok":
+                    self._bar.write(line, file=self._stream)
+            elif not self._quiet:
+                print(line, file=self._stream, flush=True)
+
+    def close(self) -> None:
+        """Close the bar."""
+        if self._bar is not None:
+            self._bar.close()
+
+
+@dataclass
+class SweepResult:
+    """What a sweep did.
+
+    Attributes:
+        rows: ``results.csv`` as rebuilt from the run directories.
+        ran: rows of the runs executed now, by spec index.
+        skipped: specs already complete (``--resume``).
+        failed: names and errors of the sweep's runs that failed.
+        interrupted: Ctrl-C stopped the sweep.
+    """
+
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    ran: dict[int, dict[str, Any]] = field(default_factory=dict)
+    skipped: list[RunSpec] = field(default_factory=list)
+    failed: list[tuple[str, str]] = field(default_factory=list)
+    interrupted: bool = False
+
+
+def run_sweep(
+    specs: Sequence[RunSpec],
+    out: Path,
+    executor: Executor,
+    *,
+    resume: bool,
+    bar: bool,
+    quiet: bool,
+) -> SweepResult:
+    """Run ``specs`` into ``out`` on ``executor``; rebuild ``results.csv`` whatever happens.
+
+    With ``resume``, runs already complete are skipped. Ctrl-C stops the executor, loses only
+    the runs in flight, and returns with ``interrupted`` set.
+    """
+    result = SweepResult()
+    todo = []
+    for index, spec in enumerate(specs):
+        if resume and is_complete(spec, out):
+            result.skipped.append(spec)
+        else:
+            todo.append((index, spec))
+    out.mkdir(parents=True, exist_ok=True)
+    progress = SweepProgress(specs, len(todo), bar=bar, quiet=quiet)
+    try:
+        with executor:
+            for index, row in executor.run(todo, out, progress.advance):
+                result.ran[index] = row
+                progress.finished(index, row)
+    except KeyboardInterrupt:
+        result.interrupted = True
+    finally:
+        progress.close()
+        result.rows = collect_rows(out, specs)
+        write_results(out, result.rows)
+    for index, row in sorted(result.ran.items()):
+        if row["status"] != "ok":
+            result.failed.append((specs[index].name, str(row["error"])))
+    return result
+
+
+def same_values(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Whether two rows agree on everything but wall time (for tests and checks)."""
+    return normalise_json({k: v for k, v in a.items() if not k.startswith("wall")}) == (
+        normalise_json({k: v for k, v in b.items() if not k.startswith("wall")})
+    )

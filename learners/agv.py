@@ -1,0 +1,297 @@
+"""The AGV domain on the MAXQ core: the paper's Figure 5 task graph and its state abstractions.
+
+Root -> DM1..DMn, DA1..DAn (and idle); DMi -> NavLoad, Load, NavPut_i, Put; DAi -> NavPick_i,
+Pick, NavUnload, Unload; every Nav -> left, forward, right. Load and Pick are the primitive
+load-i, Put and Unload the primitive unload (``fms.actions``).
+
+A state is a tuple read off the plant at an AGV's decision point::
+
+    (location, heading, load status, D1..Dn levels, P1..Pn levels, warehouse has 1..n, event)
+
+``event`` is what the AGV's last primitive achieved: the load status it unloaded (i for part
+i put into Di, n + i for assembly i delivered), else 0. It makes termination event-based, as
+agv-domain.md section 4 wants: DMi ends when part i is put into Di.
+
+Abstractions (agv-domain.md section 4): navigation keys on the location alone (100 values);
+DMi on location, load status, Di level and whether the warehouse holds part i
+(100 x 9 x 4 x 2 = 7,200); DAi on location, load status and Pi level (100 x 9 x 4 = 3,600).
+Root keys C(Root, s, DMi) and C(Root, s, DAi) on the same variables as the child.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from fms.actions import Primitive, load_action
+from fms.plant import Plant
+from learners.maxq import Subtask, TaskGraph
+
+AgvState = tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class AgvGraph:
+    """The AGV task graph for one plant, with the ids the dispatchers need.
+
+    Attributes:
+        graph: the task graph.
+        n_types: number of part types.
+        root, dm, da, nav: ids of Root, DMi, DAi (per type, 0-based) and the navigation
+            subtasks by name.
+    """
+
+    graph: TaskGraph
+    n_types: int
+    root: int
+    dm: tuple[int, ...]
+    da: tuple[int, ...]
+    nav: dict[str, int]
+
+
+def state_layout(n: int) -> dict[str, int]:
+    """Positions of the state tuple's fields for ``n`` part types."""
+    return {"loc": 0, "heading": 1, "status": 2, "d": 3, "p": 3 + n, "w": 3 + 2 * n, "event": 3 + 3 * n}
+
+
+def levels(plant: Plant) -> tuple[int, ...]:
+    """D1..Dn levels, P1..Pn levels and whether the warehouse holds each type."""
+    return (
+        *map(len, plant.input_buffer),
+        *map(len, plant.output_buffer),
+        *[1 if queue else 0 for queue in plant.warehouse],
+    )
+
+
+class Observer:
+    """Builds AGV states, re-reading the buffers only when the plant says they changed."""
+
+    def __init__(self, plant: Plant) -> None:
+        self.plant = plant
+        self._version = -1
+        self._levels: tuple[int, ...] = ()
+
+    def __call__(self, agv: int, event: int) -> AgvState:
+        """The AGV's state tuple now (see the module docstring)."""
+        plant = self.plant
+        if plant.levels_version != self._version:
+            self._version = plant.levels_version
+            self._levels = levels(plant)
+        return (
+            plant.agv_location[agv],
+            plant.agv_heading[agv],
+            plant.agv_load[agv],
+            *self._levels,
+            event,
+        )
+
+
+def observe(plant: Plant, agv: int, event: int) -> AgvState:
+    """The AGV's state tuple now (see the module docstring)."""
+    return (
+        plant.agv_location[agv],
+        plant.agv_heading[agv],
+        plant.agv_load[agv],
+        *levels(plant),
+        event,
+    )
+
+
+JOINT_CONTEXTS = ("same-task", "full")
+"""How cooperative subtasks key their joint values on what the other agents do."""
+
+
+def build_graph(
+    plant: Plant, *, cooperative_root: bool, cooperative_nav: bool, joint: str = "same-task"
+) -> AgvGraph:
+    """The Figure 5 graph for ``plant``'s layout and capacities.
+
+    Args:
+        plant: the plant the graph will drive (stations, capacities, branches).
+        cooperative_root: Root is a cooperative subtask (Cooperative HRL).
+        cooperative_nav: the navigation subtasks are cooperative too, their joint context
+            being the other agents' navigation subtasks (the paper's Figure 10).
+        joint: ``"full"`` keys joint values on the ordered tuple of the other agents'
+            subtasks (the paper's C(i, s, a^1..a^n)); ``"same-task"`` on how many other
+            agents are running the very subtask being valued (the child at Root, the
+            navigation subtask itself at a navigation node): the agents are homogeneous,
+            so who does what matters less than whether someone already serves this request.
+    """
+    if joint not in JOINT_CONTEXTS:
+        raise ValueError(f"joint must be one of {', '.join(JOINT_CONTEXTS)} (got {joint!r})")
+    same_task = joint == "same-task"
+    n_agents = plant.n_agvs
+    # Filled once the graph exists: subtask id -> index in its level's U set.
+    members: dict[int, int] = {}
+    n = plant.n_types
+    n_nodes = len(plant.layout.node_ids)
+    statuses = 2 * n + 1
+    cap_in = plant.input_capacity
+    cap_out = plant.output_capacity
+    branch = plant.layout.branch
+    load_node, unload_node = plant.load_node, plant.unload_node
+    drop, pick = plant.drop_nodes, plant.pick_nodes
+    fields = state_layout(n)
+    D, P, W, EV = fields["d"], fields["p"], fields["w"], fields["event"]
+
+    tasks: list[Subtask] = []
+
+    def add(task: Subtask) -> int:
+        tasks.append(task)
+        return len(tasks) - 1
+
+    # Ids are assigned in this order: Root first (it must be id 0), then the rest.
+    tasks.append(Subtask(name="Root", children=()))  # children filled in below
+
+    # --- primitives
+    def move_key(s: AgvState, pos: int) -> int:
+        return 0  # every move earns the step reward; nothing in s changes that
+
+    moves = tuple(
+        add(Subtask(name=name, action=int(code), key=move_key))
+        for name, code in (
+            ("left", Primitive.LEFT),
+            ("forward", Primitive.FORWARD),
+            ("right", Primitive.RIGHT),
+        )
+    )
+
+    def unload_key(s: AgvState, pos: int) -> int:
+        status = s[2]
+        room = 0
+        if 1 <= status <= n:
+            room = 1 if s[D + status - 1] < cap_in else 0
+        return (s[0] * statuses + status) * 2 + room
+
+    unload = add(Subtask(name="unload", action=int(Primitive.UNLOAD), key=unload_key,
+                         key_size=n_nodes * statuses * 2))
+    idle = add(Subtask(name="idle", action=int(Primitive.IDLE)))
+
+    def make_load_key(i: int):  # noqa: ANN202 - a closure per part type
+        def key(s: AgvState, pos: int) -> int:
+            return ((s[0] * statuses + s[2]) * 2 + s[W + i]) * 2 + (1 if s[P + i] else 0)
+
+        return key
+
+    loads = tuple(
+        add(Subtask(name=f"load-{i + 1}", action=load_action(i + 1), key=make_load_key(i),
+                    key_size=n_nodes * statuses * 4))
+        for i in range(n)
+    )
+
+    # --- navigation
+    def nav_key(s: AgvState, pos: int) -> int:
+        return s[0]
+
+    def move_available(s: AgvState, pos: int) -> bool:
+        return branch[s[0]][s[1]][pos] >= 0
+
+    def make_nav(name: str, target: int) -> int:
+        def terminated(s: AgvState) -> bool:
+            return s[0] == target
+
+        own_id = len(tasks)
+
+        def same_nav(pos: int, others: tuple[int, ...]) -> int:
+            return others.count(members[own_id])
+
+        return add(
+            Subtask(
+                name=name,
+                children=moves,
+                key=nav_key,
+                key_size=n_nodes,
+                terminated=terminated,
+                available=move_available,
+                cooperative=cooperative_nav,
+                joint_depth=2 if cooperative_nav else None,
+                joint_key=same_nav if cooperative_nav and same_task else None,
+                joint_size=n_agents if same_task else 0,
+            )
+        )
+
+    nav = {"NavLoad": make_nav("NavLoad", load_node), "NavUnload": make_nav("NavUnload", unload_node)}
+    for i in range(n):
+        nav[f"NavPut{i + 1}"] = make_nav(f"NavPut{i + 1}", drop[i])
+        nav[f"NavPick{i + 1}"] = make_nav(f"NavPick{i + 1}", pick[i])
+
+    # --- DMi and DAi
+    def make_dm(i: int) -> int:
+        part = i + 1
+
+        def can_go_on(s: AgvState) -> bool:
+            status = s[2]
+            if status == part:
+                return not (s[0] == drop[i] and s[D + i] >= cap_in)
+            return status == 0 and s[W + i] == 1 and s[D + i] < cap_in
+
+        def terminated(s: AgvState) -> bool:
+            return s[EV] == part or not can_go_on(s)
+
+        def key(s: AgvState, pos: int) -> int:
+            return ((s[0] * statuses + s[2]) * (cap_in + 1) + s[D + i]) * 2 + s[W + i]
+
+        return add(
+            Subtask(
+                name=f"DM{part}",
+                children=(nav["NavLoad"], loads[i], nav[f"NavPut{part}"], unload),
+                key=key,
+                key_size=n_nodes * statuses * (cap_in + 1) * 2,
+                terminated=terminated,
+                initiable=can_go_on,
+            )
+        )
+
+    def make_da(i: int) -> int:
+        carried = n + i + 1
+
+        def can_go_on(s: AgvState) -> bool:
+            status = s[2]
+            return status == carried or (status == 0 and s[P + i] > 0)
+
+        def terminated(s: AgvState) -> bool:
+            return s[EV] == carried or not can_go_on(s)
+
+        def key(s: AgvState, pos: int) -> int:
+            return (s[0] * statuses + s[2]) * (cap_out + 1) + s[P + i]
+
+        return add(
+            Subtask(
+                name=f"DA{i + 1}",
+                children=(nav[f"NavPick{i + 1}"], loads[i], nav["NavUnload"], unload),
+                key=key,
+                key_size=n_nodes * statuses * (cap_out + 1),
+                terminated=terminated,
+                initiable=can_go_on,
+            )
+        )
+
+    dm = tuple(make_dm(i) for i in range(n))
+    da = tuple(make_da(i) for i in range(n))
+    root_children = (*dm, *da, idle)
+    dm_keys = [tasks[t].key for t in dm]
+    da_keys = [tasks[t].key for t in da]
+
+    def same_child(pos: int, others: tuple[int, ...]) -> int:
+        return others.count(members[root_children[pos]])
+
+    def root_key(s: AgvState, pos: int) -> int:
+        if pos < n:
+            return dm_keys[pos](s, 0)
+        if pos < 2 * n:
+            return da_keys[pos - n](s, 0)
+        return s[0] * statuses + s[2]
+
+    tasks[0] = Subtask(
+        name="Root",
+        children=root_children,
+        key=root_key,
+        key_size=n_nodes * statuses * max(cap_in + 1, 2) * max(cap_out + 1, 2),
+        cooperative=cooperative_root,
+        joint_key=same_child if cooperative_root and same_task else None,
+        joint_size=n_agents if same_task else 0,
+        key_per_child=True,
+    )
+    graph = TaskGraph(tasks, root=0)
+    for level_members in graph.joint_values.values():
+        members.update(level_members)
+    return AgvGraph(graph=graph, n_types=n, root=0, dm=dm, da=da, nav=nav)

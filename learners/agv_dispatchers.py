@@ -1,0 +1,274 @@
+"""The paper's learners as dispatchers: single-agent, selfish and Cooperative HRL, flat Q.
+
+Each is a primitive-level ``fms.control.Controller``: at every decision point of an AGV it
+observes the AGV's state, learns from the reward of its last primitive (the plant's
+``last_reward``), and answers with the next primitive. Learning is online during the run.
+Single-agent learners drive AGV 0 and keep the others parked (idle at their start), so the
+plant's fleet stays that of the scenario.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fms.actions import Primitive, n_primitive_actions
+from fms.control import Level
+from fms.plant import Plant
+from learners.agv import AgvState, Observer, build_graph
+from learners.flatq import FlatQ
+from learners.maxq import HierarchicalAgent, Settings, Tables, Team
+from learners.policy import PolicyError, read_policy, write_policy
+from learners.schedules import Schedule, make_schedule
+
+PAPER_EPSILON: dict[str, Any] = {
+    "kind": "paper",
+    "start": 0.3,
+    "hold": 2000.0,
+    "every": 60.0,
+    "divisor": 1.01,
+}
+"""The paper's exploration: 0.3, held (here for 2,000 s), then divided by 1.01 every 60 s."""
+
+MODES = ("single", "selfish", "coop", "coop-nav")
+"""The hierarchical learners' modes."""
+
+_IDLE = int(Primitive.IDLE)
+
+
+def _epsilon_setting(spec: Any) -> Schedule | dict[str, Schedule]:
+    if isinstance(spec, Mapping) and "kind" not in spec:
+        return {name: make_schedule(value) for name, value in spec.items()}
+    return make_schedule(spec)
+
+
+class HierarchicalLearner:
+    """MAXQ-style hierarchical learning agents on the AGV task graph.
+
+    Args:
+        mode: ``"single"`` (one AGV learns alone), ``"selfish"`` (every AGV learns its own
+            hierarchy, ignoring the others), ``"coop"`` (Cooperative HRL: Root cooperative),
+            ``"coop-nav"`` (Root and the navigation subtasks cooperative).
+        alpha: learning rate, a number or a schedule table.
+        epsilon: exploration, a number, a schedule table (``{"kind": "paper", ...}``), or a
+            table of those per subtask name (``"*"`` for the others).
+        gamma: discount factor.
+        discount: ``"step"`` (per primitive step, the paper) or ``"time"`` (per second).
+        exploration: ``"epsilon-greedy"`` or ``"softmax"``.
+        joint: how cooperative subtasks key joint values: ``"same-task"`` (how many other
+            AGVs run the subtask being valued) or ``"full"`` (the ordered tuple of what
+            every other AGV runs); see ``learners.agv.build_graph``.
+    """
+
+    level = Level.PRIMITIVE
+
+    def __init__(
+        self,
+        *,
+        mode: str = "coop",
+        alpha: Any = 0.2,
+        epsilon: Any = None,
+        gamma: float = 0.99,
+        discount: str = "step",
+        exploration: str = "epsilon-greedy",
+        joint: str = "same-task",
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(MODES)} (got {mode!r})")
+        self.mode = mode
+        self.settings = Settings(
+            alpha=make_schedule(alpha),
+            epsilon=_epsilon_setting(PAPER_EPSILON if epsilon is None else epsilon),
+            gamma=gamma,
+            discount=discount,
+            exploration=exploration,
+        )
+        self.config = {
+            "mode": mode,
+            "alpha": alpha,
+            "epsilon": PAPER_EPSILON if epsilon is None else epsilon,
+            "gamma": gamma,
+            "discount": discount,
+            "exploration": exploration,
+            "joint": joint,
+        }
+        self.joint = joint
+        self.plant: Plant | None = None
+        self.agents: list[HierarchicalAgent] = []
+        self._loaded: dict[str, np.ndarray] | None = None
+
+    def bind(self, plant: Plant, rng: np.random.Generator) -> None:
+        """Build the graph for ``plant`` and one learning agent per AGV it drives."""
+        self.plant = plant
+        agv_graph = build_graph(
+            plant,
+            cooperative_root=self.mode in ("coop", "coop-nav"),
+            cooperative_nav=self.mode == "coop-nav",
+            joint=self.joint,
+        )
+        self.graph = agv_graph.graph
+        learners = 1 if self.mode == "single" else plant.n_agvs
+        team = Team(self.graph, learners) if self.graph.joint_values else None
+        streams = rng.spawn(learners)
+        self.agents = [
+            HierarchicalAgent(
+                self.graph, Tables(self.graph), self.settings, streams[k], team=team, index=k
+            )
+            for k in range(learners)
+        ]
+        self._previous_status = [0] * plant.n_agvs
+        self._observe = Observer(plant)
+        if self._loaded is not None:
+            self._apply_policy(self._loaded)
+
+    def decide(self, agv: int) -> int:
+        """The next primitive of ``agv``, after learning from its last one."""
+        plant = self.plant
+        assert plant is not None, "bind() first"
+        if agv >= len(self.agents):
+            return _IDLE  # a parked AGV
+        status = plant.agv_load[agv]
+        previous = self._previous_status[agv]
+        event = previous if previous and not status else 0
+        self._previous_status[agv] = status
+        state: AgvState = self._observe(agv, event)
+        return self.agents[agv].step(state, plant.last_reward[agv], plant.env.now)
+
+    # --------------------------------------------------------------- runner hooks
+
+    def set_evaluation(self, on: bool) -> None:
+        """Evaluation: act greedily, learn nothing."""
+        self.settings.learning = not on
+        self.settings.exploring = not on
+
+    def stats(self) -> dict[str, Any]:
+        """Table sizes, for ``summary.json``."""
+        entries = [agent.tables.entries() for agent in self.agents]
+        return {
+            "learner": f"hrl-{self.mode}",
+            "learning_agents": len(self.agents),
+            "table_entries": sum(entries),
+            "table_entries_per_agent": entries,
+            "table_bytes": sum(agent.tables.nbytes() for agent in self.agents),
+            "primitive_steps": sum(agent.primitive_steps for agent in self.agents),
+        }
+
+    def _signature(self) -> dict[str, Any]:
+        return {
+            "learner": f"hrl-{self.mode}",
+            "tasks": [task.name for task in self.graph.subtasks],
+            "agents": len(self.agents),
+        }
+
+    def save_policy(self, path: Path) -> None:
+        """Write every agent's tables to ``path`` (numpy ``.npz``, no pickle)."""
+        arrays: dict[str, np.ndarray] = {}
+        for k, agent in enumerate(self.agents):
+            arrays.update(agent.tables.to_arrays(f"agent{k}/"))
+        write_policy(path, arrays, {**self._signature(), "config": self.config})
+
+    def load_policy(self, path: Path) -> None:
+        """Continue from the tables in ``path`` (applied when the run binds the plant)."""
+        self._loaded = read_policy(path)
+        self._policy_path = path
+        if self.plant is not None:
+            self._apply_policy(self._loaded)
+
+    def _apply_policy(self, arrays: dict[str, np.ndarray]) -> None:
+        meta = json.loads(str(arrays["__meta__"]))
+        expected = self._signature()
+        for field_name in ("learner", "tasks", "agents"):
+            if meta.get(field_name) != expected[field_name]:
+                raise PolicyError(
+                    f"{self._policy_path}: policy is for {field_name} {meta.get(field_name)!r}, "
+                    f"this run has {expected[field_name]!r}"
+                )
+        for k, agent in enumerate(self.agents):
+            try:
+                agent.tables.load_arrays(arrays, f"agent{k}/")
+            except (ValueError, KeyError) as error:
+                raise PolicyError(f"{self._policy_path}: {error}") from None
+
+
+class FlatQLearner:
+    """Single-agent flat Q-learning over the full AGV state and the primitive actions.
+
+    The state is the whole tuple of ``learners.agv.observe`` (location, heading, load status,
+    every buffer, the warehouse); AGV 0 learns, the others are parked.
+    """
+
+    level = Level.PRIMITIVE
+
+    def __init__(
+        self, *, alpha: Any = 0.2, epsilon: Any = None, gamma: float = 0.99
+    ) -> None:
+        self.alpha = make_schedule(alpha)
+        self.epsilon = make_schedule(PAPER_EPSILON if epsilon is None else epsilon)
+        self.gamma = gamma
+        self.config = {"alpha": alpha, "epsilon": PAPER_EPSILON if epsilon is None else epsilon,
+                       "gamma": gamma}
+        self.plant: Plant | None = None
+        self.learning = True
+        self.exploring = True
+        self._loaded: dict[str, np.ndarray] | None = None
+
+    def bind(self, plant: Plant, rng: np.random.Generator) -> None:
+        """One flat learner for AGV 0."""
+        self.plant = plant
+        branch = plant.layout.branch
+        n_moves = 3
+
+        def mask(state: AgvState, action: int) -> bool:
+            return action >= n_moves or branch[state[0]][state[1]][action] >= 0
+
+        self.q = FlatQ(
+            n_actions=n_primitive_actions(plant.n_types),
+            alpha=self.alpha,
+            epsilon=self.epsilon,
+            gamma=self.gamma,
+            rng=rng.spawn(1)[0],
+            available=mask,
+        )
+        self._observe = Observer(plant)
+        self.q.learning = self.learning
+        self.q.exploring = self.exploring
+        if self._loaded is not None:
+            self.q.load_arrays(self._loaded)
+
+    def decide(self, agv: int) -> int:
+        """AGV 0 learns and acts; the others idle."""
+        plant = self.plant
+        assert plant is not None, "bind() first"
+        if agv:
+            return _IDLE
+        state = self._observe(0, 0)
+        return self.q.step(state, plant.last_reward[0], plant.env.now)
+
+    def set_evaluation(self, on: bool) -> None:
+        """Evaluation: act greedily, learn nothing."""
+        self.learning = self.exploring = not on
+
+    def stats(self) -> dict[str, Any]:
+        """Table size, for ``summary.json``."""
+        return {
+            "learner": "flat-q",
+            "learning_agents": 1,
+            "table_entries": self.q.entries(),
+            "table_bytes": self.q.nbytes(),
+        }
+
+    def save_policy(self, path: Path) -> None:
+        """Write the Q table to ``path`` (numpy ``.npz``, no pickle)."""
+        write_policy(path, self.q.to_arrays(), {"learner": "flat-q", "config": self.config})
+
+    def load_policy(self, path: Path) -> None:
+        """Continue from the Q table in ``path``."""
+        arrays = read_policy(path)
+        meta = json.loads(str(arrays["__meta__"]))
+        if meta.get("learner") != "flat-q":
+            raise PolicyError(f"{path}: policy is for {meta.get('learner')!r}, not flat-q")
+        self._loaded = arrays

@@ -1,0 +1,725 @@
+"""A domain-agnostic MAXQ core: task graphs, hierarchical execution, Cooperative HRL updates.
+
+The paper's framework (Ghavamzadeh, Mahadevan & Makar, sections 2-3), on Dietterich's MAXQ:
+
+* A ``TaskGraph`` of ``Subtask``s: composite subtasks with children, termination predicates,
+  initiation predicates, pseudo-rewards and a state abstraction (a projection of the domain
+  state to an ``int`` key); primitive subtasks carry the domain's action code.
+* ``HierarchicalAgent`` executes the graph with a stack (section 2.4): after every primitive,
+  if any subtask on the stack has terminated, everything above it is aborted and control
+  returns to the subtask that invoked it.
+* Values: ``V`` for primitives, ``C`` for composite subtasks, updated by Algorithm 1: when a
+  child ends after N steps in state s', the completion value of every state visited during
+  the child is updated, the k-th most recent discounted by gamma^k (equation 9).
+* Cooperative subtasks store joint completion values C(i, s, a_others, a) over what the other
+  agents are doing now (their subtasks at the subtask's ``joint_depth``), updated with the
+  others' actions at s and at s' (equation 11). Under tau_continue each agent decides at its
+  own epochs; a ``Team`` lets agents see each other's current subtasks (the Cooperative HRL
+  broadcast). A communication level can be added by giving a cooperative subtask a context
+  that is known only after a Communicate choice (``Team.context`` is the one place to hook it).
+
+The core knows nothing about any domain: states are opaque to it, every predicate and
+projection comes from the domain's graph.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from learners.schedules import Constant, Schedule
+
+State = Any
+"""A domain state, opaque to the core; the graph's functions read it."""
+
+
+@dataclass(frozen=True)
+class Subtask:
+    """One node of a task graph.
+
+    Attributes:
+        name: unique name, e.g. ``"DM1"`` or ``"left"``.
+        children: ids of the child subtasks; empty for a primitive.
+        action: a primitive's action code in the domain.
+        key: the state abstraction. For a composite subtask ``key(s, child_position)`` is the
+            int key of C(i, s, child); for a primitive ``key(s, 0)`` is the key of V(a, s).
+        key_size: the number of distinct keys ``key`` can return (for counts and checks).
+        terminated: a composite subtask's termination predicate (goal or abort).
+        initiable: whether a parent may start it in s (default: not terminated).
+        available: for a composite subtask, ``available(s, child_position)`` masks children
+            that cannot act at all in s (e.g. a move with no branch); default: all available.
+        pseudo_reward: reward given to the subtask's own completion values when it ends in s
+            (default 0).
+        cooperative: store joint completion values over the other agents' current subtasks.
+        joint_depth: the stack depth whose subtasks of the other agents form the joint
+            context of a cooperative subtask (the depth of its children by default).
+        joint_key: an abstraction of the joint context: ``joint_key(child_position,
+            others)`` maps the other agents' current subtasks (indices in U_l, -1 for none)
+            to an int below ``joint_size``. Default: the full ordered tuple of the others'
+            subtasks, the paper's C(i, s, a^1..a^n).
+        joint_size: the number of values ``joint_key`` returns.
+        key_per_child: ``key`` depends on the child position (otherwise it is computed once
+            per state, with position 0).
+    """
+
+    name: str
+    children: tuple[int, ...] = ()
+    action: int = -1
+    key: Callable[[State, int], int] = lambda s, pos: 0
+    key_size: int = 1
+    terminated: Callable[[State], bool] | None = None
+    initiable: Callable[[State], bool] | None = None
+    available: Callable[[State, int], bool] | None = None
+    pseudo_reward: Callable[[State], float] | None = None
+    cooperative: bool = False
+    joint_depth: int | None = None
+    joint_key: Callable[[int, tuple[int, ...]], int] | None = None
+    joint_size: int = 0
+    key_per_child: bool = False
+
+    @property
+    def primitive(self) -> bool:
+        """A primitive subtask has no children."""
+        return not self.children
+
+
+class TaskGraph:
+    """A directed acyclic graph of subtasks, rooted at ``subtasks[root]``.
+
+    Args:
+        subtasks: every subtask; children refer to positions in this list.
+        root: the id of the root subtask.
+
+    Attributes:
+        depth: per subtask, its depth below the root (root 0); a subtask reachable at several
+            depths is rejected, so every level is well defined.
+        joint_values: per cooperative subtask id, the ids of the subtasks that form its joint
+            context (U_l) and their index in it.
+    """
+
+    def __init__(self, subtasks: Sequence[Subtask], *, root: int = 0) -> None:
+        self.subtasks = tuple(subtasks)
+        self.root = root
+        names = [task.name for task in self.subtasks]
+        if len(set(names)) != len(names):
+            raise ValueError(f"subtask names repeat: {names}")
+        depth: dict[int, int] = {root: 0}
+        frontier = [root]
+        while frontier:
+            task_id = frontier.pop()
+            for child in self.subtasks[task_id].children:
+                if not 0 <= child < len(self.subtasks):
+                    raise ValueError(f"{names[task_id]} has an unknown child id {child}")
+                if child in depth and depth[child] != depth[task_id] + 1:
+                    raise ValueError(f"{names[child]} sits at two depths of the graph")
+                if child not in depth:
+                    depth[child] = depth[task_id] + 1
+                    frontier.append(child)
+        if self.subtasks[root].primitive:
+            raise ValueError("the root must be a composite subtask")
+        self.depth = [depth.get(i, -1) for i in range(len(self.subtasks))]
+        self.joint_values: dict[int, dict[int, int]] = {}
+        for task_id, task in enumerate(self.subtasks):
+            if task.cooperative:
+                level = task.joint_depth if task.joint_depth is not None else depth[task_id] + 1
+                members = sorted(i for i, d in enumerate(self.depth) if d == level)
+                self.joint_values[task_id] = {member: n for n, member in enumerate(members)}
+
+    def __len__(self) -> int:
+        return len(self.subtasks)
+
+    def index(self, name: str) -> int:
+        """The id of the subtask called ``name``."""
+        for task_id, task in enumerate(self.subtasks):
+            if task.name == name:
+                return task_id
+        raise KeyError(name)
+
+    def joint_depth(self, task_id: int) -> int:
+        """The depth whose subtasks form the joint context of cooperative ``task_id``."""
+        task = self.subtasks[task_id]
+        return task.joint_depth if task.joint_depth is not None else self.depth[task_id] + 1
+
+
+@dataclass
+class Settings:
+    """Learning settings of a hierarchical agent.
+
+    Attributes:
+        alpha: learning-rate schedule.
+        epsilon: exploration schedule, or per subtask name (key ``"*"`` for the rest).
+        gamma: discount factor.
+        discount: ``"step"`` (gamma per primitive step, the paper) or ``"time"`` (gamma per
+            unit of the domain's clock: continuous-time discounting).
+        exploration: ``"epsilon-greedy"`` or ``"softmax"`` (then epsilon is the temperature).
+        learning: update the tables (off in evaluation).
+        exploring: explore (off in evaluation: greedy).
+    """
+
+    alpha: Schedule = field(default_factory=lambda: Constant(0.2))
+    epsilon: Schedule | dict[str, Schedule] = field(default_factory=lambda: Constant(0.1))
+    gamma: float = 0.99
+    discount: str = "step"
+    exploration: str = "epsilon-greedy"
+    learning: bool = True
+    exploring: bool = True
+
+    def __post_init__(self) -> None:
+        if self.discount not in ("step", "time"):
+            raise ValueError(f"discount must be 'step' or 'time' (got {self.discount!r})")
+        if self.exploration not in ("epsilon-greedy", "softmax"):
+            raise ValueError(
+                f"exploration must be 'epsilon-greedy' or 'softmax' (got {self.exploration!r})"
+            )
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"gamma must be in [0, 1] (got {self.gamma})")
+
+
+class Tables:
+    """The learned values: sparse dicts from int keys to floats, only visited entries stored.
+
+    ``v[a]`` holds V(a, s) of primitive ``a``; ``c[i]`` holds C(i, s, child) of composite
+    ``i``, keyed ``key * len(children) + child_position``, and for a cooperative subtask
+    ``(key * context_size + context) * len(children) + child_position``.
+    """
+
+    def __init__(self, graph: TaskGraph) -> None:
+        self.graph = graph
+        self.v: list[dict[int, float]] = [{} for _ in graph.subtasks]
+        self.c: list[dict[int, float]] = [{} for _ in graph.subtasks]
+
+    def entries(self) -> int:
+        """Stored values in all tables."""
+        return sum(len(t) for t in self.v) + sum(len(t) for t in self.c)
+
+    def nbytes(self) -> int:
+        """Memory held by the tables: dicts, int keys and float values."""
+        import sys
+
+        total = 0
+        for table in (*self.v, *self.c):
+            total += sys.getsizeof(table)
+            for key, value in table.items():
+                total += sys.getsizeof(key) + sys.getsizeof(value)
+        return total
+
+    def to_arrays(self, prefix: str) -> dict[str, np.ndarray]:
+        """Arrays for ``numpy.savez``: keys and values of every non-empty table."""
+        arrays: dict[str, np.ndarray] = {}
+        for kind, tables in (("v", self.v), ("c", self.c)):
+            for task_id, table in enumerate(tables):
+                if table:
+                    name = f"{prefix}{kind}:{self.graph.subtasks[task_id].name}"
+                    arrays[name + ":keys"] = np.fromiter(table.keys(), np.int64, len(table))
+                    arrays[name + ":values"] = np.fromiter(table.values(), np.float64, len(table))
+        return arrays
+
+    def load_arrays(self, arrays: dict[str, np.ndarray], prefix: str) -> None:
+        """Replace the tables with those of ``to_arrays`` (names must match this graph)."""
+        names = {task.name: i for i, task in enumerate(self.graph.subtasks)}
+        self.v = [{} for _ in self.graph.subtasks]
+        self.c = [{} for _ in self.graph.subtasks]
+        for name, keys in arrays.items():
+            if not name.startswith(prefix) or not name.endswith(":keys"):
+                continue
+            kind, task_name = name[len(prefix) :].split(":")[:2]
+            if task_name not in names or kind not in ("v", "c"):
+                raise ValueError(f"table {name!r} does not belong to this task graph")
+            values = arrays[name[: -len(":keys")] + ":values"]
+            target = self.v if kind == "v" else self.c
+            target[names[task_name]] = dict(zip(keys.tolist(), values.tolist(), strict=True))
+
+
+class Team:
+    """What the agents of a team know of each other: the subtasks on their stacks.
+
+    Cooperative HRL's communication is free: an agent that chooses at a cooperative subtask
+    broadcasts it, so every teammate sees it. ``context`` is the joint context an agent's
+    cooperative subtask keys its values by.
+    """
+
+    def __init__(self, graph: TaskGraph, n_agents: int) -> None:
+        self.graph = graph
+        self.agents: list[HierarchicalAgent] = []
+        self.n_agents = n_agents
+        # Per stack depth, a counter bumped whenever some agent's stack changes there, so
+        # agents can cache contexts until it moves.
+        self.epoch = [0] * (max(d for d in graph.depth) + 2)
+
+    def others(self, agent: int, task_id: int) -> tuple[int, ...]:
+        """The other agents' current subtasks at ``task_id``'s joint depth, as indices in its
+        U_l (-1 where an agent runs none of them), in agent order."""
+        members = self.graph.joint_values[task_id]
+        depth = self.graph.joint_depth(task_id)
+        return tuple(
+            members.get(other.stack[depth][0], -1) if depth < len(other.stack) else -1
+            for other in self.agents
+            if other.index != agent
+        )
+
+    def code(self, task_id: int, pos: int, others: tuple[int, ...]) -> int:
+        """The joint-context key of child ``pos`` of cooperative ``task_id``, given ``others``."""
+        joint_key = self.graph.subtasks[task_id].joint_key
+        if joint_key is not None:
+            return joint_key(pos, others)
+        base = len(self.graph.joint_values[task_id]) + 1
+        code = 0
+        for member in others:
+            code = code * base + member + 1
+        return code
+
+    def context_size(self, task_id: int) -> int:
+        """How many joint contexts a cooperative subtask distinguishes."""
+        task = self.graph.subtasks[task_id]
+        if task.joint_key is not None:
+            return task.joint_size
+        return (len(self.graph.joint_values[task_id]) + 1) ** (self.n_agents - 1)
+
+
+class HierarchicalAgent:
+    """One agent executing a task graph with MAXQ-Q / Cooperative HRL updates.
+
+    Call ``step(state, reward, now)`` at each of the agent's decision epochs: ``reward`` is
+    what the agent's last primitive earned (ignored at the first call), ``now`` the domain's
+    clock. It returns the next primitive's action code.
+
+    Args:
+        graph: the task graph.
+        tables: the agent's value tables (agents may share one object).
+        settings: learning settings.
+        rng: the agent's own random stream (exploration, ties).
+        team: the team, for cooperative subtasks; None for a lone or selfish agent.
+        index: the agent's index in its team.
+    """
+
+    def __init__(
+        self,
+        graph: TaskGraph,
+        tables: Tables,
+        settings: Settings,
+        rng: np.random.Generator,
+        *,
+        team: Team | None = None,
+        index: int = 0,
+    ) -> None:
+        self.graph = graph
+        self.tasks = graph.subtasks
+        self.tables = tables
+        self.settings = settings
+        self.rng = rng
+        self.team = team
+        self.index = index
+        if team is not None:
+            team.agents.append(self)
+        elif graph.joint_values:
+            raise ValueError("a graph with cooperative subtasks needs a Team")
+        # The stack: [task id, child position, trajectory index where the frame started].
+        self.stack: list[list[int]] = [[graph.root, -1, 0]]
+        # States at which each primitive started, their times and joint contexts; one list
+        # for all frames, each frame remembering where it began (Algorithm 1's Seq).
+        self.states: list[State] = []
+        self.times: list[float] = []
+        self.contexts: dict[int, list[tuple[int, ...]]] = {d: [] for d in self._coop_depths()}
+        self.pending = -1  # the primitive now executing, or -1
+        self.primitive_steps = 0
+        self._uniforms: list[float] = []
+        self._epsilon_cache: dict[int, tuple[float, float, float]] = {}
+        self._alpha = 0.0
+        self._alpha_from = self._alpha_until = -math.inf
+        self._context_cache: dict[int, tuple[int, tuple[int, ...]]] = {}
+        self._fresh_qs: tuple[int, State, dict[int, float]] | None = None
+        # Per subtask, what the hot loops read: children, which are primitive, their V keys.
+        self._child_primitive = [
+            tuple(self.tasks[c].primitive for c in task.children) for task in self.tasks
+        ]
+        self._child_key = [tuple(self.tasks[c].key for c in task.children) for task in self.tasks]
+        self._leafy = [bool(task.children) and all(flags) for task, flags in
+                       zip(self.tasks, self._child_primitive, strict=True)]
+
+    # --------------------------------------------------------------- helpers
+
+    def _coop_depths(self) -> list[int]:
+        return sorted({self.graph.depth[i] for i in self.graph.joint_values})
+
+    def _uniform(self) -> float:
+        if not self._uniforms:
+            self._uniforms = self.rng.random(1024).tolist()
+        return self._uniforms.pop()
+
+    def _epsilon(self, task_id: int, now: float) -> float:
+        cached = self._epsilon_cache.get(task_id)
+        if cached is not None and cached[1] <= now < cached[2]:
+            return cached[0]
+        spec = self.settings.epsilon
+        if isinstance(spec, dict):
+            schedule = spec.get(self.tasks[task_id].name) or spec["*"]
+        else:
+            schedule = spec
+        value = schedule.value(now)
+        self._epsilon_cache[task_id] = (value, now, schedule.next_change(now))
+        return value
+
+    def _alpha_now(self, now: float) -> float:
+        if not self._alpha_from <= now < self._alpha_until:
+            schedule = self.settings.alpha
+            self._alpha = schedule.value(now)
+            self._alpha_from, self._alpha_until = now, schedule.next_change(now)
+        return self._alpha
+
+    def _context(self, task_id: int) -> tuple[int, ...]:
+        """What the others are doing at cooperative ``task_id``'s joint depth, cached until
+        a teammate's stack changes at that depth."""
+        team = self.team
+        assert team is not None
+        depth = self.graph.joint_depth(task_id)
+        epoch = team.epoch[depth]
+        cached = self._context_cache.get(task_id)
+        if cached is not None and cached[0] == epoch:
+            return cached[1]
+        others = team.others(self.index, task_id)
+        self._context_cache[task_id] = (epoch, others)
+        return others
+
+    def _startable(self, task_id: int, state: State) -> bool:
+        task = self.tasks[task_id]
+        if task.primitive:
+            return True
+        if task.initiable is not None:
+            return task.initiable(state)
+        return task.terminated is None or not task.terminated(state)
+
+    def _options(self, task_id: int, state: State) -> list[int]:
+        """Positions of the children that may be chosen in ``state``."""
+        task = self.tasks[task_id]
+        available = task.available
+        return [
+            pos
+            for pos, child in enumerate(task.children)
+            if (available is None or available(state, pos)) and self._startable(child, state)
+        ]
+
+    # --------------------------------------------------------------- values
+
+    def value(self, task_id: int, state: State) -> float:
+        """V(i, s): a primitive's stored value, or the best Q of a composite subtask."""
+        task = self.tasks[task_id]
+        if task.primitive:
+            return self.tables.v[task_id].get(task.key(state, 0), 0.0)
+        if task.terminated is not None and task.terminated(state):
+            return 0.0
+        best = -math.inf
+        for q in self._qs(task_id, state).values():
+            if q > best:
+                best = q
+        return 0.0 if best == -math.inf else best
+
+    def _qs(self, task_id: int, state: State) -> dict[int, float]:
+        """Q(i, s, a) = V(a, s) + C(i, s, a) of every child that may be chosen, by position."""
+        task = self.tasks[task_id]
+        children = task.children
+        n_children = len(children)
+        table = self.tables.c[task_id]
+        v_tables = self.tables.v
+        available = task.available
+        key = task.key
+        per_child = task.key_per_child
+        team = self.team
+        cooperative = task.cooperative
+        if cooperative:
+            assert team is not None
+            size = team.context_size(task_id)
+            others = self._context(task_id)
+        own = 0 if per_child else key(state, 0)
+        qs: dict[int, float] = {}
+        primitive = self._child_primitive[task_id]
+        child_key = self._child_key[task_id]
+        for pos in range(n_children):
+            if available is not None and not available(state, pos):
+                continue
+            child = children[pos]
+            if primitive[pos]:
+                v = v_tables[child].get(child_key[pos](state, 0), 0.0)
+            else:
+                if not self._startable(child, state):
+                    continue
+                v = self.value(child, state)
+            k = key(state, pos) if per_child else own
+            if cooperative:
+                assert team is not None
+                k = k * size + team.code(task_id, pos, others)
+            qs[pos] = v + table.get(k * n_children + pos, 0.0)
+        return qs
+
+    def q(self, task_id: int, state: State, pos: int) -> float:
+        """Q(i, s, a) for the child at ``pos`` (it must be choosable in ``state``)."""
+        return self._qs(task_id, state)[pos]
+
+    # --------------------------------------------------------------- execution
+
+    def step(self, state: State, reward: float, now: float) -> int:
+        """Learn from the last primitive's outcome and return the next primitive's code."""
+        tasks = self.tasks
+        stack = self.stack
+        if self.pending >= 0:
+            learning = self.settings.learning
+            if learning:
+                primitive = tasks[self.pending]
+                table = self.tables.v[self.pending]
+                key = primitive.key(self.states[-1], 0)
+                old = table.get(key, 0.0)
+                table[key] = old + self._alpha_now(now) * (reward - old)
+            # The lowest subtask on the stack (nearest the root) that has terminated: it and
+            # everything above it end now; the rest go on.
+            ended = len(stack)
+            for depth in range(1, len(stack)):
+                terminated = tasks[stack[depth][0]].terminated
+                if terminated is not None and terminated(state):
+                    ended = depth
+                    break
+            if learning and ended == len(stack) and self._leafy[stack[-1][0]]:
+                # The hot path (navigation): the primitive's parent goes on and chooses
+                # another primitive. Equation 9 for one state, then the choice, inline.
+                return self._leaf_step(state, now)
+            if learning:
+                top = len(stack) - 1
+                # The primitive was the child of the top frame.
+                self._complete(top, len(self.states) - 1, state, now, top >= ended)
+                for depth in range(top, ended - 1, -1):
+                    self._complete(depth - 1, stack[depth][2], state, now, depth - 1 >= ended)
+            if self.team is not None:
+                epoch = self.team.epoch
+                for depth in range(ended, len(stack)):
+                    epoch[depth] += 1
+            del stack[ended:]
+            if len(stack) == 1:
+                # Root keeps nothing older than its current child: trim the trajectory.
+                self.states.clear()
+                self.times.clear()
+                for values in self.contexts.values():
+                    values.clear()
+            self.pending = -1
+        # Descend: choose children until a primitive.
+        while True:
+            frame = stack[-1]
+            task_id = frame[0]
+            pos = self._choose(task_id, state, now)
+            frame[1] = pos
+            child = tasks[task_id].children[pos]
+            if tasks[child].primitive:
+                self.states.append(state)
+                self.times.append(now)
+                for depth, values in self.contexts.items():
+                    owner = stack[depth][0] if depth < len(stack) else -1
+                    cooperative = owner >= 0 and tasks[owner].cooperative
+                    values.append(self._context(owner) if cooperative else ())
+                self.pending = child
+                self.primitive_steps += 1
+                return tasks[child].action
+            if self.team is not None:
+                self.team.epoch[len(stack)] += 1
+            stack.append([child, -1, len(self.states)])
+
+    def finish(self, state: State, reward: float, now: float, terminal: bool) -> None:
+        """End an episode: learn from the last primitive and, if ``state`` is terminal,
+        end every subtask on the stack there (a cut-off episode updates nothing more).
+        Then start afresh at the root."""
+        if self.pending >= 0 and self.settings.learning:
+            primitive = self.tasks[self.pending]
+            table = self.tables.v[self.pending]
+            key = primitive.key(self.states[-1], 0)
+            old = table.get(key, 0.0)
+            table[key] = old + self._alpha_now(now) * (reward - old)
+            if terminal:
+                top = len(self.stack) - 1
+                self._complete(top, len(self.states) - 1, state, now, True)
+                for depth in range(top, 0, -1):
+                    self._complete(depth - 1, self.stack[depth][2], state, now, True)
+        if self.team is not None:
+            for depth in range(1, len(self.stack)):
+                self.team.epoch[depth] += 1
+        del self.stack[1:]
+        self.stack[0][1] = -1
+        self.states.clear()
+        self.times.clear()
+        for values in self.contexts.values():
+            values.clear()
+        self.pending = -1
+        self._fresh_qs = None
+
+    def _leaf_step(self, state: State, now: float) -> int:
+        """``step`` for a frame whose children are all primitives and that goes on.
+
+        The same updates and choice as the general path (``_complete`` then ``_choose``),
+        written out for the subtask where agents spend most of their steps.
+        """
+        frame = self.stack[-1]
+        task_id, last = frame[0], frame[1]
+        task = self.tasks[task_id]
+        children = task.children
+        n_children = len(children)
+        available = task.available
+        child_key = self._child_key[task_id]
+        v_tables = self.tables.v
+        table = self.tables.c[task_id]
+        team = self.team
+        cooperative = task.cooperative
+        own = task.key(state, 0)
+        if cooperative:
+            assert team is not None
+            size = team.context_size(task_id)
+            others = self._context(task_id)
+            keys = [(own * size + team.code(task_id, p, others)) * n_children + p
+                    for p in range(n_children)]
+        else:
+            base = own * n_children
+            keys = [base + p for p in range(n_children)]
+        options = []
+        qs = []
+        best = -math.inf
+        for pos in range(n_children):
+            if available is not None and not available(state, pos):
+                continue
+            q = v_tables[children[pos]].get(child_key[pos](state, 0), 0.0) + table.get(
+                keys[pos], 0.0
+            )
+            options.append(pos)
+            qs.append(q)
+            if q > best:
+                best = q
+        target = best if options else 0.0
+        # Equation 9 for the one state visited during the primitive.
+        previous = self.states[-1]
+        if cooperative:
+            assert team is not None
+            visited = self.contexts[len(self.stack) - 1][-1]
+            key = (task.key(previous, 0) * size + team.code(task_id, last, visited)) * n_children
+            key += last
+        else:
+            key = task.key(previous, 0) * n_children + last
+        if self.settings.discount == "time":
+            discount = self.settings.gamma ** (now - self.times[-1])
+        else:
+            discount = self.settings.gamma
+        old = table.get(key, 0.0)
+        table[key] = old + self._alpha_now(now) * (discount * target - old)
+        if key == keys[last] and last in options:
+            # The update changed an entry s' reads: refresh that Q value.
+            i = options.index(last)
+            qs[i] = v_tables[children[last]].get(child_key[last](state, 0), 0.0) + table[key]
+            best = max(qs)
+        self.pending = -1
+        # Choose the next primitive (epsilon-greedy or softmax, as in _choose).
+        if not options:
+            raise RuntimeError(f"subtask {task.name} has no child to choose in state {state!r}")
+        if len(options) == 1:
+            pos = options[0]
+        elif self.settings.exploration == "epsilon-greedy":
+            epsilon = self._epsilon(task_id, now) if self.settings.exploring else 0.0
+            if epsilon > 0.0 and self._uniform() < epsilon:
+                pos = options[int(self._uniform() * len(options))]
+            else:
+                ties = [p for p, q in zip(options, qs, strict=True) if q == best]
+                pos = ties[0] if len(ties) == 1 else ties[int(self._uniform() * len(ties))]
+        else:
+            pos = self._choose(task_id, state, now)
+        frame[1] = pos
+        child = children[pos]
+        self.states.append(state)
+        self.times.append(now)
+        stack = self.stack
+        tasks = self.tasks
+        for depth, values in self.contexts.items():
+            owner = stack[depth][0] if depth < len(stack) else -1
+            values.append(self._context(owner) if owner >= 0 and tasks[owner].cooperative else ())
+        self.pending = child
+        self.primitive_steps += 1
+        return tasks[child].action
+
+    def _choose(self, task_id: int, state: State, now: float) -> int:
+        settings = self.settings
+        cached = self._fresh_qs
+        if cached is not None and cached[0] == task_id and cached[1] is state:
+            qs = cached[2]
+        else:
+            qs = self._qs(task_id, state)
+        self._fresh_qs = None
+        if not qs:
+            name = self.tasks[task_id].name
+            raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
+        options = list(qs)
+        if len(options) == 1:
+            return options[0]
+        epsilon = self._epsilon(task_id, now) if settings.exploring else 0.0
+        if settings.exploration == "epsilon-greedy" or not settings.exploring:
+            if epsilon > 0.0 and self._uniform() < epsilon:
+                return options[int(self._uniform() * len(options))]
+            best = max(qs.values())
+            ties = [pos for pos in options if qs[pos] == best]
+            return ties[0] if len(ties) == 1 else ties[int(self._uniform() * len(ties))]
+        # Softmax with temperature epsilon.
+        top = max(qs.values())
+        weights = [math.exp((qs[pos] - top) / max(epsilon, 1e-9)) for pos in options]
+        pick = self._uniform() * sum(weights)
+        for pos, weight in zip(options, weights, strict=True):
+            pick -= weight
+            if pick <= 0.0:
+                return pos
+        return options[-1]
+
+    def _complete(self, depth: int, start: int, state: State, now: float, ended: bool) -> None:
+        """The child of the frame at ``depth`` has ended in ``state``: update equation 9/11.
+
+        Every state visited during the child (trajectory from ``start``) gets
+        C(i, s_k, a) <- (1 - alpha) C + alpha gamma^k [C(i, s', a*) + V(a*, s')], the k-th most
+        recent discounted by gamma^k (or by gamma^elapsed in continuous time). If the frame
+        itself has ended (terminated or aborted), its value after s' is its pseudo-reward.
+        """
+        frame = self.stack[depth]
+        task_id, pos = frame[0], frame[1]
+        task = self.tasks[task_id]
+        if ended:
+            target = task.pseudo_reward(state) if task.pseudo_reward is not None else 0.0
+            qs = None
+        else:
+            # The frame goes on: it will choose its next child from these same Q values.
+            qs = self._qs(task_id, state)
+            target = max(qs.values()) if qs else 0.0
+        table = self.tables.c[task_id]
+        alpha = self._alpha_now(now)
+        gamma = self.settings.gamma
+        n_children = len(task.children)
+        team = self.team
+        contexts = self.contexts.get(depth) if task.cooperative else None
+        size = team.context_size(task_id) if contexts is not None and team is not None else 1
+        states = self.states
+        by_time = self.settings.discount == "time"
+        times = self.times
+        discount = 1.0
+        key_of = task.key
+        key_pos = pos if task.key_per_child else 0
+        own_key = -1
+        if qs is not None:
+            own_key = key_of(state, key_pos)
+            if contexts is not None:
+                assert team is not None
+                own_key = own_key * size + team.code(task_id, pos, self._context(task_id))
+            own_key = own_key * n_children + pos
+        for k in range(len(states) - 1, start - 1, -1):
+            if by_time:
+                discount = gamma ** (now - times[k])
+            else:
+                discount *= gamma
+            key = key_of(states[k], key_pos)
+            if contexts is not None:
+                assert team is not None
+                key = key * size + team.code(task_id, pos, contexts[k])
+            key = key * n_children + pos
+            old = table.get(key, 0.0)
+            table[key] = old + alpha * (discount * target - old)
+            if qs is not None and key == own_key:
+                qs = None  # an entry s' reads has changed: recompute before choosing
+        self._fresh_qs = (task_id, state, qs) if qs is not None else None

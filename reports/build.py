@@ -1,0 +1,572 @@
+"""Assembling the report: tables per scenario, figures, provenance; HTML and Markdown.
+
+``report.html`` is one self-contained file: the figures are embedded as base64 PNG data
+URIs, the CSS is inline, and there are no scripts, fonts or links to anything outside it, so
+it opens offline and can be mailed. ``report.md`` has the same tables and links to
+``figures/*.png``.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+import re
+import shlex
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from fms.layout import Layout, LayoutError, load_layout
+from fms.scenario import ScenarioError, load_scenario
+from reports import ReportError
+from reports.figures import Palette, learning_curves, plant_heat, save, welch_plot
+from reports.runs import RunSet, load_runs
+from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
+
+BEST = "★"
+"""Marks the best dispatcher of a scenario (highest mean throughput)."""
+
+
+@dataclass
+class Table:
+    """A table for both outputs: a header and rows of cells (already formatted)."""
+
+    header: list[str]
+    rows: list[list[str]]
+    note: str = ""
+
+
+@dataclass
+class Figure:
+    """A figure written to ``figures/``: its file and what it shows."""
+
+    path: Path
+    caption: str
+
+
+@dataclass
+class Section:
+    """One scenario's part of the report."""
+
+    title: str
+    intro: list[str] = field(default_factory=list)
+    tables: list[tuple[str, Table]] = field(default_factory=list)
+    figures: list[Figure] = field(default_factory=list)
+
+
+def _name(dispatcher: str) -> str:
+    return re.sub(r"-v\d+$", "", dispatcher)
+
+
+def _pick_baseline(runs: RunSet, baseline: str | None) -> str:
+    dispatchers = runs.dispatchers()
+    if not dispatchers:
+        return ""
+    if baseline is None:
+        return next((d for d in dispatchers if _name(d) == "nsf"), dispatchers[0])
+    for d in dispatchers:
+        if baseline in (d, _name(d)):
+            return d
+    raise ReportError(
+        f"--baseline {baseline!r}: no runs of that dispatcher (dispatchers in these runs: "
+        f"{', '.join(dispatchers)})"
+    )
+
+
+def _num(value: float, digits: int = 3) -> str:
+    return "—" if value is None or not math.isfinite(value) else f"{value:.{digits}f}"
+
+
+def _ci(interval: Interval, digits: int = 3, signed: bool = False) -> str:
+    if interval.n == 0:
+        return "—"
+    sign = "+" if signed else ""
+    mean = f"{interval.mean:{sign}.{digits}f}"
+    if math.isnan(interval.low):
+        return mean
+    return f"{mean} [{interval.low:{sign}.{digits}f}, {interval.high:{sign}.{digits}f}]"
+
+
+def _mean(frame: pd.DataFrame, column: str) -> float:
+    values = frame[column].dropna()
+    return float(values.mean()) if len(values) else math.nan
+
+
+def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
+    """Per dispatcher: throughput (mean, t-interval), share of the ceiling, flow time, WIP,
+    AGV utilisation, seeds; the best marked; the paired difference from ``baseline``."""
+    frame = runs.summaries[runs.summaries["scenario"] == scenario]
+    dispatchers = runs.dispatchers(scenario)
+    per_seed = {
+        d: dict(
+            zip(
+                frame.loc[frame["dispatcher"] == d, "seed"].astype(int),
+                frame.loc[frame["dispatcher"] == d, "throughput_per_min"].astype(float),
+                strict=True,
+            )
+        )
+        for d in dispatchers
+    }
+    intervals = {d: t_interval(list(per_seed[d].values())) for d in dispatchers}
+    best = max((iv.mean for iv in intervals.values()), default=math.nan)
+    has_baseline = baseline in dispatchers
+    level = f"{CONFIDENCE:.0%}"
+    header = [
+        "dispatcher",
+        "seeds",
+        f"throughput /min, mean [{level} CI]",
+        "share of ceiling",
+        "flow time (s)",
+        "WIP (items)",
+        "AGV utilisation",
+    ]
+    if has_baseline:
+        header += [f"Δ throughput vs {baseline} [{level} CI]", "pairs"]
+    rows = []
+    for d in dispatchers:
+        sub = frame[frame["dispatcher"] == d]
+        iv = intervals[d]
+        mark = f" {BEST}" if iv.mean == best else ""
+        row = [
+            f"{d}{mark}",
+            str(iv.n),
+            _ci(iv),
+            f"{_mean(sub, 'share_of_bound'):.1%}",
+            _num(_mean(sub, "flow_time_mean_s"), 1),
+            _num(_mean(sub, "wip_mean"), 2),
+            f"{_mean(sub, 'agv_utilisation'):.1%}",
+        ]
+        if has_baseline:
+            if d == baseline:
+                row += ["(baseline)", ""]
+            else:
+                diff = paired_difference(per_seed[d], per_seed[baseline])
+                flag = " *" if diff.excludes(0.0) else ""
+                row += [_ci(diff, signed=True) + flag, str(diff.n)]
+        rows.append(row)
+    note = (
+        f"{BEST} highest mean throughput. Intervals are two-sided {level} Student-t intervals "
+        "over seeds (none from a single seed)."
+    )
+    if has_baseline:
+        note += (
+            f" Δ is the mean paired difference from {baseline} over the seeds both ran "
+            "(common random numbers: seed i gives every dispatcher the same arrivals, part "
+            f"types and assembly times); * marks an interval that excludes 0."
+        )
+    return Table(header, rows, note)
+
+
+def _flatten(data: Any, prefix: str = "") -> dict[str, float]:
+    flat: dict[str, float] = {}
+    if isinstance(data, dict):
+        for key, value in data.items():
+            flat.update(_flatten(value, f"{prefix}{key}."))
+    elif isinstance(data, int | float) and not isinstance(data, bool):
+        flat[prefix.rstrip(".")] = float(data)
+    return flat
+
+
+def stats_table(runs: RunSet, scenario: str) -> Table | None:
+    """The numeric ``dispatcher_stats`` (learners' table entries, bytes...), mean over seeds."""
+    collected: dict[str, list[dict[str, float]]] = {}
+    for record in runs.records:
+        if record.get("scenario") == scenario and isinstance(record.get("dispatcher_stats"), dict):
+            collected.setdefault(str(record["dispatcher"]), []).append(
+                _flatten(record["dispatcher_stats"])
+            )
+    if not collected:
+        return None
+    keys = list(dict.fromkeys(k for items in collected.values() for i in items for k in i))
+    rows = []
+    for d, items in collected.items():
+        cells = [d, str(len(items))]
+        for key in keys:
+            values = [i[key] for i in items if key in i]
+            cells.append(_num(math.fsum(values) / len(values), 4) if values else "—")
+        rows.append(cells)
+    return Table(["dispatcher", "seeds", *keys], rows, "Reported by the dispatchers' stats().")
+
+
+def _layout_for(runs: RunSet, scenario: str) -> tuple[Layout | None, str]:
+    path = runs.scenario_files.get(scenario)
+    if path is None:
+        return None, "no scenario.toml"
+    try:
+        return load_layout(load_scenario(path).layout), ""
+    except (ScenarioError, LayoutError) as error:
+        return None, str(error)
+
+
+def _heat(runs: RunSet, scenario: str, layout: Layout) -> dict[str, dict[int, float]]:
+    """Dispatcher -> node index -> mean share (%) of all AGV time spent at that node."""
+    sums: dict[str, dict[int, float]] = {}
+    counts: dict[str, int] = {}
+    for record in runs.records:
+        times = record.get("agv_node_time_s")
+        if record.get("scenario") != scenario or not isinstance(times, dict):
+            continue
+        total = math.fsum(float(v) for v in times.values())
+        if total <= 0:
+            continue
+        d = str(record["dispatcher"])
+        target = sums.setdefault(d, {})
+        counts[d] = counts.get(d, 0) + 1
+        for node_id, seconds in times.items():
+            try:
+                node = layout.index(node_id)
+            except LayoutError:
+                continue
+            target[node] = target.get(node, 0.0) + 100.0 * float(seconds) / total
+    return {d: {k: v / counts[d] for k, v in nodes.items()} for d, nodes in sums.items()}
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "scenario"
+
+
+def scenario_section(
+    runs: RunSet, scenario: str, baseline: str, palette: Palette, figures: Path
+) -> Section:
+    """Tables and figures of one scenario."""
+    frame = runs.summaries[runs.summaries["scenario"] == scenario]
+    section = Section(title=f"Scenario {scenario}")
+    dispatchers = runs.dispatchers(scenario)
+    if frame.empty:
+        section.intro.append("No finished runs.")
+        return section
+    horizons = sorted(set(frame["horizon_s"].dropna()))
+    warmups = sorted(set(frame["warmup_s"].dropna()))
+    ceiling = _mean(frame, "bound_per_min")
+    seeds = sorted(set(frame["seed"].astype(int)))
+    section.intro.append(
+        f"Horizon {', '.join(f'{h:g}' for h in horizons)} simulated s, warm-up "
+        f"{', '.join(f'{w:g}' for w in warmups)} s (throughput counts deliveries after it), "
+        f"throughput ceiling {ceiling:.3f} assemblies/min; {len(dispatchers)} dispatcher(s), "
+        f"seeds {', '.join(map(str, seeds))}."
+    )
+    if len(horizons) > 1:
+        section.intro.append(
+            "Warning: these runs have different horizons; the figures below mix them."
+        )
+    section.tables.append(("Comparison", comparison_table(runs, scenario, baseline)))
+    extra = stats_table(runs, scenario)
+    if extra is not None:
+        section.tables.append(("Dispatcher statistics", extra))
+    slug = _slug(scenario)
+    series = runs.timeseries
+    if not series.empty:
+        series = series[series["scenario"] == scenario]
+    if not series.empty:
+        warmup = warmups[0] if warmups else None
+        path = figures / f"{slug}-learning-curves.png"
+        save(
+            learning_curves(
+                series,
+                scenario=scenario,
+                dispatchers=dispatchers,
+                palette=palette,
+                ceiling=ceiling,
+                warmup_s=warmup,
+            ),
+            path,
+        )
+        section.figures.append(
+            Figure(
+                path,
+                "Learning curves: throughput per time-series window against simulated time, "
+                f"mean over seeds with its {CONFIDENCE:.0%} t-interval band; the dashed line "
+                "is the ceiling. Rules give flat lines; a learner's rises as it learns.",
+            )
+        )
+        window = _window(runs, scenario)
+        path = figures / f"{slug}-welch.png"
+        save(
+            welch_plot(
+                series,
+                scenario=scenario,
+                dispatchers=dispatchers,
+                palette=palette,
+                warmup_s=warmup,
+                window_s=window,
+            ),
+            path,
+        )
+        section.figures.append(
+            Figure(
+                path,
+                "Warm-up check (Welch's method): the across-seed mean throughput per window, "
+                "smoothed; the warm-up is long enough if the curves have levelled off by the "
+                "dashed line.",
+            )
+        )
+    layout, problem = _layout_for(runs, scenario)
+    if layout is not None:
+        heat = _heat(runs, scenario, layout)
+        if heat:
+            path = figures / f"{slug}-plant.png"
+            save(plant_heat(layout, heat, scenario=scenario), path)
+            section.figures.append(
+                Figure(
+                    path,
+                    f"The plant ({layout.name}, {len(layout.node_ids)} locations; one-way "
+                    "paths, arrows give the direction) and where each dispatcher's AGVs spent "
+                    "their time: share of all AGV time at each location, mean over seeds.",
+                )
+            )
+    else:
+        section.intro.append(f"Plant figure left out: {problem}")
+    return section
+
+
+def _window(runs: RunSet, scenario: str) -> float | None:
+    path = runs.scenario_files.get(scenario)
+    if path is None:
+        return None
+    try:
+        return load_scenario(path).metrics.window_s
+    except ScenarioError:
+        return None
+
+
+def failures_table(runs: RunSet) -> Table | None:
+    """The failed runs with their errors."""
+    if not runs.errors:
+        return None
+    rows = [
+        [
+            str(e.get("scenario")),
+            str(e.get("dispatcher")),
+            str(e.get("seed")),
+            f"{e.get('type', 'Error')}: {e.get('message', '')}",
+            str(Path(e["directory"]) / "error.json"),
+        ]
+        for e in runs.errors
+    ]
+    return Table(
+        ["scenario", "dispatcher", "seed", "error", "details"],
+        rows,
+        "These runs raised; the others are reported without them. Rerun the sweep with "
+        "--resume to retry them.",
+    )
+
+
+def provenance_tables(runs: RunSet) -> list[tuple[str, Table]]:
+    """What produced the runs: versions, commits, command lines, executors, wall times."""
+    prov = runs.provenance
+
+    def distinct(key: str) -> list[str]:
+        return list(dict.fromkeys(str(p.get(key)) for p in prov))
+
+    executors = list(
+        dict.fromkeys(
+            f"{e.get('kind')} x{e.get('workers')}"
+            + (f" at {e.get('scheduler')}" if e.get("scheduler") else "")
+            for p in prov
+            if isinstance(e := p.get("executor"), dict)
+        )
+    )
+    hosts = list(
+        dict.fromkeys(str(e.get("host")) for p in prov if isinstance(e := p.get("executor"), dict))
+    )
+    commands = list(
+        dict.fromkeys(
+            shlex.join(map(str, p["command_line"]))
+            for p in prov
+            if isinstance(p.get("command_line"), list)
+        )
+    )
+    walls = runs.summaries["wall_s"].dropna()
+    started = sorted(str(p.get("started_utc")) for p in prov if p.get("started_utc"))
+    rows = [
+        ["package", ", ".join(f"fms-bench {v}" for v in distinct("version"))],
+        ["git commit", ", ".join(distinct("git_commit"))],
+        ["Python", ", ".join(distinct("python"))],
+        ["platform", ", ".join(distinct("platform"))],
+        ["executor", ", ".join(executors) or "—"],
+        ["hosts", ", ".join(hosts) or "—"],
+        ["runs", f"{len(runs.summaries)} finished, {len(runs.errors)} failed"],
+        [
+            "wall time of the runs",
+            f"{walls.sum():.1f} s in all, {walls.mean():.2f} s per run, longest {walls.max():.2f} s"
+            if len(walls)
+            else "—",
+        ],
+        ["started (UTC)", f"{started[0]} .. {started[-1]}" if started else "—"],
+    ]
+    tables = [("Versions, executor and wall time", Table(["", ""], rows))]
+    tables.append(("Command lines", Table(["command"], [[c] for c in commands])))
+    if runs.duplicates:
+        tables.append(
+            (
+                "Left out",
+                Table(
+                    ["run directory"],
+                    [[str(d)] for d in runs.duplicates],
+                    "Same scenario, dispatcher and seed as a run found earlier.",
+                ),
+            )
+        )
+    return tables
+
+
+# --- output -------------------------------------------------------------------------------
+
+CSS = """
+body { font-family: Georgia, 'Times New Roman', serif; max-width: 64em; margin: 2em auto;
+       padding: 0 1em; color: #111; line-height: 1.4; }
+h1, h2, h3 { font-family: Helvetica, Arial, sans-serif; }
+h2 { border-bottom: 1px solid #999; padding-bottom: .2em; margin-top: 2em; }
+table { border-collapse: collapse; margin: .8em 0; font-size: .9em; }
+th, td { border: 1px solid #bbb; padding: .25em .6em; text-align: left; vertical-align: top; }
+th { background: #eee; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; }
+p.note { font-size: .85em; color: #444; margin-top: -.4em; }
+figure { margin: 1.2em 0; page-break-inside: avoid; }
+figure img { max-width: 100%; border: 1px solid #ddd; }
+figcaption { font-size: .85em; color: #333; }
+pre { background: #f6f6f6; border: 1px solid #ddd; padding: .6em; font-size: .8em;
+      overflow-x: auto; }
+.failed { background: #fdecea; border: 1px solid #e0a39c; padding: .5em 1em; }
+@media print { body { max-width: none; } h2 { page-break-before: auto; } }
+"""
+
+_NUMERIC = re.compile(r"^[+\-−]?[\d.,]+(%| \[.*\])?( \*)?$")
+
+
+def _html_table(table: Table) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in table.header)
+    body = []
+    for row in table.rows:
+        cells = []
+        for cell in row:
+            cls = ' class="num"' if _NUMERIC.match(cell) else ""
+            cells.append(f"<td{cls}>{html.escape(cell)}</td>")
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    show_head = any(table.header)
+    out = "<table>" + (f"<thead><tr>{head}</tr></thead>" if show_head else "")
+    out += "<tbody>" + "".join(body) + "</tbody></table>"
+    if table.note:
+        out += f'<p class="note">{html.escape(table.note)}</p>'
+    return out
+
+
+def _md_cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def _md_table(table: Table) -> str:
+    header = [_md_cell(h) or " " for h in table.header]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(_md_cell(c) for c in row) + " |" for row in table.rows]
+    if table.note:
+        lines += ["", f"*{table.note}*"]
+    return "\n".join(lines)
+
+
+def _data_uri(path: Path) -> str:
+    return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
+
+
+@dataclass
+class Report:
+    """Everything the two outputs show."""
+
+    title: str
+    header: list[str]
+    failures: Table | None
+    sections: list[Section]
+    provenance: list[tuple[str, Table]]
+    scenario_toml: dict[str, str]
+
+
+def to_html(report: Report) -> str:
+    """The self-contained HTML page."""
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{html.escape(report.title)}</title>",
+        f"<style>{CSS}</style></head><body>",
+        f"<h1>{html.escape(report.title)}</h1>",
+    ]
+    parts += [f"<p>{html.escape(line)}</p>" for line in report.header]
+    if report.failures is not None:
+        parts.append('<div class="failed"><h3>Failed runs</h3>')
+        parts.append(_html_table(report.failures) + "</div>")
+    for section in report.sections:
+        parts.append(f"<h2>{html.escape(section.title)}</h2>")
+        parts += [f"<p>{html.escape(line)}</p>" for line in section.intro]
+        for name, table in section.tables:
+            parts.append(f"<h3>{html.escape(name)}</h3>{_html_table(table)}")
+        for figure in section.figures:
+            parts.append(
+                f'<figure><img alt="{html.escape(figure.path.stem)}" '
+                f'src="{_data_uri(figure.path)}"><figcaption>{html.escape(figure.caption)}'
+                "</figcaption></figure>"
+            )
+    parts.append("<h2>Provenance</h2>")
+    for name, table in report.provenance:
+        parts.append(f"<h3>{html.escape(name)}</h3>{_html_table(table)}")
+    for scenario, text in report.scenario_toml.items():
+        parts.append(f"<h3>Scenario file: {html.escape(scenario)}</h3>")
+        parts.append(f"<pre>{html.escape(text)}</pre>")
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def to_markdown(report: Report, root: Path) -> str:
+    """The Markdown version, linking to the figure files relative to ``root``."""
+    parts = [f"# {report.title}", ""]
+    parts += [line + "\n" for line in report.header]
+    if report.failures is not None:
+        parts += ["## Failed runs", "", _md_table(report.failures), ""]
+    for section in report.sections:
+        parts += [f"## {section.title}", ""]
+        parts += [line + "\n" for line in section.intro]
+        for name, table in section.tables:
+            parts += [f"### {name}", "", _md_table(table), ""]
+        for figure in section.figures:
+            rel = figure.path.relative_to(root).as_posix()
+            parts += [f"![{figure.path.stem}]({rel})", "", f"*{figure.caption}*", ""]
+    parts += ["## Provenance", ""]
+    for name, table in report.provenance:
+        parts += [f"### {name}", "", _md_table(table), ""]
+    for scenario, text in report.scenario_toml.items():
+        parts += [f"### Scenario file: {scenario}", "", "```toml", text.rstrip(), "```", ""]
+    return "\n".join(parts)
+
+
+def write_report(dirs: Sequence[Path], *, out: Path, baseline: str | None = None) -> Path:
+    """Read the runs under ``dirs`` and write the report into ``out``; see ``build_report``."""
+    from fms_bench.workspace import write_atomic
+
+    runs = load_runs(dirs)
+    chosen = _pick_baseline(runs, baseline)
+    out.mkdir(parents=True, exist_ok=True)
+    figures = out / "figures"
+    palette = Palette(runs.dispatchers())
+    sections = [scenario_section(runs, s, chosen, palette, figures) for s in runs.scenarios]
+    generated = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    header = [
+        f"{len(runs.summaries)} finished run(s), {len(runs.errors)} failed, from "
+        f"{', '.join(str(d) for d in dirs)}; generated {generated} from the run files alone.",
+    ]
+    if chosen:
+        header.append(f"Baseline for the paired differences: {chosen}.")
+    report = Report(
+        title="fms-bench report",
+        header=header,
+        failures=failures_table(runs),
+        sections=sections,
+        provenance=provenance_tables(runs),
+        scenario_toml=runs.scenario_toml,
+    )
+    write_atomic(out / "report.md", to_markdown(report, out))
+    path = out / "report.html"
+    write_atomic(path, to_html(report))
+    return path

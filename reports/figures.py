@@ -1,0 +1,252 @@
+"""The report's figures: learning curves, the Welch plot, and the plant with its heat map.
+
+One style throughout (``STYLE``), the Agg backend, labels with units, and a colour plus a
+line style per dispatcher, the same in every figure, so the figures read in grey-scale print.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from contextlib import AbstractContextManager
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from scipy import stats
+
+from fms.layout import Layout
+from reports.plant_figure import draw_plant, heat_colorbar
+from reports.stats import CONFIDENCE
+
+STYLE: dict[str, Any] = {
+    "figure.dpi": 100,
+    "savefig.dpi": 150,
+    "font.size": 9,
+    "axes.titlesize": 10,
+    "axes.labelsize": 9,
+    "legend.fontsize": 8,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.6,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "lines.linewidth": 1.6,
+    "savefig.bbox": "tight",
+}
+"""matplotlib settings of every report figure."""
+
+_COLOURS = [plt.get_cmap("tab10")(k) for k in range(10)]
+_DASHES = ["-", "--", "-.", ":", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 1))]
+_MARKERS = ["o", "s", "^", "D", "v", "P", "X", "*"]
+
+
+def style() -> AbstractContextManager[None]:
+    """A context in which matplotlib draws in the report's style."""
+    return plt.rc_context(STYLE)  # type: ignore[arg-type]
+
+
+class Palette:
+    """A fixed colour, line style and marker per dispatcher, shared by every figure.
+
+    Args:
+        dispatchers: every dispatcher of the report, in table order.
+    """
+
+    def __init__(self, dispatchers: Sequence[str]) -> None:
+        self._index = {name: k for k, name in enumerate(dict.fromkeys(dispatchers))}
+
+    def __call__(self, dispatcher: str) -> dict[str, Any]:
+        """Keyword arguments for ``plot`` that draw ``dispatcher``'s line."""
+        k = self._index.setdefault(dispatcher, len(self._index))
+        return {
+            "color": _COLOURS[k % len(_COLOURS)],
+            "linestyle": _DASHES[k % len(_DASHES)],
+            "marker": _MARKERS[k % len(_MARKERS)],
+            "markersize": 3.5,
+            "markevery": 0.1,
+        }
+
+
+def _t_band(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per time point: the mean over seeds and its t-interval (columns mean, low, high, n)."""
+    grouped = frame.groupby("t_s")["throughput_per_min"]
+    out = grouped.agg(["mean", "std", "count"]).rename(columns={"count": "n"})
+    q = out["n"].map(lambda n: stats.t.ppf(0.5 + CONFIDENCE / 2, n - 1) if n > 1 else math.nan)
+    half = q * out["std"] / np.sqrt(out["n"])
+    out["low"] = out["mean"] - half
+    out["high"] = out["mean"] + half
+    return out
+
+
+def learning_curves(
+    series: pd.DataFrame,
+    *,
+    scenario: str,
+    dispatchers: Sequence[str],
+    palette: Palette,
+    ceiling: float | None,
+    warmup_s: float | None,
+) -> Figure:
+    """Throughput per minute against simulated time: the mean over seeds per dispatcher, with
+    its 95% t-interval as a band (the paper's Figures 6-10). A rule's line is flat but for
+    noise; a learner's rises as it learns."""
+    with style():
+        fig, ax = plt.subplots(figsize=(7.5, 4.2))
+        for dispatcher in dispatchers:
+            frame = series[series["dispatcher"] == dispatcher]
+            if frame.empty:
+                continue
+            band = _t_band(frame)
+            n = int(band["n"].max())
+            kwargs = palette(dispatcher)
+            ax.plot(band.index, band["mean"], label=f"{dispatcher} (n={n})", **kwargs)
+            if n > 1:
+                ax.fill_between(
+                    band.index,
+                    band["low"],
+                    band["high"],
+                    color=kwargs["color"],
+                    alpha=0.15,
+                    linewidth=0,
+                )
+        if ceiling is not None and math.isfinite(ceiling):
+            ax.axhline(ceiling, color="#333333", linewidth=1, linestyle=(0, (4, 2)))
+            ax.annotate(
+                f"ceiling {ceiling:.2f}/min",
+                xy=(0.99, ceiling),
+                xycoords=("axes fraction", "data"),
+                ha="right",
+                va="bottom",
+                fontsize=8,
+                color="#333333",
+            )
+        if warmup_s:
+            ax.axvline(warmup_s, color="#777777", linewidth=0.8, linestyle=":")
+        ax.set_xlabel("simulated time (s)")
+        ax.set_ylabel("throughput (assemblies per minute)")
+        ax.set_title(
+            f"{scenario}: throughput per window, mean over seeds with {CONFIDENCE:.0%} interval"
+        )
+        ax.set_ylim(bottom=0)
+        ax.legend(loc="lower right", ncols=2 if len(dispatchers) > 4 else 1, framealpha=0.9)
+    return fig
+
+
+def welch_average(values: Sequence[float], w: int) -> list[float]:
+    """Welch's moving average of a series, window ``w`` on each side.
+
+    Point i (1-based) averages points i-s .. i+s with s = min(i - 1, w), so the first points
+    use shrinking windows; the last ``w`` points have no full window and are left out.
+    """
+    m = len(values)
+    out = []
+    for i in range(m - w):
+        s = min(i, w)
+        out.append(float(np.mean(values[i - s : i + s + 1])))
+    return out
+
+
+def welch_plot(
+    series: pd.DataFrame,
+    *,
+    scenario: str,
+    dispatchers: Sequence[str],
+    palette: Palette,
+    warmup_s: float | None,
+    window_s: float | None,
+) -> Figure:
+    """Welch's plot: the across-seed mean throughput per window, smoothed by Welch's moving
+    average, per dispatcher, with the configured warm-up marked. The warm-up is long enough
+    if the curves have levelled off by then."""
+    with style():
+        fig, ax = plt.subplots(figsize=(7.5, 3.6))
+        w_used = 0
+        for dispatcher in dispatchers:
+            frame = series[series["dispatcher"] == dispatcher]
+            if frame.empty:
+                continue
+            mean = frame.groupby("t_s")["throughput_per_min"].mean()
+            m = len(mean)
+            w = max(1, min(5, m // 4)) if m >= 4 else 0
+            w_used = max(w_used, w)
+            smooth = welch_average(list(mean.to_numpy()), w)
+            kwargs = palette(dispatcher)
+            ax.plot(mean.index, mean.to_numpy(), color=kwargs["color"], alpha=0.25, linewidth=0.8)
+            ax.plot(mean.index[: len(smooth)], smooth, label=dispatcher, **kwargs)
+        if warmup_s:
+            ax.axvline(warmup_s, color="#c0392b", linewidth=1.2, linestyle="--")
+            ax.annotate(
+                f"warm-up {warmup_s:g} s",
+                xy=(warmup_s, 0.02),
+                xycoords=("data", "axes fraction"),
+                ha="left",
+                va="bottom",
+                fontsize=8,
+                color="#c0392b",
+                xytext=(3, 0),
+                textcoords="offset points",
+            )
+        ax.set_xlabel("simulated time (s)")
+        ax.set_ylabel("throughput (assemblies per minute)")
+        span = f", window {window_s:g} s" if window_s else ""
+        ax.set_title(
+            f"{scenario}: Welch plot (mean over seeds, moving average w={w_used}{span}; "
+            "faint: unsmoothed)"
+        )
+        ax.set_ylim(bottom=0)
+        ax.legend(loc="lower right", framealpha=0.9)
+    return fig
+
+
+def plant_heat(
+    layout: Layout,
+    heat: Mapping[str, Mapping[int, float]],
+    *,
+    scenario: str,
+) -> Figure:
+    """The plant drawn once per dispatcher, with where its AGVs spent their time.
+
+    Args:
+        layout: the scenario's layout.
+        heat: dispatcher -> node index -> share of all AGV time there (%), mean over seeds.
+        scenario: for the title.
+    """
+    names = list(heat) or [""]
+    columns = min(3, len(names))
+    rows = math.ceil(len(names) / columns)
+    top = max((max(h.values(), default=0.0) for h in heat.values()), default=0.0)
+    with style():
+        fig, axes = plt.subplots(rows, columns, figsize=(5.6 * columns, 4.6 * rows), squeeze=False)
+        for ax, name in zip(axes.flat, names, strict=False):
+            draw_plant(
+                ax, layout, node_heat=heat.get(name) or None, heat_max=top or None, colorbar=False
+            )
+            ax.set_title(name)
+            ax.grid(False)
+        for ax in list(axes.flat)[len(names) :]:
+            ax.set_axis_off()
+        if top > 0:
+            heat_colorbar(fig, list(axes.flat), heat_max=top, label="share of AGV time (%)")
+        fig.suptitle(
+            f"{scenario}: where the AGVs spent their time (mean over seeds; log colour scale)",
+            fontsize=10,
+        )
+    return fig
+
+
+def save(fig: Figure, path: Path) -> None:
+    """Write ``fig`` as PNG and close it."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with style():
+        fig.savefig(path, format="png")
+    plt.close(fig)

@@ -197,3 +197,27 @@ for _id, _class, _summary in _BUILT_IN:
 
 INDUSTRIAL_RULES = tuple(spec_id for spec_id, _, _ in _BUILT_IN)
 """Ids of the industrial rules, the CLI's default set."""
+
+_LEARNERS = (
+    ("single-hrl-v0", {"mode": "single"}, "one AGV learning the MAXQ hierarchy alone"),
+    ("selfish-hrl-v0", {"mode": "selfish"}, "every AGV learns its own hierarchy, selfishly"),
+    ("coop-hrl-v0", {"mode": "coop"}, "Cooperative HRL: joint values at Root"),
+    ("coop-hrl-nav-v0", {"mode": "coop-nav"}, "Cooperative HRL: joint values at Root and Nav"),
+)
+for _id, _kwargs, _summary in _LEARNERS:
+    register(
+        _id,
+        "learners.agv_dispatchers:HierarchicalLearner",
+        kwargs=_kwargs,
+        summary=_summary,
+        family="learner",
+    )
+register(
+    "flat-q-v0",
+    "learners.agv_dispatchers:FlatQLearner",
+    summary="one AGV, flat Q-learning over the whole state",
+    family="learner",
+)
+
+LEARNERS = (*(spec_id for spec_id, _, _ in _LEARNERS), "flat-q-v0")
+"""Ids of the paper's learners."""

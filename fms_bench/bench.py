@@ -9,6 +9,8 @@ what a user gets, not what the runs alone would give.
 
 from __future__ import annotations
 
+import os
+import resource
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -95,6 +97,9 @@ class SweepTiming:
         wall_s: wall time of the whole sweep, executor start-up and shut-down included.
         runs: runs in the sweep.
         run_wall_s: the runs' own wall times, summed.
+        cpu_s: CPU time of this process and its finished child processes (the workers).
+        load: the machine's 1-minute load average when the sweep started; other work on the
+            machine shows here, and slows a sweep with as many workers as cores.
     """
 
     executor: str
@@ -102,14 +107,19 @@ class SweepTiming:
     wall_s: float
     runs: int
     run_wall_s: float
+    cpu_s: float
+    load: float
 
 
 def time_sweep(specs: list[RunSpec], *, executor: str, workers: int, out: Path) -> SweepTiming:
     """Run ``specs`` into ``out`` with one executor configuration and time it end to end."""
+    load = os.getloadavg()[0]
+    cpu = _cpu_s()
     start = time.perf_counter()
     runner = make_executor(executor, workers=workers, n_jobs=len(specs), scheduler=None)
     result = run_sweep(specs, out, runner, resume=False, bar=False, quiet=True)
     wall = time.perf_counter() - start
+    cpu = _cpu_s() - cpu
     failed = [name for name, _ in result.failed]
     if failed or result.interrupted:
         raise RuntimeError(f"benchmark runs failed: {', '.join(failed) or 'interrupted'}")
@@ -119,4 +129,12 @@ def time_sweep(specs: list[RunSpec], *, executor: str, workers: int, out: Path) 
         wall_s=wall,
         runs=len(specs),
         run_wall_s=sum(float(row["wall_s"]) for row in result.ran.values()),
+        cpu_s=cpu,
+        load=load,
     )
+
+
+def _cpu_s() -> float:
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime

@@ -498,7 +498,10 @@ def _command_bench_sweep(args: argparse.Namespace) -> int:
         f"simulated s = {len(specs)} runs; {os.cpu_count()} cores"
     )
     print("wall time is end to end: executor start-up, runs, file writes, shut-down")
-    print(f"{'executor':<10}{'workers':>8}{'wall s':>10}{'runs s':>10}{'speed-up':>10}")
+    print(
+        f"{'executor':<10}{'workers':>8}{'wall s':>10}{'speed-up':>10}{'runs s':>10}"
+        f"{'cpu s':>10}{'load':>7}"
+    )
     with tempfile.TemporaryDirectory(prefix="fms-bench-sweep-") as tmp:
         for kind in executors:
             first: float | None = None
@@ -508,11 +511,14 @@ def _command_bench_sweep(args: argparse.Namespace) -> int:
                 )
                 first = timing.wall_s if first is None else first
                 print(
-                    f"{kind:<10}{workers:>8}{timing.wall_s:>10.2f}{timing.run_wall_s:>10.2f}"
-                    f"{first / timing.wall_s:>9.2f}x",
+                    f"{kind:<10}{workers:>8}{timing.wall_s:>10.2f}{first / timing.wall_s:>9.2f}x"
+                    f"{timing.run_wall_s:>10.2f}{timing.cpu_s:>10.2f}{timing.load:>7.2f}",
                     flush=True,
                 )
-    print("speed-up: against the same executor's first worker count; runs s: summed run times")
+    print("speed-up: against the same executor's first worker count")
+    print("runs s: the runs' own wall times, summed; cpu s: CPU time of this process and workers")
+    print("load: 1-minute load average at the start (with other work on the machine, 2 workers")
+    print("on 2 cores cannot reach 2x)")
     return 0
 
 

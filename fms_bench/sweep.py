@@ -169,11 +169,21 @@ class SweepProgress:
         if self._bar is None:
             return
         with self._lock:
-            fraction = min(1.0, t_s / self._specs[index].horizon_s)
-            delta = fraction - self._fraction.get(index, 0.0)
-            self._fraction[index] = fraction
-            self._bar.update(delta)
+            self._fraction[index] = min(1.0, t_s / self._specs[index].horizon_s)
             self._show_in_flight()
+            self._move()
+
+    def _move(self) -> None:
+        # The bar's count is recomputed, never accumulated, so rounding cannot push it past
+        # the total: finished runs plus the fractions of the runs in flight.
+        n = self._finished + sum(f for f in self._fraction.values() if f < 1.0)
+        n = min(float(self._total), n)
+        delta = n - self._bar.n
+        if delta > 0:
+            self._bar.update(delta)
+        if self._finished == self._total:
+            self._bar.n = self._total
+            self._bar.refresh()
 
     def _show_in_flight(self) -> None:
         flying = [
@@ -200,9 +210,9 @@ class SweepProgress:
                     f"seed {spec.seed}: FAILED: {row['error']}"
                 )
             if self._bar is not None:
-                self._bar.update(1.0 - self._fraction.get(index, 0.0))
                 self._fraction[index] = 1.0
                 self._show_in_flight()
+                self._move()
                 if row["status"] != "ok":
                     self._bar.write(line, file=self._stream)
             elif not self._quiet:

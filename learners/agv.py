@@ -20,6 +20,7 @@ Root keys C(Root, s, DMi) and C(Root, s, DAi) on the same variables as the child
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from fms.actions import Primitive, load_action
@@ -100,8 +101,38 @@ JOINT_CONTEXTS = ("same-task", "full")
 """How cooperative subtasks key their joint values on what the other agents do."""
 
 
+def legal_primitive(plant: Plant) -> Callable[[AgvState, int], bool]:
+    """``legal(s, action)``: whether a primitive can act in s at all (as ``legal_only``)."""
+    n = plant.n_types
+    branch = plant.layout.branch
+    load_node, unload_node = plant.load_node, plant.unload_node
+    drop_at = {node: i for i, node in enumerate(plant.drop_nodes)}
+    pick_at = {node: i for i, node in enumerate(plant.pick_nodes)}
+    unload_code, load_code = int(Primitive.UNLOAD), int(Primitive.LOAD)
+
+    def legal(s: AgvState, action: int) -> bool:
+        if action < 3:
+            return branch[s[0]][s[1]][action] >= 0
+        if action == unload_code:
+            status = s[2]
+            if status == 0:
+                return False
+            return drop_at.get(s[0]) == status - 1 if status <= n else s[0] == unload_node
+        if action >= load_code:
+            i = action - load_code
+            return s[2] == 0 and (s[0] == load_node or pick_at.get(s[0]) == i)
+        return True  # idle
+
+    return legal
+
+
 def build_graph(
-    plant: Plant, *, cooperative_root: bool, cooperative_nav: bool, joint: str = "same-task"
+    plant: Plant,
+    *,
+    cooperative_root: bool,
+    cooperative_nav: bool,
+    joint: str = "same-task",
+    legal_only: bool = True,
 ) -> AgvGraph:
     """The Figure 5 graph for ``plant``'s layout and capacities.
 
@@ -115,6 +146,10 @@ def build_graph(
             agents are running the very subtask being valued (the child at Root, the
             navigation subtask itself at a navigation node): the agents are homogeneous,
             so who does what matters less than whether someone already serves this request.
+        legal_only: offer load and unload only where they can act (load-i at the warehouse
+            or Pi while empty, unload while loaded at the drop point of the load) and moves
+            only along existing branches; without it the learners try them anywhere and
+            learn the failures' penalty. Either way the plant itself enforces every rule.
     """
     if joint not in JOINT_CONTEXTS:
         raise ValueError(f"joint must be one of {', '.join(JOINT_CONTEXTS)} (got {joint!r})")
@@ -201,7 +236,7 @@ def build_graph(
                 key=nav_key,
                 key_size=n_nodes,
                 terminated=terminated,
-                available=move_available,
+                available=move_available if legal_only else None,
                 cooperative=cooperative_nav,
                 joint_depth=2 if cooperative_nav else None,
                 joint_key=same_nav if cooperative_nav and same_task else None,
@@ -217,6 +252,13 @@ def build_graph(
     # --- DMi and DAi
     def make_dm(i: int) -> int:
         part = i + 1
+
+        def dm_available(s: AgvState, pos: int) -> bool:
+            if pos == 1:  # load part i
+                return s[0] == load_node and s[2] == 0
+            if pos == 3:  # put it into Di
+                return s[0] == drop[i] and s[2] == part
+            return True
 
         def can_go_on(s: AgvState) -> bool:
             status = s[2]
@@ -238,11 +280,19 @@ def build_graph(
                 key_size=n_nodes * statuses * (cap_in + 1) * 2,
                 terminated=terminated,
                 initiable=can_go_on,
+                available=dm_available if legal_only else None,
             )
         )
 
     def make_da(i: int) -> int:
         carried = n + i + 1
+
+        def da_available(s: AgvState, pos: int) -> bool:
+            if pos == 1:  # pick the assembly at Pi
+                return s[0] == pick[i] and s[2] == 0
+            if pos == 3:  # unload it at Unload
+                return s[0] == unload_node and s[2] == carried
+            return True
 
         def can_go_on(s: AgvState) -> bool:
             status = s[2]
@@ -262,6 +312,7 @@ def build_graph(
                 key_size=n_nodes * statuses * (cap_out + 1),
                 terminated=terminated,
                 initiable=can_go_on,
+                available=da_available if legal_only else None,
             )
         )
 

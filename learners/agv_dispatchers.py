@@ -19,7 +19,7 @@ import numpy as np
 from fms.actions import Primitive, n_primitive_actions
 from fms.control import Level
 from fms.plant import Plant
-from learners.agv import AgvState, Observer, build_graph
+from learners.agv import AgvState, Observer, build_graph, legal_primitive
 from learners.flatq import FlatQ
 from learners.maxq import HierarchicalAgent, Settings, Tables, Team
 from learners.policy import PolicyError, read_policy, write_policy
@@ -62,6 +62,7 @@ class HierarchicalLearner:
         joint: how cooperative subtasks key joint values: ``"same-task"`` (how many other
             AGVs run the subtask being valued) or ``"full"`` (the ordered tuple of what
             every other AGV runs); see ``learners.agv.build_graph``.
+        legal_only: offer primitives only where they can act (``learners.agv.build_graph``).
     """
 
     level = Level.PRIMITIVE
@@ -76,6 +77,7 @@ class HierarchicalLearner:
         discount: str = "step",
         exploration: str = "epsilon-greedy",
         joint: str = "same-task",
+        legal_only: bool = True,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)} (got {mode!r})")
@@ -95,8 +97,10 @@ class HierarchicalLearner:
             "discount": discount,
             "exploration": exploration,
             "joint": joint,
+            "legal_only": legal_only,
         }
         self.joint = joint
+        self.legal_only = legal_only
         self.plant: Plant | None = None
         self.agents: list[HierarchicalAgent] = []
         self._loaded: dict[str, np.ndarray] | None = None
@@ -109,6 +113,7 @@ class HierarchicalLearner:
             cooperative_root=self.mode in ("coop", "coop-nav"),
             cooperative_nav=self.mode == "coop-nav",
             joint=self.joint,
+            legal_only=self.legal_only,
         )
         self.graph = agv_graph.graph
         learners = 1 if self.mode == "single" else plant.n_agvs
@@ -198,19 +203,31 @@ class FlatQLearner:
     """Single-agent flat Q-learning over the full AGV state and the primitive actions.
 
     The state is the whole tuple of ``learners.agv.observe`` (location, heading, load status,
-    every buffer, the warehouse); AGV 0 learns, the others are parked.
+    every buffer, the warehouse); AGV 0 learns, the others are parked. ``legal_only`` offers
+    the same primitives the hierarchical learners may choose from, so that the comparison is
+    about the hierarchy alone.
     """
 
     level = Level.PRIMITIVE
 
     def __init__(
-        self, *, alpha: Any = 0.2, epsilon: Any = None, gamma: float = 0.99
+        self,
+        *,
+        alpha: Any = 0.2,
+        epsilon: Any = None,
+        gamma: float = 0.99,
+        legal_only: bool = True,
     ) -> None:
         self.alpha = make_schedule(alpha)
         self.epsilon = make_schedule(PAPER_EPSILON if epsilon is None else epsilon)
         self.gamma = gamma
-        self.config = {"alpha": alpha, "epsilon": PAPER_EPSILON if epsilon is None else epsilon,
-                       "gamma": gamma}
+        self.legal_only = legal_only
+        self.config = {
+            "alpha": alpha,
+            "epsilon": PAPER_EPSILON if epsilon is None else epsilon,
+            "gamma": gamma,
+            "legal_only": legal_only,
+        }
         self.plant: Plant | None = None
         self.learning = True
         self.exploring = True
@@ -219,19 +236,13 @@ class FlatQLearner:
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """One flat learner for AGV 0."""
         self.plant = plant
-        branch = plant.layout.branch
-        n_moves = 3
-
-        def mask(state: AgvState, action: int) -> bool:
-            return action >= n_moves or branch[state[0]][state[1]][action] >= 0
-
         self.q = FlatQ(
             n_actions=n_primitive_actions(plant.n_types),
             alpha=self.alpha,
             epsilon=self.epsilon,
             gamma=self.gamma,
             rng=rng.spawn(1)[0],
-            available=mask,
+            available=legal_primitive(plant) if self.legal_only else None,
         )
         self._observe = Observer(plant)
         self.q.learning = self.learning

@@ -36,6 +36,13 @@ from learners.schedules import Constant, Schedule
 State = Any
 """A domain state, opaque to the core; the graph's functions read it."""
 
+UNKNOWN_IN_EVALUATION = -1e9
+"""The value of a never-learned completion entry for an agent that does not learn.
+
+While learning, unknown entries are 0 (the optimism that explores, as in MAXQ-Q). A frozen
+policy instead follows what it knows: with zeros it would be drawn to untried choices it can
+never learn to leave, and a greedy navigation could circle for ever."""
+
 
 @dataclass(frozen=True)
 class Subtask:
@@ -434,6 +441,7 @@ class HierarchicalAgent:
             size = team.context_size(task_id)
             others = self._context(task_id)
         own = 0 if per_child else key(state, 0)
+        unknown = 0.0 if self.settings.learning else UNKNOWN_IN_EVALUATION
         qs: dict[int, float] = {}
         primitive = self._child_primitive[task_id]
         child_key = self._child_key[task_id]
@@ -451,7 +459,7 @@ class HierarchicalAgent:
             if cooperative:
                 assert team is not None
                 k = k * size + team.code(task_id, pos, others)
-            qs[pos] = v + table.get(k * n_children + pos, 0.0)
+            qs[pos] = v + table.get(k * n_children + pos, unknown)
         return qs
 
     def q(self, task_id: int, state: State, pos: int) -> float:
@@ -577,6 +585,7 @@ class HierarchicalAgent:
         else:
             base = own * n_children
             keys = [base + p for p in range(n_children)]
+        unknown = 0.0  # _leaf_step runs only while learning
         options = []
         qs = []
         best = -math.inf
@@ -584,7 +593,7 @@ class HierarchicalAgent:
             if available is not None and not available(state, pos):
                 continue
             q = v_tables[children[pos]].get(child_key[pos](state, 0), 0.0) + table.get(
-                keys[pos], 0.0
+                keys[pos], unknown
             )
             options.append(pos)
             qs.append(q)

@@ -225,18 +225,26 @@ def plant_heat(
     columns = min(3, len(names))
     rows = math.ceil(len(names) / columns)
     top = max((max(h.values(), default=0.0) for h in heat.values()), default=0.0)
+    low = min((v for h in heat.values() for v in h.values() if v > 0), default=None)
     with style():
         fig, axes = plt.subplots(rows, columns, figsize=(5.6 * columns, 4.6 * rows), squeeze=False)
         for ax, name in zip(axes.flat, names, strict=False):
             draw_plant(
-                ax, layout, node_heat=heat.get(name) or None, heat_max=top or None, colorbar=False
+                ax,
+                layout,
+                node_heat=heat.get(name) or None,
+                heat_max=top or None,
+                heat_min=low,
+                colorbar=False,
             )
             ax.set_title(name)
             ax.grid(False)
         for ax in list(axes.flat)[len(names) :]:
             ax.set_axis_off()
         if top > 0:
-            heat_colorbar(fig, list(axes.flat), heat_max=top, label="share of AGV time (%)")
+            heat_colorbar(
+                fig, list(axes.flat), heat_max=top, heat_min=low, label="share of AGV time (%)"
+            )
         fig.suptitle(
             f"{scenario}: where the AGVs spent their time (mean over seeds; log colour scale)",
             fontsize=10,

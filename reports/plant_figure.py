@@ -29,6 +29,7 @@ from matplotlib.patches import FancyBboxPatch
 from fms.layout import Layout
 
 __all__ = [
+    "HEAT_DECADES",
     "MACHINE_COLOUR",
     "PATH_COLOUR",
     "draw_plant",
@@ -163,22 +164,34 @@ def _away(point: tuple[float, float], origin: tuple[float, float]) -> tuple[floa
     return (dx / length, dy / length) if length else (0.0, 1.0)
 
 
-def heat_norm(heat_max: float) -> LogNorm:
-    """The colour scale of ``node_heat``: logarithmic, four decades below ``heat_max``.
+HEAT_DECADES = 4.0
+"""The colour scale of ``node_heat`` spans at most this many decades below its top."""
+
+
+def heat_norm(heat_max: float, heat_min: float | None = None) -> LogNorm:
+    """The colour scale of ``node_heat``: logarithmic from ``heat_min`` to ``heat_max``.
 
     AGVs idle for seconds where they wait but pass a location in milliseconds; on a log
-    scale both show.
+    scale both show. The scale starts at the smallest value drawn, but at most
+    ``HEAT_DECADES`` below the top (smaller values are left out).
     """
-    return LogNorm(vmin=heat_max * 1e-4, vmax=heat_max)
+    floor = heat_max * 10.0**-HEAT_DECADES
+    low = floor if heat_min is None else max(floor, min(heat_min, heat_max / 2))
+    return LogNorm(vmin=low, vmax=heat_max)
 
 
 def heat_colorbar(
-    fig: Figure, axes: Axes | Sequence[Axes], *, heat_max: float, label: str
+    fig: Figure,
+    axes: Axes | Sequence[Axes],
+    *,
+    heat_max: float,
+    heat_min: float | None = None,
+    label: str,
 ) -> Colorbar:
-    """One colour bar for drawings made with ``colorbar=False`` and a shared ``heat_max``."""
+    """One colour bar for drawings made with ``colorbar=False`` and a shared scale."""
     import matplotlib as mpl
 
-    mappable = ScalarMappable(norm=heat_norm(heat_max), cmap=mpl.colormaps[_HEAT_MAP])
+    mappable = ScalarMappable(norm=heat_norm(heat_max, heat_min), cmap=mpl.colormaps[_HEAT_MAP])
     bar = fig.colorbar(mappable, ax=axes, fraction=0.03, pad=0.02)
     bar.set_label(label, fontsize=_FONT)
     bar.ax.tick_params(labelsize=_FONT - 1)
@@ -191,6 +204,7 @@ def _draw_heat(
     node_heat: Mapping[int, float],
     unit: float,
     heat_max: float | None,
+    heat_min: float | None,
     heat_label: str,
     colorbar: bool,
 ) -> None:
@@ -200,14 +214,15 @@ def _draw_heat(
     if not positive:
         return
     top = heat_max if heat_max is not None and heat_max > 0 else max(positive)
-    norm = heat_norm(top)
-    items = [(node, value) for node, value in sorted(node_heat.items()) if value >= top * 1e-4]
+    norm = heat_norm(top, heat_min if heat_min is not None else min(positive))
+    low = float(norm.vmin)  # type: ignore[arg-type]
+    items = [(node, value) for node, value in sorted(node_heat.items()) if value >= low]
     cmap = mpl.colormaps[_HEAT_MAP]
     xs = [layout.xy[node][0] for node, _ in items]
     ys = [layout.xy[node][1] for node, _ in items]
     values = [min(value, top) for _, value in items]
     # Marker area grows with the value, so the hot spots read in grey-scale print too.
-    sizes = [12.0 + 170.0 * float(norm(value)) for value in values]
+    sizes = [10.0 + 110.0 * float(norm(value)) for value in values]
     scatter = ax.scatter(
         xs,
         ys,
@@ -275,6 +290,7 @@ def draw_plant(
     agvs: Sequence[tuple[int, int]] | None = None,
     buffers: Mapping[str, int] | None = None,
     heat_max: float | None = None,
+    heat_min: float | None = None,
     heat_label: str = "AGV time at location (s)",
     colorbar: bool = True,
 ) -> None:
@@ -285,8 +301,8 @@ def draw_plant(
         layout: a layout from :func:`fms.layout.load_layout`.
         node_heat: node index -> a non-negative quantity (e.g. seconds AGVs spent there),
             drawn as coloured discs whose colour and size grow with the value on a
-            logarithmic scale spanning four decades below the largest; smaller values
-            are left out.
+            logarithmic scale from the smallest value to the largest, at most four decades
+            (``HEAT_DECADES``); values further below are left out.
         agvs: one ``(node index, load status)`` per AGV, drawn as squares: load status 0 is
             empty (white, numbered by AGV), 1..n carries part i (blue, "i"), n+1..2n
             carries assembly i (orange, "Ai").
@@ -294,6 +310,7 @@ def draw_plant(
             ``{"D1": 2, "P3": 1}``.
         heat_max: the value at the top of the colour scale (default: the largest value),
             to share one scale across several drawings.
+        heat_min: the value at the bottom of the scale (default: the smallest value).
         heat_label: the colour bar's label.
         colorbar: whether to add a colour bar for ``node_heat``.
     """
@@ -327,7 +344,7 @@ def draw_plant(
     ax.text(*middle, "Warehouse", ha="center", va="center", fontsize=_FONT - 1, style="italic")
 
     if node_heat:
-        _draw_heat(ax, layout, node_heat, unit, heat_max, heat_label, colorbar)
+        _draw_heat(ax, layout, node_heat, unit, heat_max, heat_min, heat_label, colorbar)
 
     levels = dict(buffers or {})
     for name, node in layout.stations.items():

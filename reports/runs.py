@@ -8,6 +8,7 @@ it. Folders are searched recursively, so a report can combine several sweeps.
 from __future__ import annotations
 
 import json
+import re
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -94,9 +95,18 @@ def _run_dirs(roots: Sequence[Path]) -> list[Path]:
         if not root.is_dir():
             raise ReportError(f"{root}: no such directory")
         for name in ("summary.json", "error.json"):
-            for path in sorted(root.rglob(name)):
+            for path in root.rglob(name):
                 found[path.parent] = None
-    return list(found)
+    return sorted(found, key=_natural)
+
+
+def _natural(path: Path) -> tuple[tuple[int, str, int], ...]:
+    """Sort key: by path component, numbers as numbers (``seed-2`` before ``seed-10``)."""
+    key = []
+    for part in path.parts:
+        match = re.fullmatch(r"(.*?)(\d+)", part)
+        key.append((0, match[1], int(match[2])) if match else (0, part, -1))
+    return tuple(key)
 
 
 def load_runs(roots: Sequence[Path]) -> RunSet:

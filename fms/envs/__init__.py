@@ -1,4 +1,4 @@
-"""Gymnasium and PettingZoo interfaces to the plant (the ``rl`` extra: ``pip install 'fms-bench[rl]'``).
+"""Gymnasium and PettingZoo interfaces to the plant: ``pip install 'fms-bench[rl]'``.
 
 * ``aec_env(scenario=..., level="task" | "primitive", horizon_s=...)``: the plant as a
   PettingZoo AEC environment, one agent per AGV, following the simulation's decision epochs;

@@ -15,6 +15,10 @@ from gymnasium.utils import seeding
 from pettingzoo import AECEnv
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.env_logger import EnvLogger
+from pettingzoo.utils.wrappers.order_enforcing import (
+    AECOrderEnforcingIterable,
+    AECOrderEnforcingIterator,
+)
 
 from fms.control import Level
 from fms.envs.core import (
@@ -177,11 +181,10 @@ class FmsAecEnv(AECEnv[str, Observation, int]):
         self.infos = {agent: info_of(stepper.plant) for agent in self.agents}
         self._skip_agent_selection = None
         self._done = False
-        self._advance(stepper.next_agent())
+        self._advance(stepper.plant, stepper.next_agent())
 
-    def _advance(self, k: int | None) -> None:
+    def _advance(self, plant: Plant, k: int | None) -> None:
         """Select AGV ``k``, the next to decide, or truncate everyone (None: the horizon)."""
-        plant = self.plant
         if k is None:
             self._done = True
             self.truncations = dict.fromkeys(self.agents, True)
@@ -205,10 +208,8 @@ class FmsAecEnv(AECEnv[str, Observation, int]):
         if action.__class__ is not int and (
             action is None or isinstance(action, bool) or not isinstance(action, np.integer)
         ):
-            raise ValueError(
-                f"{agent} is not truncated: its action must be an int, not {action!r}"
-            )
-        a = int(action)  # type: ignore[arg-type]
+            raise ValueError(f"{agent} is not truncated: its action must be an int, not {action!r}")
+        a = int(action)
         if not 0 <= a < self._n_actions:
             raise ValueError(
                 f"action {action!r} for {agent} is outside its action space: allowed "
@@ -222,7 +223,8 @@ class FmsAecEnv(AECEnv[str, Observation, int]):
         k = stepper.next_agent()
         # Every agent's reward accrues as its actions complete: the reward of this step is
         # what each AGV's reward total gained while the plant ran to the next decision.
-        totals = stepper.plant.reward_total
+        plant = stepper.plant
+        totals = plant.reward_total
         seen = self._seen_reward
         rewards = self.rewards
         for name, total, before in zip(self.possible_agents, totals, seen, strict=True):
@@ -231,7 +233,7 @@ class FmsAecEnv(AECEnv[str, Observation, int]):
             if reward:
                 cumulative[name] += reward
         seen[:] = totals
-        self._advance(k)
+        self._advance(plant, k)
 
     def observe(self, agent: str) -> Observation:
         """``agent``'s observation now: its view of the plant and its action mask."""
@@ -277,51 +279,62 @@ class OrderEnforcing(wrappers.OrderEnforcingWrapper[str, Observation, int]):
     """PettingZoo's ``OrderEnforcingWrapper`` with its hot paths made direct.
 
     The same checks (``reset`` before anything else, one ``step`` per ``agent_iter`` item, a
-    warning for a ``step`` after every agent is done), but ``last``, ``step`` and the
-    attributes read at every step go straight to the environment rather than through
-    ``__getattr__``, which otherwise costs more than the plant's own step.
+    warning for a ``step`` after every agent is done), but ``agent_iter``, ``last``, ``step``
+    and the attributes read at every step go straight to the environment rather than through
+    ``__getattr__``, which otherwise costs a good part of the plant's own step.
+
+    Args:
+        env: the environment to wrap.
     """
+
+    def __init__(self, env: FmsAecEnv) -> None:
+        super().__init__(env)
+        self._raw = env
 
     def _live(self, name: str) -> FmsAecEnv:
         if not self._has_reset:
             raise AttributeError(f"{name} cannot be accessed before reset")
-        env = self.env
-        assert isinstance(env, FmsAecEnv)
-        return env
+        return self._raw
 
     @property
-    def agents(self) -> list[str]:  # type: ignore[override]
+    def agents(self) -> list[str]:
         """The agents still in the episode."""
         return self._live("agents").agents
 
     @property
-    def agent_selection(self) -> str:  # type: ignore[override]
+    def agent_selection(self) -> str:
         """The agent to act now."""
         return self._live("agent_selection").agent_selection
 
     @property
-    def rewards(self) -> dict[str, float]:  # type: ignore[override]
+    def rewards(self) -> dict[str, float]:
         """Each agent's reward from the last step."""
         return self._live("rewards").rewards
 
     @property
-    def terminations(self) -> dict[str, bool]:  # type: ignore[override]
+    def terminations(self) -> dict[str, bool]:
         """Whether each agent has terminated (never: the plant runs on)."""
         return self._live("terminations").terminations
 
     @property
-    def truncations(self) -> dict[str, bool]:  # type: ignore[override]
+    def truncations(self) -> dict[str, bool]:
         """Whether each agent has been truncated (all at the horizon)."""
         return self._live("truncations").truncations
 
     @property
-    def infos(self) -> dict[str, dict[str, Any]]:  # type: ignore[override]
+    def infos(self) -> dict[str, dict[str, Any]]:
         """Each agent's info: time, deliveries, throughput."""
         return self._live("infos").infos
 
     @property
-    def _cumulative_rewards(self) -> dict[str, float]:  # type: ignore[override]
+    def _cumulative_rewards(self) -> dict[str, float]:
         return self._live("_cumulative_rewards")._cumulative_rewards
+
+    def agent_iter(self, max_iter: int = 2**63) -> _Iterable:
+        """Yields the agent to act, once per ``step`` (see ``AECEnv.agent_iter``)."""
+        if not self._has_reset:
+            EnvLogger.error_agent_iter_before_reset()
+        return _Iterable(self, max_iter)
 
     def last(
         self, observe: bool = True
@@ -330,16 +343,36 @@ class OrderEnforcing(wrappers.OrderEnforcingWrapper[str, Observation, int]):
         to act now."""
         return self._live("agent_selection").last(observe)
 
-    def step(self, action: int | np.integer | None) -> None:  # type: ignore[override]
+    def step(self, action: int | np.integer | None) -> None:
         """Answer the selected agent's decision (``FmsAecEnv.step``)."""
         if not self._has_reset:
             EnvLogger.error_step_before_reset()
-        env = self.env
+        env = self._raw
         self._has_updated = True
         if not env.agents:
             EnvLogger.warn_step_after_terminated_truncated()
             return
-        env.step(action)  # type: ignore[arg-type]
+        env.step(action)
+
+
+class _Iterable(AECOrderEnforcingIterable[str, Observation, int]):
+    def __iter__(self) -> _Iterator:
+        return _Iterator(self.env, self.max_iter)
+
+
+class _Iterator(AECOrderEnforcingIterator[str, Observation, int]):
+    """``AECOrderEnforcingIterator`` reading the unwrapped environment directly."""
+
+    def __next__(self) -> str:
+        wrapper = self.env
+        raw = wrapper._raw
+        if not raw.agents or self.iters_til_term <= 0:
+            raise StopIteration
+        self.iters_til_term -= 1
+        assert wrapper._has_updated, "need to call step() or reset() in a loop over `agent_iter`"
+        wrapper._has_updated = False
+        agent: str = raw.agent_selection
+        return agent
 
 
 def aec_env(**kwargs: Any) -> AECEnv[str, Observation, int]:

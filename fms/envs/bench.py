@@ -140,9 +140,7 @@ class RandomLegal:
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """Attach to a new run (the choices draw from their own seeded generator)."""
         self.plant = plant
-        self._observer = Observer(
-            plant.scenario, plant.layout, level=Level.PRIMITIVE, count_cap=1
-        )
+        self._observer = Observer(plant.scenario, plant.layout, level=Level.PRIMITIVE, count_cap=1)
         self._observer.bind(plant)
         self._draws = _uniforms(np.random.default_rng(self.seed))
 
@@ -215,18 +213,17 @@ def _through_aec(
     env = aec_env(scenario=scenario, level=level, horizon_s=horizon_s, layout=layout)
     start = time.process_time()
     env.reset(seed=seed)
-    plant = env.unwrapped.plant  # type: ignore[attr-defined]
+    plant = env.unwrapped.plant
     controller.bind(plant, np.random.default_rng(seed))
     index = {name: k for k, name in enumerate(env.possible_agents)}
-    by_mask = isinstance(controller, RandomLegal)
     steps = 0
     for agent in env.agent_iter():
         observation, _, terminated, truncated, _ = env.last()
         if terminated or truncated:
             env.step(None)
             continue
-        if by_mask:
-            action = controller.choose(observation["action_mask"].tolist())  # type: ignore[union-attr]
+        if isinstance(controller, RandomLegal):
+            action = controller.choose(observation["action_mask"].tolist())
         else:
             action = controller.decide(index[agent])
         env.step(action)
@@ -262,12 +259,12 @@ def run_workload(
     )
 
 
-def run_bench(
-    scenario: Scenario, *, seed: int, horizon_s: float, repeat: int
-) -> list[Timing]:
+def run_bench(scenario: Scenario, *, seed: int, horizon_s: float, repeat: int) -> list[Timing]:
     """Every workload on ``scenario`` for ``horizon_s`` simulated seconds."""
     layout = load_layout(scenario.layout)
-    workloads: list[tuple[str, Callable[[], NearestTask | NearestByPrimitives | RandomLegal], Level]] = [
+    workloads: list[
+        tuple[str, Callable[[], NearestTask | NearestByPrimitives | RandomLegal], Level]
+    ] = [
         ("task / nearest", NearestTask, Level.TASK),
         ("primitive / nearest", NearestByPrimitives, Level.PRIMITIVE),
         ("primitive / random", lambda: RandomLegal(seed=seed), Level.PRIMITIVE),

@@ -212,10 +212,20 @@ class Observer:
             self._pick_at[stations[f"P{i + 1}"]] = i
         # [node][heading] -> (left ok, forward ok, right ok), the mask's move entries.
         self._moves = [
-            [tuple(int(succ >= 0) for succ in turns) for turns in per_heading]
+            [tuple(succ >= 0 for succ in turns) for turns in per_heading]
             for per_heading in layout.branch
         ]
-        # Per AGV, a getter of the other AGVs' entries of a per-AGV list, in cyclic order.
+        # [node, heading] -> the primitive mask of an AGV there away from any load or unload
+        # point: its moves and idle. mask_array copies a row and adds loads and unloads.
+        self._move_rows = np.zeros((len(layout.node_ids), len(Heading), self.n_actions), np.int8)
+        for node, per_heading in enumerate(self._moves):
+            for heading, moves in enumerate(per_heading):
+                self._move_rows[node, heading, :3] = moves
+                self._move_rows[node, heading, Primitive.IDLE] = 1
+        self._at_station = [False] * len(layout.node_ids)
+        for node in stations.values():
+            self._at_station[node] = True
+        # Per AGV, the other AGVs in cyclic order.
         self._others = [[(k + j) % m for j in range(1, m)] for k in range(m)]
         self._input_capacity = in_cap
         self.plant: Plant | None = None
@@ -237,8 +247,18 @@ class Observer:
         # handed out must be fresh, since learners keep observations.
         return {
             "observation": np.array(self.observation_values(k), dtype=np.int64),
-            "action_mask": np.array(self.mask_values(k), dtype=np.int8),
+            "action_mask": self.mask_array(k),
         }
+
+    def mask_array(self, k: int) -> np.ndarray:
+        """AGV ``k``'s action mask as a fresh int8 array (``mask_values`` as an array)."""
+        plant = self.plant
+        assert plant is not None, "bind() first"
+        loc = plant.agv_location[k]
+        if self.level == Level.TASK or self._at_station[loc]:
+            return np.array(self.mask_values(k), dtype=np.int8)
+        # Away from every station only moves and idle can succeed: a precomputed row.
+        return self._move_rows[loc, plant.agv_heading[k]].copy()
 
     def fill_observation(self, k: int, out: np.ndarray) -> np.ndarray:
         """Write AGV ``k``'s observation vector into ``out`` (e.g. a row of a batch); return it."""
@@ -278,12 +298,12 @@ class Observer:
             if load == EMPTY:
                 return [True, *[since >= 0.0 for since in plant.request_since]]
             # The task code that delivers a load equals its load status (fms.actions).
-            mask = [False] * self.n_actions
-            mask[0] = mask[load] = True
-            return mask
+            deliver = [False] * self.n_actions
+            deliver[0] = deliver[load] = True
+            return deliver
         loc = plant.agv_location[k]
         n = self.n_types
-        mask = [*self._moves[loc][plant.agv_heading[k]], False, True]
+        mask: list[bool] = [*self._moves[loc][plant.agv_heading[k]], False, True]
         if load == EMPTY:
             if loc == self._load_node:
                 claimed = plant.warehouse_claimed
@@ -361,7 +381,9 @@ def ansi_text(observer: Observer, plant: Plant, names: Mapping[int, str]) -> str
     ]
     for k in range(plant.n_agvs):
         load = plant.agv_load[k]
-        carrying = "empty" if load == EMPTY else (f"part {load}" if load <= n else f"assembly {load - n}")
+        carrying = (
+            "empty" if load == EMPTY else (f"part {load}" if load <= n else f"assembly {load - n}")
+        )
         task = plant.agv_task[k]
         action = plant.agv_action[k]
         lines.append(
@@ -373,11 +395,12 @@ def ansi_text(observer: Observer, plant: Plant, names: Mapping[int, str]) -> str
     levels = observer.buffer_levels()
     lines.append(
         "  buffers  "
-        + "  ".join(f"D{i + 1} {levels[f'D{i + 1}']} P{i + 1} {levels[f'P{i + 1}']}" for i in range(n))
+        + "  ".join(
+            f"D{i + 1} {levels[f'D{i + 1}']} P{i + 1} {levels[f'P{i + 1}']}" for i in range(n)
+        )
     )
     lines.append(
-        "  warehouse "
-        + "  ".join(f"type {i + 1}: {len(q)}" for i, q in enumerate(plant.warehouse))
+        "  warehouse " + "  ".join(f"type {i + 1}: {len(q)}" for i, q in enumerate(plant.warehouse))
     )
     lines.append(
         "  open requests: "

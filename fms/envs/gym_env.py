@@ -80,8 +80,8 @@ class AgvEnv(gymnasium.Env[Observation, np.int64]):
         self.layout = layout if layout is not None else load_layout(self.scenario.layout)
         self.debug = debug
         self.observer = Observer(self.scenario, self.layout, level=self.level, count_cap=count_cap)
-        self.observation_space = self.observer.observation_space
-        self.action_space = self.observer.action_space  # type: ignore[assignment]
+        self.observation_space = self.observer.observation_space  # type: ignore[assignment]
+        self.action_space = self.observer.action_space
         self.episode_seed: int | None = None
         self._stepper: Stepper | None = None
         self._seen_reward = 0.0
@@ -127,7 +127,9 @@ class AgvEnv(gymnasium.Env[Observation, np.int64]):
         if stepper is None:
             raise RuntimeError("reset() the environment before step()")
         if isinstance(action, bool) or not isinstance(action, int | np.integer):
-            raise ValueError(f"an action is an int in 0..{self.observer.n_actions - 1}, not {action!r}")
+            raise ValueError(
+                f"an action is an int in 0..{self.observer.n_actions - 1}, not {action!r}"
+            )
         a = int(action)
         if not 0 <= a < self.observer.n_actions:
             raise ValueError(
@@ -153,7 +155,7 @@ class AgvEnv(gymnasium.Env[Observation, np.int64]):
             raise RuntimeError("reset() the environment first")
         return self._stepper.result()
 
-    def render(self) -> str | np.ndarray | None:  # type: ignore[override]
+    def render(self) -> str | np.ndarray | None:
         """The plant now: text (``"ansi"``) or an RGB array (``"rgb_array"``)."""
         if self.render_mode is None:
             return None

@@ -154,3 +154,16 @@ def test_bench_prints_its_figures(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "--horizon", "200", "--repeat", "1"]) == 0
     printed = capsys.readouterr().out
     assert "primitive actions per s" in printed and "cost per action / bare event" in printed
+
+
+def test_bench_sweep_prints_wall_times_and_speedups(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["bench-sweep", "--dispatcher", "nsf", "--seeds", "2", "--horizon", "200"]
+    assert main([*argv, "--executor", "local", "--workers", "1", "--workers", "2"]) == 0
+    printed = capsys.readouterr().out
+    assert "1 dispatchers (nsf-v0) x 2 seeds x 200 simulated s = 2 runs" in printed
+    lines = [line.split() for line in printed.splitlines() if line.startswith("local")]
+    assert [(line[0], line[1], line[3]) for line in lines] == [
+        ("local", "1", "1.00x"),
+        ("local", "2", lines[1][3]),
+    ]
+    assert lines[1][3].endswith("x") and float(lines[1][3][:-1]) > 0

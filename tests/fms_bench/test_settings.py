@@ -23,7 +23,7 @@ def test_set_values_are_toml_and_dotted_keys_nest(test_plugins: list[str]) -> No
     assert parse_set("sizes=[1, 2]").kwargs == {"sizes": [1, 2]}
     scoped = parse_set("tiny-learner:alpha=0.2")
     assert scoped.scope == "tiny-learner" and scoped.kwargs == {"alpha": 0.2}
-    with pytest.raises(SettingsError, match="is not a TOML value.*strings need quotes"):
+    with pytest.raises(SettingsError, match=r"is not a TOML value.*strings need quotes"):
         parse_set("schedule=paper")
     with pytest.raises(SettingsError, match="expected \\[DISPATCHER:\\]KEY=VALUE"):
         parse_set("alpha")
@@ -35,7 +35,7 @@ def test_config_tables_and_precedence(test_plugins: list[str], tmp_path: Path) -
     config = tmp_path / "learners.toml"
     config.write_text(
         '[tiny-learner]\nalpha = 0.3\nepsilon = { schedule = "paper", start = 1.0 }\n'
-        '[tiny-learner-v0]\nalpha = 0.4\n'
+        "[tiny-learner-v0]\nalpha = 0.4\n"
     )
     loaded = load_config(config)
     kwargs = kwargs_for("tiny-learner-v0", [loaded], [])
@@ -51,7 +51,7 @@ def test_config_tables_and_precedence(test_plugins: list[str], tmp_path: Path) -
 def test_config_file_mistakes_name_the_file_and_key(tmp_path: Path) -> None:
     loose = tmp_path / "loose.toml"
     loose.write_text("alpha = 0.1\n")
-    with pytest.raises(SettingsError, match="loose.toml: key 'alpha' is outside a table"):
+    with pytest.raises(SettingsError, match=r"loose\.toml: key 'alpha' is outside a table"):
         load_config(loose)
     unknown = tmp_path / "unknown.toml"
     unknown.write_text("[nfs]\nalpha = 0.1\n")

@@ -183,9 +183,7 @@ def test_chunked_runs_are_bit_identical_to_simulate() -> None:
 
 def test_progress_counts_runs_in_fractions() -> None:
     scenario = load_scenario("paper")
-    specs = [
-        RunSpec(scenario=scenario, dispatcher="nsf", seed=s, horizon_s=1000.0) for s in (1, 2)
-    ]
+    specs = [RunSpec(scenario=scenario, dispatcher="nsf", seed=s, horizon_s=1000.0) for s in (1, 2)]
     stream = io.StringIO()
     progress = SweepProgress(specs, 2, bar=True, quiet=False, stream=stream)
     progress.advance(0, 500.0)

@@ -10,19 +10,19 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import pytest  # noqa: E402
-from matplotlib.collections import LineCollection, PathCollection  # noqa: E402
-from matplotlib.text import Annotation  # noqa: E402
+import matplotlib.pyplot as plt
+import pytest
+from matplotlib.collections import LineCollection, PathCollection
+from matplotlib.text import Annotation
 
-from fms.layout import load_layout  # noqa: E402
-from reports.plant_figure import _straight_runs, draw_plant, machine_centres  # noqa: E402
+from fms.layout import Layout, load_layout
+from reports.plant_figure import _straight_runs, draw_plant, machine_centres
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def layout():  # type: ignore[no-untyped-def]
+def layout() -> Layout:
     return load_layout("paper")
 
 
@@ -30,7 +30,7 @@ def _texts(ax: plt.Axes) -> list[str]:
     return [t.get_text() for t in ax.texts if not isinstance(t, Annotation)]
 
 
-def test_paths_stations_machines_and_one_arrow_per_straight_run(layout) -> None:  # type: ignore[no-untyped-def]
+def test_paths_stations_machines_and_one_arrow_per_straight_run(layout: Layout) -> None:
     fig, ax = plt.subplots()
     draw_plant(ax, layout)
     lines = [c for c in ax.collections if isinstance(c, LineCollection)]
@@ -49,11 +49,11 @@ def test_paths_stations_machines_and_one_arrow_per_straight_run(layout) -> None:
     plt.close(fig)
 
 
-def test_machines_sit_beside_their_stations(layout) -> None:  # type: ignore[no-untyped-def]
+def test_machines_sit_beside_their_stations(layout: Layout) -> None:
     assert machine_centres(layout) == [(50.0, 110.0), (10.0, 110.0), (10.0, 10.0), (50.0, 10.0)]
 
 
-def test_overlays_heat_agvs_and_buffers(layout) -> None:  # type: ignore[no-untyped-def]
+def test_overlays_heat_agvs_and_buffers(layout: Layout) -> None:
     fig, ax = plt.subplots()
     unload = layout.stations["Unload"]
     heat = {unload: 50.0, layout.stations["D1"]: 5.0, 0: 1e-9}
@@ -68,7 +68,7 @@ def test_overlays_heat_agvs_and_buffers(layout) -> None:  # type: ignore[no-unty
         c for c in ax.collections if isinstance(c, PathCollection) and c.get_array() is not None
     ]
     assert len(heat_points) == 1
-    assert len(heat_points[0].get_offsets()) == 2  # 1e-9 is below the four decades shown
+    assert heat_points[0].get_offsets().shape[0] == 2  # type: ignore[union-attr]  # 1e-9 is below the four decades shown
     assert len(fig.axes) == 2  # the colour bar
     plt.close(fig)
 

@@ -1,0 +1,123 @@
+"""The report: built from run files alone, self-contained, with the right numbers."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import statistics
+from pathlib import Path
+
+import pytest
+
+from fms.scenario import load_scenario
+from fms_bench.cli import main
+from fms_bench.runner import RunSpec, execute
+from fms_bench.workspace import to_json, write_atomic
+from reports import ReportError, build_report
+from reports.stats import paired_difference, t_interval
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Run files of fcfs and nsf x 3 seeds, plus one failed run, written by the runner."""
+    out = tmp_path_factory.mktemp("report") / "sweep"
+    scenario = load_scenario("paper-slow")
+    for dispatcher in ("fcfs", "nsf"):
+        for seed in (1, 2, 3):
+            spec = RunSpec(scenario=scenario, dispatcher=dispatcher, seed=seed, horizon_s=1800)
+            assert execute(spec, out)["status"] == "ok"
+    broken = out / "paper-slow" / "boom-v0" / "seed-1"
+    write_atomic(
+        broken / "error.json",
+        to_json(
+            {
+                "scenario": "paper-slow",
+                "dispatcher": "boom-v0",
+                "seed": 1,
+                "type": "RuntimeError",
+                "message": "boom <now>",
+                "traceback": "Traceback ...",
+            }
+        ),
+    )
+    return out
+
+
+@pytest.fixture(scope="module")
+def report(sweep: Path) -> Path:
+    return build_report([sweep], out=sweep)
+
+
+def _summaries(sweep: Path, dispatcher: str) -> dict[int, float]:
+    values = {}
+    for path in (sweep / "paper-slow" / dispatcher).glob("seed-*/summary.json"):
+        summary = json.loads(path.read_text())
+        values[summary["seed"]] = summary["throughput_per_min"]
+    return values
+
+
+def test_the_html_is_one_self_contained_file(report: Path) -> None:
+    page = report.read_text()
+    assert page.startswith("<!DOCTYPE html>") and "<style>" in page
+    for outside in ("http://", "https://", "<script", "<link", "@import", "url("):
+        assert outside not in page
+    images = re.findall(r'src="([^"]+)"', page)
+    assert len(images) == 3
+    for image in images:
+        assert image.startswith("data:image/png;base64,")
+        assert base64.b64decode(image.split(",", 1)[1]).startswith(PNG)
+
+
+def test_the_markdown_links_the_figures(report: Path) -> None:
+    text = report.with_suffix(".md").read_text()
+    links = re.findall(r"!\[[^]]*\]\(([^)]+)\)", text)
+    assert links == [
+        "figures/paper-slow-learning-curves.png",
+        "figures/paper-slow-welch.png",
+        "figures/paper-slow-plant.png",
+    ]
+    for link in links:
+        assert (report.parent / link).read_bytes().startswith(PNG)
+
+
+def test_the_table_shows_means_intervals_and_paired_differences(sweep: Path, report: Path) -> None:
+    text = report.with_suffix(".md").read_text()
+    fcfs, nsf = _summaries(sweep, "fcfs-v0"), _summaries(sweep, "nsf-v0")
+    rows = {line.split(" | ")[0].strip("| ★"): line for line in text.splitlines() if "-v0" in line}
+    mean = t_interval(list(nsf.values()))
+    assert f"| {mean.mean:.3f} [{mean.low:.3f}, {mean.high:.3f}] |" in rows["nsf-v0"]
+    diff = paired_difference(fcfs, nsf)
+    assert f"{diff.mean:+.3f} [{diff.low:+.3f}, {diff.high:+.3f}]" in rows["fcfs-v0"]
+    assert "(baseline)" in rows["nsf-v0"]
+    best = max(("fcfs-v0", "nsf-v0"), key=lambda d: statistics.mean(_summaries(sweep, d).values()))
+    assert f"| {best} ★ |" in text
+    assert "Δ throughput vs nsf-v0" in text
+
+
+def test_failures_and_provenance_are_shown(report: Path) -> None:
+    page = report.read_text()
+    assert "Failed runs" in page and "RuntimeError: boom &lt;now&gt;" in page
+    for field in ("git commit", "Command lines", "fms-bench 0.1", "Scenario file: paper-slow"):
+        assert field in page
+    assert "primitive_mean_s = 2.0" in page  # the resolved scenario TOML
+
+
+def test_the_cli_report_takes_a_baseline_and_an_out(
+    sweep: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "elsewhere"
+    assert main(["report", str(sweep), "--baseline", "fcfs", "--out", str(out)]) == 0
+    assert "Δ throughput vs fcfs-v0" in (out / "report.md").read_text()
+    assert str(out / "report.html") in capsys.readouterr().out
+    assert main(["report", str(sweep), "--baseline", "hqf"]) == 2
+    err = capsys.readouterr().err
+    assert "--baseline 'hqf': no runs of that dispatcher" in err and "nsf-v0" in err
+    assert main(["report", str(tmp_path / "nothing-here")]) == 2
+    assert "no such directory" in capsys.readouterr().err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(ReportError, match="no run files"):
+        build_report([empty], out=empty)

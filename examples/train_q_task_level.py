@@ -142,6 +142,12 @@ def run_episode(
     return float(env.unwrapped.result().summary["throughput_per_min"])
 
 
+def nsf_throughput(scenario: Any, *, seed: int, horizon_s: float) -> float:
+    """Throughput per minute after warm-up of ``fms-bench run --dispatcher nsf``."""
+    summary = simulate(scenario, make("nsf"), seed=seed, horizon_s=horizon_s).summary
+    return float(summary["throughput_per_min"])  # type: ignore[arg-type]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Train, print the learning curve, compare with NSF."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -194,14 +200,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     seeds = range(args.seed, args.seed + args.eval_seeds)
     learned = [run_episode(env, table, seed=s, epsilon=0.0, learn=False) for s in seeds]
-    nsf = [
-        float(
-            simulate(scenario, make("nsf"), seed=s, horizon_s=args.horizon).summary[
-                "throughput_per_min"
-            ]
-        )
-        for s in seeds
-    ]
+    nsf = [nsf_throughput(scenario, seed=s, horizon_s=args.horizon) for s in seeds]
     bound = ceiling(scenario, env.unwrapped.layout).per_min
     print(f"\ntrained in {train_s:.1f} s; greedy policy against NSF on the same seeds:")
     print(f"{'seed':>6}  {'Q-learner':>9}  {'NSF':>6}")

@@ -5,7 +5,7 @@ paper's tau_continue scheme: only that AGV chooses, seeing what the others are d
 plant then calls ``controller.decide(agv)``. The controller answers with an action code
 (``fms.actions``) at once, the fast path, or with a SimPy event that it triggers later with the
 action as the event's value; the AGV waits on that event. An external driver
-(``fms.driver.Stepper``) uses the second form to step the model one decision at a time, with no
+(``fms.run.Stepper``) uses the second form to step the model one decision at a time, with no
 threads.
 """
 

@@ -95,6 +95,23 @@ def _check_truncation(scenario: Scenario) -> None:
             )
 
 
+def default_starts(layout: Layout, count: int) -> list[int]:
+    """Start nodes when a scenario gives none: back from Load along the path from Unload.
+
+    The nodes just before Load on the shortest path Unload -> Load, nearest Load first; if
+    there are more AGVs than such nodes, the rest go on from the nodes before Unload.
+    """
+    path = layout.path(layout.stations["Unload"], layout.stations["Load"])[:-1]
+    order = list(reversed(path))
+    seen = set(order)
+    extra = layout.path(layout.stations["Load"], layout.stations["Unload"])[:-1]
+    order += [node for node in reversed(extra) if node not in seen]
+    order += [node for node in range(len(layout.node_ids)) if node not in set(order)]
+    if count > len(order):
+        raise ValueError(f"{count} AGVs do not fit on the {len(order)} locations of the layout")
+    return order[:count]
+
+
 class Plant:
     """One run of the plant model.
 
@@ -183,7 +200,10 @@ class Plant:
         self.machine_item: list[Item | None] = [None] * n
         self._machine_wake: list[simpy.Event | None] = [None] * n
 
-        self.agv_location = [layout.index(node) for node in agvs.start]
+        if agvs.start:
+            self.agv_location = [layout.index(node) for node in agvs.start]
+        else:
+            self.agv_location = default_starts(layout, agvs.count)
         self.agv_heading = [self._arrival_heading(loc) for loc in self.agv_location]
         self.agv_load = [EMPTY] * agvs.count
         self.agv_item: list[Item | None] = [None] * agvs.count

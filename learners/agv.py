@@ -15,7 +15,9 @@ agv-domain.md section 4 wants: DMi ends when part i is put into Di.
 Abstractions (agv-domain.md section 4): navigation keys on the location alone (100 values);
 DMi on location, load status, Di level and whether the warehouse holds part i
 (100 x 9 x 4 x 2 = 7,200); DAi on location, load status and Pi level (100 x 9 x 4 = 3,600).
-Root keys C(Root, s, DMi) and C(Root, s, DAi) on the same variables as the child.
+Root keys C(Root, s, DMi) and C(Root, s, DAi) on the child's variables but the location
+(result-distribution irrelevance: they end at Di and Unload wherever they start), and
+C(Root, s, idle) on the location and load status.
 """
 
 from __future__ import annotations
@@ -51,7 +53,15 @@ class AgvGraph:
 
 def state_layout(n: int) -> dict[str, int]:
     """Positions of the state tuple's fields for ``n`` part types."""
-    return {"loc": 0, "heading": 1, "status": 2, "d": 3, "p": 3 + n, "w": 3 + 2 * n, "event": 3 + 3 * n}
+    return {
+        "loc": 0,
+        "heading": 1,
+        "status": 2,
+        "d": 3,
+        "p": 3 + n,
+        "w": 3 + 2 * n,
+        "event": 3 + 3 * n,
+    }
 
 
 def levels(plant: Plant) -> tuple[int, ...]:
@@ -197,19 +207,31 @@ def build_graph(
             room = 1 if s[D + status - 1] < cap_in else 0
         return (s[0] * statuses + status) * 2 + room
 
-    unload = add(Subtask(name="unload", action=int(Primitive.UNLOAD), key=unload_key,
-                         key_size=n_nodes * statuses * 2))
+    unload = add(
+        Subtask(
+            name="unload",
+            action=int(Primitive.UNLOAD),
+            key=unload_key,
+            key_size=n_nodes * statuses * 2,
+        )
+    )
     idle = add(Subtask(name="idle", action=int(Primitive.IDLE)))
 
-    def make_load_key(i: int):  # noqa: ANN202 - a closure per part type
+    def make_load_key(i: int) -> Callable[[AgvState, int], int]:
         def key(s: AgvState, pos: int) -> int:
             return ((s[0] * statuses + s[2]) * 2 + s[W + i]) * 2 + (1 if s[P + i] else 0)
 
         return key
 
     loads = tuple(
-        add(Subtask(name=f"load-{i + 1}", action=load_action(i + 1), key=make_load_key(i),
-                    key_size=n_nodes * statuses * 4))
+        add(
+            Subtask(
+                name=f"load-{i + 1}",
+                action=load_action(i + 1),
+                key=make_load_key(i),
+                key_size=n_nodes * statuses * 4,
+            )
+        )
         for i in range(n)
     )
 
@@ -217,8 +239,14 @@ def build_graph(
     def nav_key(s: AgvState, pos: int) -> int:
         return s[0]
 
-    def move_available(s: AgvState, pos: int) -> bool:
-        return branch[s[0]][s[1]][pos] >= 0
+    # Per location and heading, the moves that have a branch: one lookup per decision.
+    moves_at = [
+        [tuple(pos for pos in range(3) if branch[node][heading][pos] >= 0) for heading in range(4)]
+        for node in range(n_nodes)
+    ]
+
+    def move_options(s: AgvState) -> tuple[int, ...]:
+        return moves_at[s[0]][s[1]]
 
     def make_nav(name: str, target: int) -> int:
         def terminated(s: AgvState) -> bool:
@@ -236,7 +264,7 @@ def build_graph(
                 key=nav_key,
                 key_size=n_nodes,
                 terminated=terminated,
-                available=move_available if legal_only else None,
+                options=move_options if legal_only else None,
                 cooperative=cooperative_nav,
                 joint_depth=2 if cooperative_nav else None,
                 joint_key=same_nav if cooperative_nav and same_task else None,
@@ -244,7 +272,10 @@ def build_graph(
             )
         )
 
-    nav = {"NavLoad": make_nav("NavLoad", load_node), "NavUnload": make_nav("NavUnload", unload_node)}
+    nav = {
+        "NavLoad": make_nav("NavLoad", load_node),
+        "NavUnload": make_nav("NavUnload", unload_node),
+    }
     for i in range(n):
         nav[f"NavPut{i + 1}"] = make_nav(f"NavPut{i + 1}", drop[i])
         nav[f"NavPick{i + 1}"] = make_nav(f"NavPick{i + 1}", pick[i])
@@ -319,24 +350,26 @@ def build_graph(
     dm = tuple(make_dm(i) for i in range(n))
     da = tuple(make_da(i) for i in range(n))
     root_children = (*dm, *da, idle)
-    dm_keys = [tasks[t].key for t in dm]
-    da_keys = [tasks[t].key for t in da]
 
     def same_child(pos: int, others: tuple[int, ...]) -> int:
         return others.count(members[root_children[pos]])
 
     def root_key(s: AgvState, pos: int) -> int:
+        # Result-distribution irrelevance (Dietterich): DMi ends at Di and DAi at Unload
+        # wherever they started, so what follows them does not depend on the location they
+        # start from; the status and the child's own buffer remain. After idle the AGV is
+        # where it was, so that completion keeps the location.
         if pos < n:
-            return dm_keys[pos](s, 0)
+            return (s[2] * (cap_in + 1) + s[D + pos]) * 2 + s[W + pos]
         if pos < 2 * n:
-            return da_keys[pos - n](s, 0)
+            return s[2] * (cap_out + 1) + s[P + pos - n]
         return s[0] * statuses + s[2]
 
     tasks[0] = Subtask(
         name="Root",
         children=root_children,
         key=root_key,
-        key_size=n_nodes * statuses * max(cap_in + 1, 2) * max(cap_out + 1, 2),
+        key_size=max(n_nodes * statuses, statuses * (cap_in + 1) * 2, statuses * (cap_out + 1)),
         cooperative=cooperative_root,
         joint_key=same_child if cooperative_root and same_task else None,
         joint_size=n_agents if same_task else 0,

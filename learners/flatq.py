@@ -44,6 +44,8 @@ class FlatQ:
         self.table: dict[Hashable, list[float]] = {}
         self.learning = True
         self.exploring = True
+        # As in learners.maxq.Settings: a frozen table can loop on untried choices.
+        self.evaluation_epsilon = 0.01
         self._last: tuple[Hashable, int] | None = None
         self._uniforms: list[float] = []
 
@@ -76,9 +78,8 @@ class FlatQ:
                 reward + self.gamma * best_next - last_row[last_action]
             )
             row = self.table.get(state)
-        if self.exploring and self._uniform() < self.epsilon.value(now):
-            action = options[int(self._uniform() * len(options))]
-        elif row is None:
+        epsilon = self.epsilon.value(now) if self.exploring else self.evaluation_epsilon
+        if row is None or (epsilon > 0.0 and self._uniform() < epsilon):
             action = options[int(self._uniform() * len(options))]
         else:
             best = max(row[a] for a in options)
@@ -120,5 +121,6 @@ class FlatQ:
                 f"policy has {values.shape[-1]} actions per state, this plant {self.n_actions}"
             )
         self.table = {
-            tuple(state): list(row) for state, row in zip(states.tolist(), values.tolist(), strict=True)
+            tuple(state): list(row)
+            for state, row in zip(states.tolist(), values.tolist(), strict=True)
         }

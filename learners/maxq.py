@@ -36,13 +36,6 @@ from learners.schedules import Constant, Schedule
 State = Any
 """A domain state, opaque to the core; the graph's functions read it."""
 
-UNKNOWN_IN_EVALUATION = -1e9
-"""The value of a never-learned completion entry for an agent that does not learn.
-
-While learning, unknown entries are 0 (the optimism that explores, as in MAXQ-Q). A frozen
-policy instead follows what it knows: with zeros it would be drawn to untried choices it can
-never learn to leave, and a greedy navigation could circle for ever."""
-
 
 @dataclass(frozen=True)
 class Subtask:
@@ -59,6 +52,9 @@ class Subtask:
         initiable: whether a parent may start it in s (default: not terminated).
         available: for a composite subtask, ``available(s, child_position)`` masks children
             that cannot act at all in s (e.g. a move with no branch); default: all available.
+        options: the same mask as one call, ``options(s)`` -> the available positions in
+            increasing order (faster where the domain can tabulate it); overrides
+            ``available``.
         pseudo_reward: reward given to the subtask's own completion values when it ends in s
             (default 0).
         cooperative: store joint completion values over the other agents' current subtasks.
@@ -81,6 +77,7 @@ class Subtask:
     terminated: Callable[[State], bool] | None = None
     initiable: Callable[[State], bool] | None = None
     available: Callable[[State, int], bool] | None = None
+    options: Callable[[State], Sequence[int]] | None = None
     pseudo_reward: Callable[[State], float] | None = None
     cooperative: bool = False
     joint_depth: int | None = None
@@ -164,7 +161,11 @@ class Settings:
             unit of the domain's clock: continuous-time discounting).
         exploration: ``"epsilon-greedy"`` or ``"softmax"`` (then epsilon is the temperature).
         learning: update the tables (off in evaluation).
-        exploring: explore (off in evaluation: greedy).
+        exploring: explore with ``epsilon`` (off in evaluation).
+        evaluation_epsilon: the exploration left when not exploring: a frozen tabular
+            policy can hold untried (zero-valued, so attractive) choices that it would never
+            learn to leave, and loop for ever; a little randomness, as in DQN's evaluation
+            protocol (epsilon 0.05 there), breaks such loops. 0 for a purely greedy policy.
     """
 
     alpha: Schedule = field(default_factory=lambda: Constant(0.2))
@@ -174,6 +175,7 @@ class Settings:
     exploration: str = "epsilon-greedy"
     learning: bool = True
     exploring: bool = True
+    evaluation_epsilon: float = 0.01
 
     def __post_init__(self) -> None:
         if self.discount not in ("step", "time"):
@@ -344,8 +346,10 @@ class HierarchicalAgent:
             tuple(self.tasks[c].primitive for c in task.children) for task in self.tasks
         ]
         self._child_key = [tuple(self.tasks[c].key for c in task.children) for task in self.tasks]
-        self._leafy = [bool(task.children) and all(flags) for task, flags in
-                       zip(self.tasks, self._child_primitive, strict=True)]
+        self._leafy = [
+            bool(task.children) and all(flags)
+            for task, flags in zip(self.tasks, self._child_primitive, strict=True)
+        ]
 
     # --------------------------------------------------------------- helpers
 
@@ -441,13 +445,16 @@ class HierarchicalAgent:
             size = team.context_size(task_id)
             others = self._context(task_id)
         own = 0 if per_child else key(state, 0)
-        unknown = 0.0 if self.settings.learning else UNKNOWN_IN_EVALUATION
         qs: dict[int, float] = {}
         primitive = self._child_primitive[task_id]
         child_key = self._child_key[task_id]
-        for pos in range(n_children):
-            if available is not None and not available(state, pos):
-                continue
+        if task.options is not None:
+            positions: Sequence[int] = task.options(state)
+        elif available is not None:
+            positions = [pos for pos in range(n_children) if available(state, pos)]
+        else:
+            positions = range(n_children)
+        for pos in positions:
             child = children[pos]
             if primitive[pos]:
                 v = v_tables[child].get(child_key[pos](state, 0), 0.0)
@@ -459,7 +466,7 @@ class HierarchicalAgent:
             if cooperative:
                 assert team is not None
                 k = k * size + team.code(task_id, pos, others)
-            qs[pos] = v + table.get(k * n_children + pos, unknown)
+            qs[pos] = v + table.get(k * n_children + pos, 0.0)
         return qs
 
     def q(self, task_id: int, state: State, pos: int) -> float:
@@ -580,25 +587,24 @@ class HierarchicalAgent:
             assert team is not None
             size = team.context_size(task_id)
             others = self._context(task_id)
-            keys = [(own * size + team.code(task_id, p, others)) * n_children + p
-                    for p in range(n_children)]
+            keys = [
+                (own * size + team.code(task_id, p, others)) * n_children + p
+                for p in range(n_children)
+            ]
         else:
             base = own * n_children
             keys = [base + p for p in range(n_children)]
-        unknown = 0.0  # _leaf_step runs only while learning
-        options = []
-        qs = []
-        best = -math.inf
-        for pos in range(n_children):
-            if available is not None and not available(state, pos):
-                continue
-            q = v_tables[children[pos]].get(child_key[pos](state, 0), 0.0) + table.get(
-                keys[pos], unknown
-            )
-            options.append(pos)
-            qs.append(q)
-            if q > best:
-                best = q
+        if task.options is not None:
+            options = task.options(state)
+        elif available is not None:
+            options = [pos for pos in range(n_children) if available(state, pos)]
+        else:
+            options = range(n_children)
+        qs = [
+            v_tables[children[pos]].get(child_key[pos](state, 0), 0.0) + table.get(keys[pos], 0.0)
+            for pos in options
+        ]
+        best = max(qs) if qs else -math.inf
         target = best if options else 0.0
         # Equation 9 for the one state visited during the primitive.
         previous = self.states[-1]
@@ -617,7 +623,8 @@ class HierarchicalAgent:
         table[key] = old + self._alpha_now(now) * (discount * target - old)
         if key == keys[last] and last in options:
             # The update changed an entry s' reads: refresh that Q value.
-            i = options.index(last)
+            qs = list(qs)
+            i = list(options).index(last)
             qs[i] = v_tables[children[last]].get(child_key[last](state, 0), 0.0) + table[key]
             best = max(qs)
         self.pending = -1
@@ -627,7 +634,10 @@ class HierarchicalAgent:
         if len(options) == 1:
             pos = options[0]
         elif self.settings.exploration == "epsilon-greedy":
-            epsilon = self._epsilon(task_id, now) if self.settings.exploring else 0.0
+            settings = self.settings
+            epsilon = (
+                self._epsilon(task_id, now) if settings.exploring else settings.evaluation_epsilon
+            )
             if epsilon > 0.0 and self._uniform() < epsilon:
                 pos = options[int(self._uniform() * len(options))]
             else:
@@ -662,7 +672,7 @@ class HierarchicalAgent:
         options = list(qs)
         if len(options) == 1:
             return options[0]
-        epsilon = self._epsilon(task_id, now) if settings.exploring else 0.0
+        epsilon = self._epsilon(task_id, now) if settings.exploring else settings.evaluation_epsilon
         if settings.exploration == "epsilon-greedy" or not settings.exploring:
             if epsilon > 0.0 and self._uniform() < epsilon:
                 return options[int(self._uniform() * len(options))]

@@ -28,7 +28,8 @@ def write_policy(path: Path, arrays: dict[str, np.ndarray], meta: dict[str, Any]
     os.close(fd)
     try:
         with open(tmp, "wb") as handle:
-            np.savez_compressed(handle, __meta__=np.array(json.dumps(meta)), **arrays)
+            contents = {"__meta__": np.array(json.dumps(meta)), **arrays}
+            np.savez_compressed(handle, **contents)  # type: ignore[arg-type]
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -10,6 +10,7 @@ Navigate(t) -> North, South, East, West.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -171,7 +172,9 @@ MAX_EPISODE_STEPS = 200
 
 
 def _run_episode(
-    taxi: Taxi, act: callable, finish: callable | None = None  # type: ignore[valid-type]
+    taxi: Taxi,
+    act: Callable[[TaxiState, float, float], int],
+    finish: Callable[[TaxiState, float, float, bool], None] | None = None,
 ) -> tuple[float, int]:
     state = taxi.reset()
     reward = 0.0
@@ -215,7 +218,9 @@ def train_maxq(
         steps += n
     settings.learning = settings.exploring = False
     evaluation = Taxi(eval_rng)
-    scores = [_run_episode(evaluation, agent.step, agent.finish)[0] for _ in range(evaluation_episodes)]
+    scores = [
+        _run_episode(evaluation, agent.step, agent.finish)[0] for _ in range(evaluation_episodes)
+    ]
     return TrainingResult(tuple(rewards), float(np.mean(scores)), steps)
 
 
@@ -257,9 +262,7 @@ def train_flat(
 
 def optimal_average(evaluation_episodes: int, seed: int) -> float:
     """The optimal policy's average reward over the same evaluation starts (value iteration)."""
-    states = [
-        (r, c, p, d) for r in range(5) for c in range(5) for p in range(5) for d in range(4)
-    ]
+    states = [(r, c, p, d) for r in range(5) for c in range(5) for p in range(5) for d in range(4)]
     value = dict.fromkeys(states, 0.0)
     for _ in range(100):
         for s in states:

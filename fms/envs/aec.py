@@ -7,6 +7,7 @@ decision and runs the simulation on to the next one, through ``fms.run.Stepper``
 
 from __future__ import annotations
 
+import copy
 import os
 from typing import Any
 
@@ -114,10 +115,13 @@ class FmsAecEnv(AECEnv[str, Observation, int]):
         self.observer = Observer(self.scenario, self.layout, level=self.level, count_cap=count_cap)
         self.possible_agents = [f"agv_{k}" for k in range(self.scenario.agvs.count)]
         self._index = {name: k for k, name in enumerate(self.possible_agents)}
-        self.observation_spaces = dict.fromkeys(
-            self.possible_agents, self.observer.observation_space
-        )
-        self.action_spaces = dict.fromkeys(self.possible_agents, self.observer.action_space)
+        # One space object per agent, so that seeding one agent's space leaves the others be.
+        self.observation_spaces = {
+            agent: copy.deepcopy(self.observer.observation_space) for agent in self.possible_agents
+        }
+        self.action_spaces = {
+            agent: copy.deepcopy(self.observer.action_space) for agent in self.possible_agents
+        }
         self.state_space = self.observer.state_space
         self.agents: list[str] = []
         self._np_random: np.random.Generator | None = None

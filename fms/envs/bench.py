@@ -1,11 +1,12 @@
 """``python -m fms.envs.bench``: environment steps per second, against the in-process path.
 
-Each workload is one controller driving the plant for one seed and horizon twice: in process
-(``fms.run.simulate``, the controller answering inside the simulation: the fast path) and
+Each workload is one controller driving the plant for one seed and horizon three ways: in
+process (``fms.run.simulate``, the controller answering inside the simulation: the fast path),
+stepped from outside through ``fms.run.Stepper`` (what the environments are built on), and
 through the AEC API (``aec_env``, the same controller answering each agent that
-``agent_iter()`` selects, after ``last()`` has built its observation). Both runs make the same
-decisions, which the benchmark checks, so the ratio of their wall times is the interface's cost
-for the same work. An environment step is one decision of one AGV.
+``agent_iter()`` selects, after ``last()`` has built its observation). All three make the same
+decisions, which the benchmark checks, so the ratio of their costs is the interface's cost for
+the same work. An environment step is one decision of one AGV.
 
 Workloads (none imports a dispatcher: ``fms`` never does):
 
@@ -35,7 +36,7 @@ from fms.envs.aec import aec_env
 from fms.envs.core import Observer
 from fms.layout import Layout, load_layout
 from fms.plant import Plant
-from fms.run import simulate
+from fms.run import Stepper, simulate
 from fms.scenario import Scenario, ScenarioError, load_scenario
 from fms.streams import BATCH
 
@@ -162,14 +163,16 @@ class Timing:
     Attributes:
         workload: ``"<level> / <controller>"``.
         steps: decisions made (environment steps) in one run.
-        in_process_s: best wall time in process.
-        aec_s: best wall time through the AEC API.
+        in_process_s: best CPU time in process.
+        stepper_s: best CPU time stepped through ``fms.run.Stepper`` (no environment).
+        aec_s: best CPU time through the AEC API.
         same_run: whether both paths delivered the same assemblies with the same actions.
     """
 
     workload: str
     steps: int
     in_process_s: float
+    stepper_s: float
     aec_s: float
     same_run: bool
 
@@ -182,6 +185,11 @@ class Timing:
     def in_process_steps_per_s(self) -> float:
         """Decisions per wall-clock second in process."""
         return self.steps / self.in_process_s
+
+    @property
+    def stepper_steps_per_s(self) -> float:
+        """Decisions per CPU second through ``fms.run.Stepper``."""
+        return self.steps / self.stepper_s
 
     @property
     def ratio(self) -> float:
@@ -200,6 +208,27 @@ def _in_process(
     plant = simulate(scenario, controller, seed=seed, horizon_s=horizon_s, layout=layout).plant
     wall = time.process_time() - start
     return wall, sum(plant.decisions), _fingerprint(plant)
+
+
+def _through_stepper(
+    scenario: Scenario,
+    layout: Layout,
+    controller: Controller,
+    level: Level,
+    seed: int,
+    horizon_s: float,
+) -> tuple[float, int, tuple[int, int, int]]:
+    start = time.process_time()
+    stepper = Stepper(scenario, seed=seed, horizon_s=horizon_s, level=level, layout=layout)
+    controller.bind(stepper.plant, np.random.default_rng(seed))
+    steps = 0
+    while (agv := stepper.next_agent()) is not None:
+        answer = controller.decide(agv)
+        assert isinstance(answer, int)
+        stepper.act(answer)
+        steps += 1
+    wall = time.process_time() - start
+    return wall, steps, _fingerprint(stepper.plant)
 
 
 def _through_aec(
@@ -245,17 +274,27 @@ def run_workload(
 ) -> Timing:
     """Time one workload ``repeat`` times both ways, alternately; keep the best of each."""
     in_process: list[float] = []
+    stepped: list[float] = []
     aec: list[float] = []
     same = True
     steps = 0
     for _ in range(repeat):
         wall, steps_in, print_in = _in_process(scenario, layout, make(), seed, horizon_s)
         in_process.append(wall)
+        wall, steps_st, print_st = _through_stepper(
+            scenario, layout, make(), level, seed, horizon_s
+        )
+        stepped.append(wall)
         wall, steps, print_aec = _through_aec(scenario, layout, make(), level, seed, horizon_s)
         aec.append(wall)
-        same = same and steps == steps_in and print_in == print_aec
+        same = same and steps == steps_in == steps_st and print_in == print_st == print_aec
     return Timing(
-        workload=name, steps=steps, in_process_s=min(in_process), aec_s=min(aec), same_run=same
+        workload=name,
+        steps=steps,
+        in_process_s=min(in_process),
+        stepper_s=min(stepped),
+        aec_s=min(aec),
+        same_run=same,
     )
 
 
@@ -280,14 +319,18 @@ def run_bench(scenario: Scenario, *, seed: int, horizon_s: float, repeat: int) -
 def format_table(timings: Sequence[Timing]) -> str:
     """The figures as a text table."""
     lines = [
-        f"{'workload':<22}{'steps':>9}{'AEC steps/s':>13}{'in-process/s':>14}{'ratio':>8}"
-        f"{'same run':>10}"
+        f"{'workload':<22}{'steps':>8}{'AEC steps/s':>13}{'Stepper/s':>11}{'in-process/s':>14}"
+        f"{'ratio':>7}{'same run':>10}"
     ]
     for t in timings:
         lines.append(
-            f"{t.workload:<22}{t.steps:>9}{t.aec_steps_per_s:>13,.0f}"
-            f"{t.in_process_steps_per_s:>14,.0f}{t.ratio:>8.2f}{'yes' if t.same_run else 'NO':>10}"
+            f"{t.workload:<22}{t.steps:>8}{t.aec_steps_per_s:>13,.0f}"
+            f"{t.stepper_steps_per_s:>11,.0f}{t.in_process_steps_per_s:>14,.0f}"
+            f"{t.ratio:>7.2f}{'yes' if t.same_run else 'NO':>10}"
         )
+    lines.append(
+        "steps/s are per CPU second; ratio = AEC cost / in-process cost for the same decisions"
+    )
     return "\n".join(lines)
 
 

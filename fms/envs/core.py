@@ -2,8 +2,8 @@
 
 An ``Observer`` turns a plant's public state into the observation of one AGV (a flat vector of
 small integers, ``observation_fields`` names each entry) and the mask of the actions that would
-succeed now. Both are written into arrays allocated once per environment; the environments
-hand out copies, so an observation a learner keeps never changes under it.
+succeed now. The environments hand out fresh arrays, so an observation a learner keeps never
+changes under it; ``fill_observation`` writes into a caller's buffer instead (a row of a batch).
 """
 
 from __future__ import annotations
@@ -118,7 +118,7 @@ def episode_seed(rng: np.random.Generator) -> int:
 
 
 class Observer:
-    """The observation and action mask of each AGV of one plant, built in place.
+    """The observation and action mask of each AGV of one plant.
 
     The observation vector, in order (``observation_fields`` gives names and sizes):
 
@@ -131,16 +131,19 @@ class Observer:
     * ``stock1``..``stockn``: how many, capped at ``count_cap``;
     * ``open1``..``open2n``: whether each request is open (request r + 1, i.e. the request
       that task r + 1 serves: DM1..DMn, then DA1..DAn);
-    * for each other AGV, in the order k + 1, k + 2, ... (cyclic, so the vector has the same
-      meaning for every AGV): ``task`` + 1 (0 before its first task) and ``action`` + 1, the
-      primitive it is executing now (0 while it decides).
+    * ``other1_task``.. then ``other1_action``..: the other AGVs, in the order k + 1, k + 2, ...
+      (cyclic, so the vector means the same for every AGV): each one's task + 1 (0 before its
+      first task; a primitive-level AGV has none unless its controller declares them) and the
+      primitive it is executing now + 1 (0 while it decides).
 
     Action masks mark the actions that would succeed now. At task level: idle, and every task
     whose request is open (an empty AGV); an AGV still carrying a load (only after a task
     chosen against the mask failed) may only idle or deliver it. At primitive level: idle; a
     move where the layout has a branch; unload where the load may be put down (its Di with a
     free slot, or Unload for an assembly); load-i where an item of type i waits unclaimed
-    (part i at Load, the assembly at Pi).
+    (part i at Load, the assembly at Pi). The primitive mask assumes the AGV holds no claims
+    (the environment never declares tasks at primitive level); an AGV's own claim, made by a
+    controller calling ``Plant.declare_task``, may make a load succeed that the mask rules out.
 
     Args:
         plant_scenario: the scenario the plants are built from.
@@ -275,19 +278,22 @@ class Observer:
         plant = self.plant
         assert plant is not None, "bind() first"
         cap = self.count_cap
-        values = [plant.agv_location[k], plant.agv_heading[k], plant.agv_load[k]]
-        values += map(len, self._queues)
         stock = [len(queue) for queue in plant.warehouse]
-        values += [c > 0 for c in stock]
-        values += [c if c < cap else cap for c in stock]
-        values += [since >= 0.0 for since in plant.request_since]
         others = self._others[k]
-        if others:
-            task = plant.agv_task
-            values += [task[j] + 1 for j in others]
-            action = plant.agv_action
-            values += [action[j] + 1 for j in others]
-        return values
+        task = plant.agv_task
+        action = plant.agv_action
+        # One list display: measurably cheaper than extending a list piece by piece.
+        return [
+            plant.agv_location[k],
+            plant.agv_heading[k],
+            plant.agv_load[k],
+            *map(len, self._queues),
+            *[c > 0 for c in stock],
+            *[c if c < cap else cap for c in stock],
+            *[since >= 0.0 for since in plant.request_since],
+            *[task[j] + 1 for j in others],
+            *[action[j] + 1 for j in others],
+        ]
 
     def mask_values(self, k: int) -> list[bool]:
         """AGV ``k``'s action mask as a list of booleans, one per action code."""

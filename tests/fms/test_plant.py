@@ -15,7 +15,7 @@ import dispatchers
 from dispatchers.base import TaskRule
 from fms.layout import Layout, load_layout
 from fms.metrics import ceiling
-from fms.plant import InvariantError, MachineState, Plant
+from fms.plant import InvariantError, MachineState, Plant, default_starts
 from fms.run import simulate
 from fms.scenario import (
     ArrivalConfig,
@@ -227,16 +227,17 @@ def test_machine_time_covers_the_horizon(paper: Scenario, layout: Layout) -> Non
 # --------------------------------------------------------------------------- start locations
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=IndexError,
-    reason="known bug: agvs.start = [] is documented as 'the first count nodes of the "
-    "warehouse's west aisle', but Plant places no AGVs and indexes past its lists",
-)
-def test_empty_start_places_agvs_in_the_aisle(paper: Scenario, layout: Layout) -> None:
-    scenario = replace_in(paper, **{"agvs.count": 2, "agvs.start": ()})
+def test_empty_start_places_agvs_back_from_load(paper: Scenario, layout: Layout) -> None:
+    scenario = replace_in(paper, **{"agvs.count": 3, "agvs.start": (), "agvs.zone_control": True})
     result = simulate(scenario, dispatchers.make("nsf"), seed=1, horizon_s=60, layout=layout)
-    assert len(result.plant.agv_location) == 2
+    plant = result.plant
+    assert len(plant.agv_location) == 3
+    # The nodes just before Load on the warehouse's top edge, nearest first.
+    assert default_starts(layout, 3) == [
+        layout.index("x120y90"),
+        layout.index("x125y90"),
+        layout.index("x130y90"),
+    ]
 
 
 def test_start_heading_matches_an_incoming_edge(paper: Scenario, layout: Layout) -> None:

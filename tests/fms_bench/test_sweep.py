@@ -225,3 +225,18 @@ def test_dask_missing_is_one_clear_line(
 def test_scheduler_needs_dask(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "--scheduler", "tcp://127.0.0.1:8786"]) == 2
     assert "--scheduler ADDRESS needs --executor dask" in capsys.readouterr().err
+
+
+def test_dask_on_an_existing_cluster(in_process: Path, tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0"
+    ) as cluster:
+        out = tmp_path / "cluster"
+        argv = ["run", "--dispatcher", "nsf", "--seed", "2", "--horizon", "5000", "--no-report"]
+        argv += ["--executor", "dask", "--scheduler", cluster.scheduler_address]
+        assert main([*argv, "--out", str(out)]) == 0
+    ours = [r for r in _results(in_process) if r["dispatcher"] == "nsf-v0" and r["seed"] == "2"]
+    assert _values(_results(out)) == _values(ours)
+    prov = json.loads((out / "paper/nsf-v0/seed-2/provenance.json").read_text())
+    assert prov["executor"]["scheduler"] == cluster.scheduler_address

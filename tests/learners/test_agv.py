@@ -151,11 +151,11 @@ def test_continuing_from_a_policy_starts_from_its_tables(tmp_path: Path) -> None
 def test_corrupt_and_pickled_policy_files_are_refused(tmp_path: Path) -> None:
     corrupt = tmp_path / "corrupt.npz"
     corrupt.write_bytes(b"not a zip file")
-    with pytest.raises(PolicyError, match="corrupt.npz: not a policy file"):
+    with pytest.raises(PolicyError, match=r"corrupt\.npz: not a policy file"):
         HierarchicalLearner().load_policy(corrupt)
     pickled = tmp_path / "pickled.npz"
     np.savez(pickled, __meta__=np.array([{"code": "run me"}], dtype=object))
-    with pytest.raises(PolicyError, match="pickled.npz"):
+    with pytest.raises(PolicyError, match=r"pickled\.npz"):
         HierarchicalLearner().load_policy(pickled)
     with pytest.raises(PolicyError, match="not found"):
         HierarchicalLearner().load_policy(tmp_path / "missing.npz")

@@ -115,8 +115,14 @@ def test_a_terminating_parent_aborts_its_running_child() -> None:
     graph = TaskGraph(
         [
             Subtask(name="Root", children=(1, 5), key=lambda s, pos: 0),
-            Subtask(name="A", children=(2, 4), key=lambda s, pos: min(s, 9), key_size=10,
-                    terminated=lambda s: s == 5, available=lambda s, pos: pos == 0),
+            Subtask(
+                name="A",
+                children=(2, 4),
+                key=lambda s, pos: min(s, 9),
+                key_size=10,
+                terminated=lambda s: s == 5,
+                available=lambda s, pos: pos == 0,
+            ),
             Subtask(name="B", children=(3,), key=lambda s, pos: min(s, 9), key_size=10),
             Subtask(name="p", action=7, key=lambda s, pos: 0),
             Subtask(name="q", action=8, key=lambda s, pos: 0),

@@ -174,16 +174,17 @@ def test_primitive_level_with_a_scripted_controller_is_the_in_process_run(
 
 def test_seed_gives_the_cli_arrivals_and_other_seeds_differ(layout: Layout) -> None:
     env = raw_env(level="task", horizon_s=600, layout=layout)
-    arrived = {}
+    arrivals = {}
     for seed in (1, 2):
         env.reset(seed=seed)
-        drive(env, lambda agent, observation: 0)  # idle throughout: arrivals do not care
-        arrived[seed] = env.plant.parts_arrived
+        drive(env, lambda agent, observation: 0)  # idle throughout: every part stays put
+        plant = env.plant
+        arrivals[seed] = sorted(t for queue in plant.warehouse for t in queue)
         reference = simulate(
             load_scenario("paper"), dispatchers.make("fcfs"), seed=seed, horizon_s=600
         )
-        assert arrived[seed] == reference.summary["parts_arrived"]
-    assert arrived[1] != arrived[2] or env.episode_seed == 2
+        assert plant.parts_arrived == reference.summary["parts_arrived"] == len(arrivals[seed])
+    assert arrivals[1] != arrivals[2]
 
 
 def test_reset_without_seed_continues_a_reproducible_sequence(layout: Layout) -> None:

@@ -109,7 +109,8 @@ def test_an_episode_is_the_in_process_run_and_ends_truncated() -> None:
     assert env.plant.delivery_times == reference.plant.delivery_times
     assert rewards == reference.plant.reward_total[0]
     assert steps == reference.plant.decisions[0]
-    assert info["assemblies_delivered"] == reference.summary["assemblies_delivered"] > 0
+    assert info["assemblies_delivered"] == reference.summary["assemblies_delivered"]
+    assert info["assemblies_delivered"] > 0
     with pytest.raises(RuntimeError, match="reset"):
         env.step(0)
 

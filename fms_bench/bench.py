@@ -34,11 +34,17 @@ class BenchResult:
         primitive_actions: primitive AGV actions in one model run.
         model_s: best wall time of the model run.
         bare_s: best wall time of a bare SimPy loop of as many timeout events.
+        throughput_per_min: the run's throughput (the same every repeat: it is seeded).
+        peak_rss_mib: the process's peak resident memory after the runs, MiB.
+        dispatcher_stats: the dispatcher's ``stats()`` after its run (learners' tables).
     """
 
     primitive_actions: int
     model_s: float
     bare_s: float
+    throughput_per_min: float = 0.0
+    peak_rss_mib: float = 0.0
+    dispatcher_stats: dict[str, object] | None = None
 
     @property
     def actions_per_s(self) -> float:
@@ -78,13 +84,29 @@ def run_bench(
     model_times = []
     bare_times = []
     actions = 0
+    throughput = 0.0
+    stats = None
     for _ in range(repeat):
+        controller = make(dispatcher_id)
         start = time.perf_counter()
-        result = simulate(scenario, make(dispatcher_id), seed=seed, horizon_s=horizon_s)
+        result = simulate(scenario, controller, seed=seed, horizon_s=horizon_s)
         model_times.append(time.perf_counter() - start)
         actions = int(result.summary["primitive_actions"])  # type: ignore[call-overload]
+        throughput = float(result.summary["throughput_per_min"])  # type: ignore[arg-type]
+        stats_method = getattr(controller, "stats", None)
+        stats = stats_method() if callable(stats_method) else None
+        del result, controller
         bare_times.append(_bare_loop(actions))
-    return BenchResult(primitive_actions=actions, model_s=min(model_times), bare_s=min(bare_times))
+    # ru_maxrss is in KiB on Linux.
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return BenchResult(
+        primitive_actions=actions,
+        model_s=min(model_times),
+        bare_s=min(bare_times),
+        throughput_per_min=throughput,
+        peak_rss_mib=peak,
+        dispatcher_stats=stats,
+    )
 
 
 @dataclass(frozen=True)

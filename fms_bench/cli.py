@@ -356,6 +356,18 @@ def _recipes(args: argparse.Namespace) -> list[DispatcherRecipe]:
     return recipes
 
 
+def _check_policy(recipe: DispatcherRecipe, path: Path, checked: set[tuple[str, Path]]) -> None:
+    """Open a policy file once before the sweep, so a corrupt one stops it with exit 2."""
+    if (recipe.id, path) in checked:
+        return
+    checked.add((recipe.id, path))
+    dispatcher: Any = recipe.factory()(**{**recipe.defaults, **recipe.kwargs})
+    try:
+        dispatcher.load_policy(path)
+    except ValueError as error:  # the learners' PolicyError is a ValueError
+        raise UsageError(f"--load-policy: {error}") from None
+
+
 def _command_run(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     if args.scheduler is not None and args.executor != "dask":
@@ -388,6 +400,7 @@ def _command_run(args: argparse.Namespace) -> int:
         git_commit=git_commit(),
     )
     n_runs = len(scenarios) * len(recipes) * len(seeds)
+    checked: set[tuple[str, Path]] = set()
     specs = []
     for scenario in scenarios:
         for recipe in recipes:
@@ -406,6 +419,7 @@ def _command_run(args: argparse.Namespace) -> int:
                     load = _policy_path(args.load_policy, spec, 1, out)
                     if not load.exists():
                         raise UsageError(f"--load-policy {args.load_policy}: no such file {load}")
+                    _check_policy(recipe, load, checked)
                 if args.save_policy is not None:
                     save = _policy_path(args.save_policy, spec, n_runs, out)
                 specs.append(dataclasses.replace(spec, load_policy=load, save_policy=save))
@@ -543,6 +557,12 @@ def _command_bench(args: argparse.Namespace) -> int:
     print(f"primitive actions per s:     {result.actions_per_s:,.0f}")
     print(f"bare SimPy events per s:     {result.bare_events_per_s:,.0f}")
     print(f"cost per action / bare event: {result.cost_ratio:.2f}")
+    print(f"throughput per min:          {result.throughput_per_min:.3f}")
+    print(f"peak memory (RSS):           {result.peak_rss_mib:,.1f} MiB")
+    stats = result.dispatcher_stats
+    if stats and "table_entries" in stats:
+        print(f"learned table entries:       {stats['table_entries']:,}")
+        print(f"learned table bytes:         {stats.get('table_bytes', 0):,}")
     return 0
 
 

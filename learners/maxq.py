@@ -346,6 +346,7 @@ class HierarchicalAgent:
             tuple(self.tasks[c].primitive for c in task.children) for task in self.tasks
         ]
         self._child_key = [tuple(self.tasks[c].key for c in task.children) for task in self.tasks]
+        self._joint_depths = {task_id: graph.joint_depth(task_id) for task_id in graph.joint_values}
         self._leafy = [
             bool(task.children) and all(flags)
             for task, flags in zip(self.tasks, self._child_primitive, strict=True)
@@ -386,8 +387,7 @@ class HierarchicalAgent:
         a teammate's stack changes at that depth."""
         team = self.team
         assert team is not None
-        depth = self.graph.joint_depth(task_id)
-        epoch = team.epoch[depth]
+        epoch = team.epoch[self._joint_depths[task_id]]
         cached = self._context_cache.get(task_id)
         if cached is not None and cached[0] == epoch:
             return cached[1]
@@ -727,6 +727,8 @@ class HierarchicalAgent:
                 assert team is not None
                 own_key = own_key * size + team.code(task_id, pos, self._context(task_id))
             own_key = own_key * n_children + pos
+        last_others: tuple[int, ...] | None = None
+        last_code = 0
         for k in range(len(states) - 1, start - 1, -1):
             if by_time:
                 discount = gamma ** (now - times[k])
@@ -735,7 +737,11 @@ class HierarchicalAgent:
             key = key_of(states[k], key_pos)
             if contexts is not None:
                 assert team is not None
-                key = key * size + team.code(task_id, pos, contexts[k])
+                others = contexts[k]
+                if others is not last_others:  # runs of states share one context object
+                    last_others = others
+                    last_code = team.code(task_id, pos, others)
+                key = key * size + last_code
             key = key * n_children + pos
             old = table.get(key, 0.0)
             table[key] = old + alpha * (discount * target - old)

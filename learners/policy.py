@@ -41,6 +41,8 @@ def read_policy(path: Path) -> dict[str, np.ndarray]:
     path = Path(path)
     if not path.is_file():
         raise PolicyError(f"{path}: policy file not found")
+    if not zipfile.is_zipfile(path):
+        raise PolicyError(f"{path}: not a policy file (not a numpy .npz archive)")
     try:
         with np.load(path, allow_pickle=False) as archive:
             arrays = {name: archive[name] for name in archive.files}

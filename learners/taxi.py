@@ -216,7 +216,9 @@ def train_maxq(
         total, n = _run_episode(taxi, agent.step, agent.finish)
         rewards.append(total)
         steps += n
+    # Greedy evaluation: episodes are cut at MAX_EPISODE_STEPS, so no loop runs for ever.
     settings.learning = settings.exploring = False
+    settings.evaluation_epsilon = 0.0
     evaluation = Taxi(eval_rng)
     scores = [
         _run_episode(evaluation, agent.step, agent.finish)[0] for _ in range(evaluation_episodes)
@@ -255,6 +257,7 @@ def train_flat(
         rewards.append(total)
         steps += n
     learner.learning = learner.exploring = False
+    learner.evaluation_epsilon = 0.0
     evaluation = Taxi(eval_rng)
     scores = [_run_episode(evaluation, learner.step, finish)[0] for _ in range(evaluation_episodes)]
     return TrainingResult(tuple(rewards), float(np.mean(scores)), steps)

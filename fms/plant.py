@@ -725,6 +725,8 @@ class Plant:
         zone = self.zone_control
         limit = self.n_actions
         last_reward = self.last_reward
+        decisions, primitive_actions = self.decisions, self.primitive_actions
+        reward_total, agv_load = self.reward_total, self.agv_load
         r_success, r_failure, r_step = self._r_success, self._r_failure, self._r_step
         empty_travel, idle, unload, load, right = _EMPTY_TRAVEL, _IDLE, _UNLOAD, _LOAD, _RIGHT
         while True:
@@ -736,7 +738,7 @@ class Plant:
                 a = _plain_int(a)
             if not (a.__class__ is int and 0 <= a < limit):
                 raise self._bad_answer(k, a, limit)
-            self.decisions[k] += 1
+            decisions[k] += 1
             loc = location[k]
             if a == idle:
                 mean, sd = im, isd
@@ -762,7 +764,7 @@ class Plant:
                     yield timeout(d)
                     if zone:
                         self._leave(loc)
-                    times[empty_travel - (self.agv_load[k] != 0)] += d
+                    times[empty_travel - (agv_load[k] != 0)] += d
                     location[k] = nxt
                     heading[k] = (heading[k] + a - 1) & 3
                     reward = r_step
@@ -781,8 +783,8 @@ class Plant:
                     self.failed_actions[k] += 1
                     reward = r_failure
             node_time[loc] += d
-            self.primitive_actions[k] += 1
-            self.reward_total[k] += reward
+            primitive_actions[k] += 1
+            reward_total[k] += reward
             last_reward[k] = reward
 
     # ------------------------------------------------------------------ running

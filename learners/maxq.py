@@ -200,6 +200,9 @@ class Tables:
         self.graph = graph
         self.v: list[dict[int, float]] = [{} for _ in graph.subtasks]
         self.c: list[dict[int, float]] = [{} for _ in graph.subtasks]
+        # Bumped by every update below the root, so that agents may cache the values of
+        # subtasks (which no root-level update changes) until it moves.
+        self.version = 0
 
     def entries(self) -> int:
         """Stored values in all tables."""
@@ -232,6 +235,7 @@ class Tables:
         names = {task.name: i for i, task in enumerate(self.graph.subtasks)}
         self.v = [{} for _ in self.graph.subtasks]
         self.c = [{} for _ in self.graph.subtasks]
+        self.version += 1
         for name, keys in arrays.items():
             if not name.startswith(prefix) or not name.endswith(":keys"):
                 continue
@@ -346,6 +350,39 @@ class HierarchicalAgent:
             tuple(self.tasks[c].primitive for c in task.children) for task in self.tasks
         ]
         self._child_key = [tuple(self.tasks[c].key for c in task.children) for task in self.tasks]
+        # Primitives whose V has a single key (key_size 1) need no key call on the hot path.
+        self._is_primitive = [task.primitive for task in self.tasks]
+        self._terminated = [task.terminated for task in self.tasks]
+        # Per subtask, the test a parent runs before starting it (None: always startable).
+        self._start_check: list[Callable[[State], bool] | None] = []
+        for task in self.tasks:
+            if task.primitive:
+                self._start_check.append(None)
+            elif task.initiable is not None:
+                self._start_check.append(task.initiable)
+            elif task.terminated is not None:
+                terminated = task.terminated
+                self._start_check.append(lambda s, t=terminated: not t(s))
+            else:
+                self._start_check.append(None)
+        # Updates to Root's completion values and to its primitive children's values leave
+        # every subtask's value unchanged; all others move tables.version.
+        parents: dict[int, set[int]] = {}
+        for parent, task in enumerate(self.tasks):
+            for child in task.children:
+                parents.setdefault(child, set()).add(parent)
+        self._root_level = [
+            task_id == graph.root
+            or (self._is_primitive[task_id] and parents.get(task_id, set()) <= {graph.root})
+            for task_id in range(len(self.tasks))
+        ]
+        self._value_cache: dict[tuple[int, State], float] = {}
+        self._value_cache_version = -1
+        self._constant_key = [task.primitive and task.key_size == 1 for task in self.tasks]
+        self._child_constant_key = [
+            tuple(self._constant_key[c] for c in task.children) for task in self.tasks
+        ]
+        self._actions = [task.action for task in self.tasks]
         self._joint_depths = {task_id: graph.joint_depth(task_id) for task_id in graph.joint_values}
         self._leafy = [
             bool(task.children) and all(flags)
@@ -359,7 +396,7 @@ class HierarchicalAgent:
 
     def _uniform(self) -> float:
         if not self._uniforms:
-            self._uniforms = self.rng.random(1024).tolist()
+            self._uniforms.extend(self.rng.random(1024).tolist())
         return self._uniforms.pop()
 
     def _epsilon(self, task_id: int, now: float) -> float:
@@ -396,9 +433,9 @@ class HierarchicalAgent:
         return others
 
     def _startable(self, task_id: int, state: State) -> bool:
-        task = self.tasks[task_id]
-        if task.primitive:
+        if self._is_primitive[task_id]:
             return True
+        task = self.tasks[task_id]
         if task.initiable is not None:
             return task.initiable(state)
         return task.terminated is None or not task.terminated(state)
@@ -415,20 +452,43 @@ class HierarchicalAgent:
 
     # --------------------------------------------------------------- values
 
-    def value(self, task_id: int, state: State) -> float:
-        """V(i, s): a primitive's stored value, or the best Q of a composite subtask."""
-        task = self.tasks[task_id]
-        if task.primitive:
-            return self.tables.v[task_id].get(task.key(state, 0), 0.0)
-        if task.terminated is not None and task.terminated(state):
-            return 0.0
-        best = -math.inf
-        for q in self._qs(task_id, state).values():
-            if q > best:
-                best = q
-        return 0.0 if best == -math.inf else best
+    def value(self, task_id: int, state: State, memo: dict[int, float] | None = None) -> float:
+        """V(i, s): a primitive's stored value, or the best Q of a composite subtask.
 
-    def _qs(self, task_id: int, state: State) -> dict[int, float]:
+        ``memo`` holds the values already computed for this same state and tables (subtasks
+        shared by several parents, such as NavLoad under every DMi, are valued once).
+        """
+        task = self.tasks[task_id]
+        if self._is_primitive[task_id]:
+            return self.tables.v[task_id].get(task.key(state, 0), 0.0)
+        if memo is not None:
+            known = memo.get(task_id)
+            if known is not None:
+                return known
+        else:
+            memo = {}
+        cacheable = not task.cooperative and task_id != self.graph.root
+        if cacheable:
+            if self._value_cache_version != self.tables.version:
+                self._value_cache.clear()
+                self._value_cache_version = self.tables.version
+            cached = self._value_cache.get((task_id, state))
+            if cached is not None:
+                memo[task_id] = cached
+                return cached
+        if task.terminated is not None and task.terminated(state):
+            best = 0.0
+        else:
+            qs = self._qs(task_id, state, memo)
+            best = max(qs.values()) if qs else 0.0
+        memo[task_id] = best
+        if cacheable:
+            self._value_cache[(task_id, state)] = best
+        return best
+
+    def _qs(
+        self, task_id: int, state: State, memo: dict[int, float] | None = None
+    ) -> dict[int, float]:
         """Q(i, s, a) = V(a, s) + C(i, s, a) of every child that may be chosen, by position."""
         task = self.tasks[task_id]
         children = task.children
@@ -444,10 +504,12 @@ class HierarchicalAgent:
             assert team is not None
             size = team.context_size(task_id)
             others = self._context(task_id)
+            joint_key = task.joint_key
         own = 0 if per_child else key(state, 0)
         qs: dict[int, float] = {}
         primitive = self._child_primitive[task_id]
         child_key = self._child_key[task_id]
+        start_check = self._start_check
         if task.options is not None:
             positions: Sequence[int] = task.options(state)
         elif available is not None:
@@ -459,13 +521,19 @@ class HierarchicalAgent:
             if primitive[pos]:
                 v = v_tables[child].get(child_key[pos](state, 0), 0.0)
             else:
-                if not self._startable(child, state):
+                check = start_check[child]
+                if check is not None and not check(state):
                     continue
-                v = self.value(child, state)
+                if memo is None:
+                    memo = {}
+                v = self.value(child, state, memo)
             k = key(state, pos) if per_child else own
             if cooperative:
                 assert team is not None
-                k = k * size + team.code(task_id, pos, others)
+                if joint_key is not None:
+                    k = k * size + joint_key(pos, others)
+                else:
+                    k = k * size + team.code(task_id, pos, others)
             qs[pos] = v + table.get(k * n_children + pos, 0.0)
         return qs
 
@@ -482,16 +550,19 @@ class HierarchicalAgent:
         if self.pending >= 0:
             learning = self.settings.learning
             if learning:
-                primitive = tasks[self.pending]
-                table = self.tables.v[self.pending]
-                key = primitive.key(self.states[-1], 0)
+                pending = self.pending
+                table = self.tables.v[pending]
+                key = 0 if self._constant_key[pending] else tasks[pending].key(self.states[-1], 0)
                 old = table.get(key, 0.0)
                 table[key] = old + self._alpha_now(now) * (reward - old)
+                if not self._root_level[pending]:
+                    self.tables.version += 1
             # The lowest subtask on the stack (nearest the root) that has terminated: it and
             # everything above it end now; the rest go on.
             ended = len(stack)
-            for depth in range(1, len(stack)):
-                terminated = tasks[stack[depth][0]].terminated
+            terminated_of = self._terminated
+            for depth in range(1, ended):
+                terminated = terminated_of[stack[depth][0]]
                 if terminated is not None and terminated(state):
                     ended = depth
                     break
@@ -524,7 +595,7 @@ class HierarchicalAgent:
             pos = self._choose(task_id, state, now)
             frame[1] = pos
             child = tasks[task_id].children[pos]
-            if tasks[child].primitive:
+            if self._is_primitive[child]:
                 self.states.append(state)
                 self.times.append(now)
                 for depth, values in self.contexts.items():
@@ -548,6 +619,7 @@ class HierarchicalAgent:
             key = primitive.key(self.states[-1], 0)
             old = table.get(key, 0.0)
             table[key] = old + self._alpha_now(now) * (reward - old)
+            self.tables.version += 1
             if terminal:
                 top = len(self.stack) - 1
                 self._complete(top, len(self.states) - 1, state, now, True)
@@ -576,13 +648,23 @@ class HierarchicalAgent:
         task = self.tasks[task_id]
         children = task.children
         n_children = len(children)
-        available = task.available
         child_key = self._child_key[task_id]
+        constant = self._child_constant_key[task_id]
         v_tables = self.tables.v
         table = self.tables.c[task_id]
         team = self.team
         cooperative = task.cooperative
-        own = task.key(state, 0)
+        key_of = task.key
+        own = key_of(state, 0)
+        if task.options is not None:
+            options = task.options(state)
+        elif task.available is not None:
+            available = task.available
+            options = [pos for pos in range(n_children) if available(state, pos)]
+        else:
+            options = range(n_children)
+        if not options:
+            raise RuntimeError(f"subtask {task.name} has no child to choose in state {state!r}")
         if cooperative:
             assert team is not None
             size = team.context_size(task_id)
@@ -593,70 +675,107 @@ class HierarchicalAgent:
             ]
         else:
             base = own * n_children
-            keys = [base + p for p in range(n_children)]
-        if task.options is not None:
-            options = task.options(state)
-        elif available is not None:
-            options = [pos for pos in range(n_children) if available(state, pos)]
-        else:
-            options = range(n_children)
-        qs = [
-            v_tables[children[pos]].get(child_key[pos](state, 0), 0.0) + table.get(keys[pos], 0.0)
-            for pos in options
-        ]
-        best = max(qs) if qs else -math.inf
-        target = best if options else 0.0
+            keys = None
+
+        def q_of(pos: int) -> float:
+            child = children[pos]
+            v = v_tables[child].get(0 if constant[pos] else child_key[pos](state, 0), 0.0)
+            return v + table.get(keys[pos] if keys is not None else base + pos, 0.0)
+
+        best = -math.inf
+        best_pos = -1
+        ties = 0
+        get = table.get
+        for pos in options:
+            v_key = 0 if constant[pos] else child_key[pos](state, 0)
+            q = v_tables[children[pos]].get(v_key, 0.0) + get(
+                keys[pos] if keys is not None else base + pos, 0.0
+            )
+            if q > best:
+                best, best_pos, ties = q, pos, 1
+            elif q == best:
+                ties += 1
         # Equation 9 for the one state visited during the primitive.
         previous = self.states[-1]
         if cooperative:
             assert team is not None
             visited = self.contexts[len(self.stack) - 1][-1]
-            key = (task.key(previous, 0) * size + team.code(task_id, last, visited)) * n_children
+            key = (key_of(previous, 0) * size + team.code(task_id, last, visited)) * n_children
             key += last
+            own_entry = keys[last]  # type: ignore[index]
         else:
-            key = task.key(previous, 0) * n_children + last
-        if self.settings.discount == "time":
-            discount = self.settings.gamma ** (now - self.times[-1])
+            key = key_of(previous, 0) * n_children + last
+            own_entry = base + last
+        settings = self.settings
+        if settings.discount == "time":
+            discount = settings.gamma ** (now - self.times[-1])
         else:
-            discount = self.settings.gamma
+            discount = settings.gamma
         old = table.get(key, 0.0)
-        table[key] = old + self._alpha_now(now) * (discount * target - old)
-        if key == keys[last] and last in options:
-            # The update changed an entry s' reads: refresh that Q value.
-            qs = list(qs)
-            i = list(options).index(last)
-            qs[i] = v_tables[children[last]].get(child_key[last](state, 0), 0.0) + table[key]
-            best = max(qs)
+        fresh = self._alpha_from <= now < self._alpha_until
+        alpha = self._alpha if fresh else self._alpha_now(now)
+        table[key] = old + alpha * (discount * best - old)
+        self.tables.version += 1  # a leaf is never the root
+        if key == own_entry and last in options:
+            # The update changed an entry s' reads: choose from fresh values.
+            best, best_pos, ties = -math.inf, -1, 0
+            for pos in options:
+                q = q_of(pos)
+                if q > best:
+                    best, best_pos, ties = q, pos, 1
+                elif q == best:
+                    ties += 1
         self.pending = -1
         # Choose the next primitive (epsilon-greedy or softmax, as in _choose).
-        if not options:
-            raise RuntimeError(f"subtask {task.name} has no child to choose in state {state!r}")
         if len(options) == 1:
             pos = options[0]
-        elif self.settings.exploration == "epsilon-greedy":
-            settings = self.settings
-            epsilon = (
-                self._epsilon(task_id, now) if settings.exploring else settings.evaluation_epsilon
-            )
-            if epsilon > 0.0 and self._uniform() < epsilon:
-                pos = options[int(self._uniform() * len(options))]
+        elif settings.exploration == "epsilon-greedy":
+            if settings.exploring:
+                cached = self._epsilon_cache.get(task_id)
+                if cached is not None and cached[1] <= now < cached[2]:
+                    epsilon = cached[0]
+                else:
+                    epsilon = self._epsilon(task_id, now)
             else:
-                ties = [p for p, q in zip(options, qs, strict=True) if q == best]
-                pos = ties[0] if len(ties) == 1 else ties[int(self._uniform() * len(ties))]
+                epsilon = settings.evaluation_epsilon
+            uniforms = self._uniforms
+            if len(uniforms) < 2:
+                uniforms.extend(self.rng.random(1024).tolist())
+            if epsilon > 0.0 and uniforms.pop() < epsilon:
+                pos = options[int(uniforms.pop() * len(options))]
+            elif ties == 1:
+                pos = best_pos
+            else:
+                tied = [p for p in options if q_of(p) == best]
+                pos = tied[int(uniforms.pop() * len(tied))]
         else:
             pos = self._choose(task_id, state, now)
         frame[1] = pos
         child = children[pos]
         self.states.append(state)
         self.times.append(now)
-        stack = self.stack
-        tasks = self.tasks
-        for depth, values in self.contexts.items():
-            owner = stack[depth][0] if depth < len(stack) else -1
-            values.append(self._context(owner) if owner >= 0 and tasks[owner].cooperative else ())
+        if self.contexts:
+            stack = self.stack
+            tasks = self.tasks
+            context_cache = self._context_cache
+            epochs = team.epoch if team is not None else None
+            for depth, values in self.contexts.items():
+                owner = stack[depth][0] if depth < len(stack) else -1
+                if owner < 0 or not tasks[owner].cooperative:
+                    values.append(())
+                    continue
+                cached = context_cache.get(owner)
+                if (
+                    cached is not None
+                    and epochs is not None
+                    and cached[0] == epochs[self._joint_depths[owner]]
+                ):
+                    values.append(cached[1])
+                else:
+                    values.append(self._context(owner))
         self.pending = child
         self.primitive_steps += 1
-        return tasks[child].action
+        return self._actions[child]
 
     def _choose(self, task_id: int, state: State, now: float) -> int:
         settings = self.settings
@@ -729,22 +848,39 @@ class HierarchicalAgent:
             own_key = own_key * n_children + pos
         last_others: tuple[int, ...] | None = None
         last_code = 0
-        for k in range(len(states) - 1, start - 1, -1):
-            if by_time:
-                discount = gamma ** (now - times[k])
-            else:
+        stale = False
+        get = table.get
+        if contexts is None and not by_time:
+            # The common case, written out: step discounting, no joint context.
+            for k in range(len(states) - 1, start - 1, -1):
                 discount *= gamma
-            key = key_of(states[k], key_pos)
-            if contexts is not None:
-                assert team is not None
-                others = contexts[k]
-                if others is not last_others:  # runs of states share one context object
-                    last_others = others
-                    last_code = team.code(task_id, pos, others)
-                key = key * size + last_code
-            key = key * n_children + pos
-            old = table.get(key, 0.0)
-            table[key] = old + alpha * (discount * target - old)
-            if qs is not None and key == own_key:
-                qs = None  # an entry s' reads has changed: recompute before choosing
+                key = key_of(states[k], key_pos) * n_children + pos
+                old = get(key, 0.0)
+                table[key] = old + alpha * (discount * target - old)
+                if key == own_key:
+                    stale = True
+        else:
+            for k in range(len(states) - 1, start - 1, -1):
+                if by_time:
+                    discount = gamma ** (now - times[k])
+                else:
+                    discount *= gamma
+                key = key_of(states[k], key_pos)
+                if contexts is not None:
+                    assert team is not None
+                    others = contexts[k]
+                    if others is not last_others:  # runs of states share one context object
+                        last_others = others
+                        last_code = team.code(task_id, pos, others)
+                    key = key * size + last_code
+                key = key * n_children + pos
+                old = get(key, 0.0)
+                table[key] = old + alpha * (discount * target - old)
+                if key == own_key:
+                    stale = True  # an entry s' reads has changed
+        if stale and qs is not None and pos in qs:
+            # Refresh the one Q value that read the changed entry, before choosing.
+            qs[pos] = self.value(task.children[pos], state) + table[own_key]
+        if not self._root_level[task_id]:
+            self.tables.version += 1
         self._fresh_qs = (task_id, state, qs) if qs is not None else None

@@ -293,6 +293,15 @@ class Team:
         return (len(self.graph.joint_values[task_id]) + 1) ** (self.n_agents - 1)
 
 
+def _not(predicate: Callable[[State], bool]) -> Callable[[State], bool]:
+    """The negation of ``predicate``."""
+
+    def negated(state: State) -> bool:
+        return not predicate(state)
+
+    return negated
+
+
 class HierarchicalAgent:
     """One agent executing a task graph with MAXQ-Q / Cooperative HRL updates.
 
@@ -361,8 +370,7 @@ class HierarchicalAgent:
             elif task.initiable is not None:
                 self._start_check.append(task.initiable)
             elif task.terminated is not None:
-                terminated = task.terminated
-                self._start_check.append(lambda s, t=terminated: not t(s))
+                self._start_check.append(_not(task.terminated))
             else:
                 self._start_check.append(None)
         # Updates to Root's completion values and to its primitive children's values leave
@@ -764,13 +772,13 @@ class HierarchicalAgent:
                 if owner < 0 or not tasks[owner].cooperative:
                     values.append(())
                     continue
-                cached = context_cache.get(owner)
+                known = context_cache.get(owner)
                 if (
-                    cached is not None
+                    known is not None
                     and epochs is not None
-                    and cached[0] == epochs[self._joint_depths[owner]]
+                    and known[0] == epochs[self._joint_depths[owner]]
                 ):
-                    values.append(cached[1])
+                    values.append(known[1])
                 else:
                     values.append(self._context(owner))
         self.pending = child

@@ -231,10 +231,13 @@ class Tables:
         return arrays
 
     def load_arrays(self, arrays: dict[str, np.ndarray], prefix: str) -> None:
-        """Replace the tables with those of ``to_arrays`` (names must match this graph)."""
+        """Replace the tables with those of ``to_arrays`` (names must match this graph).
+
+        The dicts are refilled in place: agents hold references to them.
+        """
         names = {task.name: i for i, task in enumerate(self.graph.subtasks)}
-        self.v = [{} for _ in self.graph.subtasks]
-        self.c = [{} for _ in self.graph.subtasks]
+        for table in (*self.v, *self.c):
+            table.clear()
         self.version += 1
         for name, keys in arrays.items():
             if not name.startswith(prefix) or not name.endswith(":keys"):
@@ -244,7 +247,7 @@ class Tables:
                 raise ValueError(f"table {name!r} does not belong to this task graph")
             values = arrays[name[: -len(":keys")] + ":values"]
             target = self.v if kind == "v" else self.c
-            target[names[task_name]] = dict(zip(keys.tolist(), values.tolist(), strict=True))
+            target[names[task_name]].update(zip(keys.tolist(), values.tolist(), strict=True))
 
 
 class Team:
@@ -384,6 +387,7 @@ class HierarchicalAgent:
             or (self._is_primitive[task_id] and parents.get(task_id, set()) <= {graph.root})
             for task_id in range(len(self.tasks))
         ]
+        self._worst: dict[int, float] = {}
         self._value_cache: dict[tuple[int, State], float] = {}
         self._value_cache_version = -1
         self._constant_key = [task.primitive and task.key_size == 1 for task in self.tasks]
@@ -396,6 +400,26 @@ class HierarchicalAgent:
             bool(task.children) and all(flags)
             for task, flags in zip(self.tasks, self._child_primitive, strict=True)
         ]
+        self._plain_leaf: list[tuple[Any, ...] | None] = []
+        for task_id, task in enumerate(self.tasks):
+            plain = (
+                self._leafy[task_id]
+                and not task.cooperative
+                and task.options is not None
+                and all(self._child_constant_key[task_id])
+            )
+            self._plain_leaf.append(
+                (
+                    len(task.children),
+                    [tables.v[c] for c in task.children],
+                    task.options,
+                    task.key,
+                    tables.c[task_id],
+                    [self.tasks[c].action for c in task.children],
+                )
+                if plain
+                else None
+            )
 
     # --------------------------------------------------------------- helpers
 
@@ -440,6 +464,22 @@ class HierarchicalAgent:
         self._context_cache[task_id] = (epoch, others)
         return others
 
+    def _untried(self, primitive: int) -> float:
+        """V of a primitive in a state where it was never tried.
+
+        0 while learning: MAXQ-Q's optimism, which makes an agent try what it has not. An
+        agent that no longer learns would never find out, so it assumes the worst outcome it
+        has seen of that primitive (an illegal pickup's -10 rather than 0): otherwise a
+        greedy policy could repeat an untried action for ever.
+        """
+        if self.settings.learning:
+            return 0.0
+        worst = self._worst.get(primitive)
+        if worst is None:
+            values = self.tables.v[primitive].values()
+            worst = self._worst[primitive] = min(values) if values else 0.0
+        return worst
+
     def _startable(self, task_id: int, state: State) -> bool:
         if self._is_primitive[task_id]:
             return True
@@ -468,7 +508,7 @@ class HierarchicalAgent:
         """
         task = self.tasks[task_id]
         if self._is_primitive[task_id]:
-            return self.tables.v[task_id].get(task.key(state, 0), 0.0)
+            return self.tables.v[task_id].get(task.key(state, 0), self._untried(task_id))
         if memo is not None:
             known = memo.get(task_id)
             if known is not None:
@@ -527,7 +567,7 @@ class HierarchicalAgent:
         for pos in positions:
             child = children[pos]
             if primitive[pos]:
-                v = v_tables[child].get(child_key[pos](state, 0), 0.0)
+                v = v_tables[child].get(child_key[pos](state, 0), self._untried(child))
             else:
                 check = start_check[child]
                 if check is not None and not check(state):
@@ -577,6 +617,8 @@ class HierarchicalAgent:
             if learning and ended == len(stack) and self._leafy[stack[-1][0]]:
                 # The hot path (navigation): the primitive's parent goes on and chooses
                 # another primitive. Equation 9 for one state, then the choice, inline.
+                if self._plain_leaf[stack[-1][0]] is not None:
+                    return self._plain_leaf_step(state, now)
                 return self._leaf_step(state, now)
             if learning:
                 top = len(stack) - 1
@@ -644,6 +686,104 @@ class HierarchicalAgent:
             values.clear()
         self.pending = -1
         self._fresh_qs = None
+
+    def _plain_leaf_step(self, state: State, now: float) -> int:
+        """``_leaf_step`` for a non-cooperative leaf whose children's V have one key each
+        (navigation): the same updates and choice, with nothing the case does not need."""
+        frame = self.stack[-1]
+        task_id = frame[0]
+        last = frame[1]
+        task = self.tasks[task_id]
+        n_children, child_values, options_of, key_of, table, actions = self._plain_leaf[task_id]
+        options = options_of(state)
+        if not options:
+            raise RuntimeError(f"subtask {task.name} has no child to choose in state {state!r}")
+        base = key_of(state, 0) * n_children
+        get = table.get
+        best = -math.inf
+        best_pos = -1
+        ties = 0
+        for pos in options:
+            q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
+            if q > best:
+                best, best_pos, ties = q, pos, 1
+            elif q == best:
+                ties += 1
+        # Equation 9 for the one state visited during the primitive.
+        key = key_of(self.states[-1], 0) * n_children + last
+        settings = self.settings
+        if settings.discount == "time":
+            discount = settings.gamma ** (now - self.times[-1])
+        else:
+            discount = settings.gamma
+        old = get(key, 0.0)
+        fresh = self._alpha_from <= now < self._alpha_until
+        alpha = self._alpha if fresh else self._alpha_now(now)
+        table[key] = old + alpha * (discount * best - old)
+        self.tables.version += 1
+        if key == base + last and last in options:
+            # The update changed an entry s' reads: choose from fresh values.
+            best, best_pos, ties = -math.inf, -1, 0
+            for pos in options:
+                q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
+                if q > best:
+                    best, best_pos, ties = q, pos, 1
+                elif q == best:
+                    ties += 1
+        self.pending = -1
+        if len(options) == 1:
+            pos = options[0]
+        elif settings.exploration == "epsilon-greedy":
+            if settings.exploring:
+                known = self._epsilon_cache.get(task_id)
+                if known is not None and known[1] <= now < known[2]:
+                    epsilon = known[0]
+                else:
+                    epsilon = self._epsilon(task_id, now)
+            else:
+                epsilon = settings.evaluation_epsilon
+            uniforms = self._uniforms
+            if len(uniforms) < 2:
+                uniforms.extend(self.rng.random(1024).tolist())
+            if epsilon > 0.0 and uniforms.pop() < epsilon:
+                pos = options[int(uniforms.pop() * len(options))]
+            elif ties == 1:
+                pos = best_pos
+            else:
+                tied = [
+                    p for p in options if child_values[p].get(0, 0.0) + get(base + p, 0.0) == best
+                ]
+                pos = tied[int(uniforms.pop() * len(tied))]
+        else:
+            pos = self._choose(task_id, state, now)
+        frame[1] = pos
+        self.states.append(state)
+        self.times.append(now)
+        if self.contexts:
+            self._record_contexts()
+        child = task.children[pos]
+        self.pending = child
+        self.primitive_steps += 1
+        return actions[pos]
+
+    def _record_contexts(self) -> None:
+        """Append, per cooperative depth, the joint context of the state just visited."""
+        stack = self.stack
+        tasks = self.tasks
+        team = self.team
+        context_cache = self._context_cache
+        epochs = team.epoch if team is not None else None
+        for depth, values in self.contexts.items():
+            owner = stack[depth][0] if depth < len(stack) else -1
+            if owner < 0 or not tasks[owner].cooperative:
+                values.append(())
+                continue
+            known = context_cache.get(owner)
+            if known is not None and epochs is not None:
+                if known[0] == epochs[self._joint_depths[owner]]:
+                    values.append(known[1])
+                    continue
+            values.append(self._context(owner))
 
     def _leaf_step(self, state: State, now: float) -> int:
         """``step`` for a frame whose children are all primitives and that goes on.

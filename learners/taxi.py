@@ -17,7 +17,7 @@ import numpy as np
 
 from learners.flatq import FlatQ
 from learners.maxq import HierarchicalAgent, Settings, Subtask, Tables, TaskGraph
-from learners.schedules import Constant, Schedule
+from learners.schedules import Constant, DivideBySelf, Schedule
 
 STATIONS = ((0, 0), (0, 4), (4, 0), (4, 3))
 """R, G, Y, B as (row, column), row 0 at the top."""
@@ -167,6 +167,15 @@ class TrainingResult:
     steps: int
 
 
+DEFAULT_EPSILON = DivideBySelf(start=0.2, every=2000.0)
+"""Exploration for the taxi: 0.2, then x <- x / (1 + x) every 2,000 steps (the paper's taxi
+rule, 0.1 every 5,000, made a little faster for the single-taxi budget)."""
+
+EVALUATION_EPSILON = 0.01
+"""Evaluation acts greedily but for this chance of a random action: a frozen table can hold
+untried choices (an illegal pickup never tried at some square) whose zero value beats every
+tried one, and a purely greedy taxi would repeat it until the episode is cut."""
+
 MAX_EPISODE_STEPS = 200
 """Episodes are cut after this many steps (a greedy policy can loop early in learning)."""
 
@@ -175,18 +184,20 @@ def _run_episode(
     taxi: Taxi,
     act: Callable[[TaxiState, float, float], int],
     finish: Callable[[TaxiState, float, float, bool], None] | None = None,
+    clock: int = 0,
 ) -> tuple[float, int]:
+    """One episode; ``clock`` counts steps across episodes (the learners' schedules)."""
     state = taxi.reset()
     reward = 0.0
     total = 0.0
     for step in range(1, MAX_EPISODE_STEPS + 1):
-        action = act(state, reward, float(step))
+        action = act(state, reward, float(clock + step))
         state, reward, done = taxi.step(action)
         total += reward
         if done:
             break
     if finish is not None:
-        finish(state, reward, float(step), done)
+        finish(state, reward, float(clock + step), done)
     return total, step
 
 
@@ -198,12 +209,13 @@ def train_maxq(
     epsilon: Schedule | None = None,
     gamma: float = 1.0,
     evaluation_episodes: int = 500,
+    evaluation_epsilon: float = EVALUATION_EPSILON,
 ) -> TrainingResult:
-    """Train MAXQ-Q on the taxi for ``episodes`` and evaluate its greedy policy."""
+    """Train MAXQ-Q on the taxi for ``episodes`` and evaluate its near-greedy policy."""
     graph = taxi_graph()
     settings = Settings(
         alpha=alpha or Constant(0.25),
-        epsilon=epsilon or Constant(0.1),
+        epsilon=epsilon or DEFAULT_EPSILON,
         gamma=gamma,
     )
     root_rng = np.random.default_rng(np.random.SeedSequence(seed))
@@ -213,12 +225,11 @@ def train_maxq(
     rewards = []
     steps = 0
     for _ in range(episodes):
-        total, n = _run_episode(taxi, agent.step, agent.finish)
+        total, n = _run_episode(taxi, agent.step, agent.finish, clock=steps)
         rewards.append(total)
         steps += n
-    # Greedy evaluation: episodes are cut at MAX_EPISODE_STEPS, so no loop runs for ever.
     settings.learning = settings.exploring = False
-    settings.evaluation_epsilon = 0.0
+    settings.evaluation_epsilon = evaluation_epsilon
     evaluation = Taxi(eval_rng)
     scores = [
         _run_episode(evaluation, agent.step, agent.finish)[0] for _ in range(evaluation_episodes)
@@ -234,14 +245,15 @@ def train_flat(
     epsilon: Schedule | None = None,
     gamma: float = 1.0,
     evaluation_episodes: int = 500,
+    evaluation_epsilon: float = EVALUATION_EPSILON,
 ) -> TrainingResult:
-    """Train flat Q-learning on the taxi for ``episodes`` and evaluate its greedy policy."""
+    """Train flat Q-learning on the taxi for ``episodes`` and evaluate its near-greedy policy."""
     root_rng = np.random.default_rng(np.random.SeedSequence(seed))
     env_rng, agent_rng, eval_rng = root_rng.spawn(3)
     learner = FlatQ(
         n_actions=6,
         alpha=alpha or Constant(0.25),
-        epsilon=epsilon or Constant(0.1),
+        epsilon=epsilon or DEFAULT_EPSILON,
         gamma=gamma,
         rng=agent_rng,
     )
@@ -253,11 +265,11 @@ def train_flat(
     rewards = []
     steps = 0
     for _ in range(episodes):
-        total, n = _run_episode(taxi, learner.step, finish)
+        total, n = _run_episode(taxi, learner.step, finish, clock=steps)
         rewards.append(total)
         steps += n
     learner.learning = learner.exploring = False
-    learner.evaluation_epsilon = 0.0
+    learner.evaluation_epsilon = evaluation_epsilon
     evaluation = Taxi(eval_rng)
     scores = [_run_episode(evaluation, learner.step, finish)[0] for _ in range(evaluation_episodes)]
     return TrainingResult(tuple(rewards), float(np.mean(scores)), steps)

@@ -779,10 +779,10 @@ class HierarchicalAgent:
                 values.append(())
                 continue
             known = context_cache.get(owner)
-            if known is not None and epochs is not None:
-                if known[0] == epochs[self._joint_depths[owner]]:
-                    values.append(known[1])
-                    continue
+            fresh = known is not None and epochs is not None
+            if fresh and known[0] == epochs[self._joint_depths[owner]]:  # type: ignore[index]
+                values.append(known[1])  # type: ignore[index]
+                continue
             values.append(self._context(owner))
 
     def _leaf_step(self, state: State, now: float) -> int:

@@ -694,7 +694,9 @@ class HierarchicalAgent:
         task_id = frame[0]
         last = frame[1]
         task = self.tasks[task_id]
-        n_children, child_values, options_of, key_of, table, actions = self._plain_leaf[task_id]
+        plain = self._plain_leaf[task_id]
+        assert plain is not None
+        n_children, child_values, options_of, key_of, table, actions = plain
         options = options_of(state)
         if not options:
             raise RuntimeError(f"subtask {task.name} has no child to choose in state {state!r}")

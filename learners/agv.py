@@ -78,20 +78,24 @@ class Observer:
 
     def __init__(self, plant: Plant) -> None:
         self.plant = plant
-        self._version = -1
-        self._levels: tuple[int, ...] = ()
+        self.version = -1
+        self.levels: tuple[int, ...] = ()
+
+    def refresh(self) -> None:
+        """Re-read the buffer levels and the warehouse."""
+        self.version = self.plant.levels_version
+        self.levels = levels(self.plant)
 
     def __call__(self, agv: int, event: int) -> AgvState:
         """The AGV's state tuple now (see the module docstring)."""
         plant = self.plant
-        if plant.levels_version != self._version:
-            self._version = plant.levels_version
-            self._levels = levels(plant)
+        if plant.levels_version != self.version:
+            self.refresh()
         return (
             plant.agv_location[agv],
             plant.agv_heading[agv],
             plant.agv_load[agv],
-            *self._levels,
+            *self.levels,
             event,
         )
 
@@ -298,7 +302,13 @@ def build_graph(
             return status == 0 and s[W + i] == 1 and s[D + i] < cap_in
 
         def terminated(s: AgvState) -> bool:
-            return s[EV] == part or not can_go_on(s)
+            # s[EV] == part, or not can_go_on(s), written out: it runs after every primitive.
+            if s[EV] == part:
+                return True
+            status = s[2]
+            if status == part:
+                return s[0] == drop[i] and s[D + i] >= cap_in
+            return not (status == 0 and s[W + i] == 1 and s[D + i] < cap_in)
 
         def key(s: AgvState, pos: int) -> int:
             return ((s[0] * statuses + s[2]) * (cap_in + 1) + s[D + i]) * 2 + s[W + i]
@@ -330,7 +340,11 @@ def build_graph(
             return status == carried or (status == 0 and s[P + i] > 0)
 
         def terminated(s: AgvState) -> bool:
-            return s[EV] == carried or not can_go_on(s)
+            # s[EV] == carried, or not can_go_on(s), written out.
+            if s[EV] == carried:
+                return True
+            status = s[2]
+            return not (status == carried or (status == 0 and s[P + i] > 0))
 
         def key(s: AgvState, pos: int) -> int:
             return (s[0] * statuses + s[2]) * (cap_out + 1) + s[P + i]

@@ -140,7 +140,17 @@ class HierarchicalLearner:
         previous = self._previous_status[agv]
         event = previous if previous and not status else 0
         self._previous_status[agv] = status
-        state: AgvState = self._observe(agv, event)
+        observe = self._observe
+        if plant.levels_version != observe.version:
+            observe.refresh()
+        # learners.agv.Observer's state, built here: this runs at every primitive.
+        state: AgvState = (
+            plant.agv_location[agv],
+            plant.agv_heading[agv],
+            status,
+            *observe.levels,
+            event,
+        )
         return self.agents[agv].step(state, plant.last_reward[agv], plant.env.now)
 
     # --------------------------------------------------------------- runner hooks

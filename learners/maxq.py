@@ -388,6 +388,11 @@ class HierarchicalAgent:
             for task_id in range(len(self.tasks))
         ]
         self._worst: dict[int, float] = {}
+        # Where only Root is cooperative, its contexts list, recorded on the hot path.
+        root_only = set(self.contexts) == {0} and self.tasks[graph.root].cooperative
+        self._root_contexts = self.contexts[0] if root_only else None
+        self._root_joint_depth = graph.joint_depth(graph.root) if root_only else -1
+        self._codes_cache: dict[int, tuple[tuple[int, ...], list[int]]] = {}
         self._value_cache: dict[tuple[int, State], float] = {}
         self._value_cache_version = -1
         self._constant_key = [task.primitive and task.key_size == 1 for task in self.tasks]
@@ -551,8 +556,7 @@ class HierarchicalAgent:
         if cooperative:
             assert team is not None
             size = team.context_size(task_id)
-            others = self._context(task_id)
-            joint_key = task.joint_key
+            codes = self._codes(task_id, self._context(task_id))
         own = 0 if per_child else key(state, 0)
         qs: dict[int, float] = {}
         primitive = self._child_primitive[task_id]
@@ -577,13 +581,22 @@ class HierarchicalAgent:
                 v = self.value(child, state, memo)
             k = key(state, pos) if per_child else own
             if cooperative:
-                assert team is not None
-                if joint_key is not None:
-                    k = k * size + joint_key(pos, others)
-                else:
-                    k = k * size + team.code(task_id, pos, others)
+                k = k * size + codes[pos]
             qs[pos] = v + table.get(k * n_children + pos, 0.0)
         return qs
+
+    def _codes(self, task_id: int, others: tuple[int, ...]) -> list[int]:
+        """Per child position, the joint-context code for ``others`` (cached per context)."""
+        known = self._codes_cache.get(task_id)
+        if known is not None and known[0] is others:
+            return known[1]
+        team = self.team
+        assert team is not None
+        codes = [
+            team.code(task_id, pos, others) for pos in range(len(self.tasks[task_id].children))
+        ]
+        self._codes_cache[task_id] = (others, codes)
+        return codes
 
     def q(self, task_id: int, state: State, pos: int) -> float:
         """Q(i, s, a) for the child at ``pos`` (it must be choosable in ``state``)."""
@@ -602,7 +615,9 @@ class HierarchicalAgent:
                 table = self.tables.v[pending]
                 key = 0 if self._constant_key[pending] else tasks[pending].key(self.states[-1], 0)
                 old = table.get(key, 0.0)
-                table[key] = old + self._alpha_now(now) * (reward - old)
+                fresh = self._alpha_from <= now < self._alpha_until
+                alpha = self._alpha if fresh else self._alpha_now(now)
+                table[key] = old + alpha * (reward - old)
                 if not self._root_level[pending]:
                     self.tables.version += 1
             # The lowest subtask on the stack (nearest the root) that has terminated: it and
@@ -761,7 +776,18 @@ class HierarchicalAgent:
         frame[1] = pos
         self.states.append(state)
         self.times.append(now)
-        if self.contexts:
+        root_contexts = self._root_contexts
+        if root_contexts is not None:
+            # Cooperative HRL's usual case: only Root is cooperative.
+            root = self.graph.root
+            context = self._context_cache.get(root)
+            team = self.team
+            assert team is not None
+            if context is not None and context[0] == team.epoch[self._root_joint_depth]:
+                root_contexts.append(context[1])
+            else:
+                root_contexts.append(self._context(root))
+        elif self.contexts:
             self._record_contexts()
         child = task.children[pos]
         self.pending = child

@@ -118,7 +118,7 @@ class FlatQ:
         states, values = arrays["flat:states"], arrays["flat:values"]
         if values.ndim != 2 or values.shape[1] != self.n_actions:
             raise ValueError(
-                f"policy has {values.shape[-1]} actions per state, this plant {self.n_actions}"
+                f"policy has {values.shape[-1]} actions per state, this learner {self.n_actions}"
             )
         self.table = {
             tuple(state): list(row)

@@ -188,7 +188,13 @@ def stats_table(runs: RunSet, scenario: str) -> Table | None:
         cells = [d, str(len(items))]
         for key in keys:
             values = [i[key] for i in items if key in i]
-            cells.append(_num(math.fsum(values) / len(values), 4) if values else "—")
+            if not values:
+                cells.append("—")
+                continue
+            mean = math.fsum(values) / len(values)
+            # Counts and bytes read best as integers; other statistics keep four decimals.
+            whole = all(float(v).is_integer() for v in values)
+            cells.append(f"{mean:,.0f}" if whole else _num(mean, 4))
         rows.append(cells)
     return Table(["dispatcher", "seeds", *keys], rows, "Reported by the dispatchers' stats().")
 

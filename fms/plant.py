@@ -223,6 +223,7 @@ class Plant:
         if self.zone_control and max(self._occupancy) > 1:
             raise ValueError("zone control needs distinct AGV start locations (agvs.start)")
         self._vacated: list[simpy.Event | None] = [None] * len(layout.node_ids)
+        self._waiting_since = [-1.0] * agvs.count
 
         # --- counters and accumulators read by fms.metrics ---
         self.parts_arrived = 0
@@ -407,6 +408,10 @@ class Plant:
         for i in range(self.n_types):
             self.machine_time[i][self.machine_state[i]] += now - self._machine_since[i]
             self._machine_since[i] = now
+        for k, since in enumerate(self._waiting_since):
+            if since >= 0.0:  # a wait still open counts up to now
+                self.agv_time[k][AgvActivity.WAITING] += now - since
+                self._waiting_since[k] = now
 
     def shop_wip(self) -> int:
         """Parts and assemblies out of the warehouse and not yet delivered."""
@@ -590,13 +595,14 @@ class Plant:
 
     def _wait_for_room(self, k: int, node: int) -> ProcessGenerator:
         """Zone control: wait until ``node`` is free, counting the time as waiting."""
-        start = self.env.now
+        self._waiting_since[k] = self.env.now
         while self._occupancy[node]:
             vacated = self._vacated[node]
             if vacated is None:
                 vacated = self._vacated[node] = self.env.event()
             yield vacated
-        self.agv_time[k][AgvActivity.WAITING] += self.env.now - start
+        self.agv_time[k][AgvActivity.WAITING] += self.env.now - self._waiting_since[k]
+        self._waiting_since[k] = -1.0
 
     def _leave(self, node: int) -> None:
         self._occupancy[node] -= 1

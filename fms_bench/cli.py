@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import sys
 import tempfile
@@ -54,6 +55,8 @@ def _positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not value > 0:
         raise argparse.ArgumentTypeError(f"must be positive (got {text})")
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite (got {text})")
     return value
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from fms.actions import Primitive, n_primitive_actions
 from fms.control import Level
 from fms.plant import Plant
-from learners.agv import AgvState, Observer, build_graph, legal_primitive
+from learners.agv import JOINT_CONTEXTS, AgvState, Observer, build_graph, legal_primitive
 from learners.flatq import FlatQ
 from learners.maxq import HierarchicalAgent, Settings, Tables, Team
 from learners.policy import PolicyError, read_policy, write_policy
@@ -42,8 +42,48 @@ _IDLE = int(Primitive.IDLE)
 
 def _epsilon_setting(spec: Any) -> Schedule | dict[str, Schedule]:
     if isinstance(spec, Mapping) and "kind" not in spec:
-        return {name: make_schedule(value) for name, value in spec.items()}
-    return make_schedule(spec)
+        if "*" not in spec:
+            raise ValueError(
+                "epsilon: a table per subtask needs a '*' entry for the other subtasks "
+                f"(got {sorted(spec)})"
+            )
+        schedules = {str(name): make_schedule(value) for name, value in spec.items()}
+        for name, schedule in schedules.items():
+            _check_range(f"epsilon.{name}", schedule, 0.0, None)
+        return schedules
+    schedule = make_schedule(spec)
+    _check_range("epsilon", schedule, 0.0, None)
+    return schedule
+
+
+def _check_range(name: str, schedule: Schedule, low: float, high: float | None) -> None:
+    """A schedule's starting value must lie in [low, high]."""
+    start = schedule.value(0.0)
+    if not (start >= low and (high is None or start <= high)):
+        bounds = f"in [{low}, {high}]" if high is not None else f">= {low}"
+        raise ValueError(f"{name} must be {bounds} (got {start})")
+
+
+def _number(name: str, value: Any, low: float, high: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{name} must be a number in [{low}, {high}] (got {value!r})")
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be in [{low}, {high}] (got {value})")
+    return float(value)
+
+
+def _alpha_setting(spec: Any) -> Schedule:
+    schedule = make_schedule(spec)
+    _check_range("alpha", schedule, 0.0, 1.0)
+    return schedule
+
+
+def _refuse_parking_under_zone_control(plant: Plant, learner: str) -> None:
+    if plant.zone_control and plant.n_agvs > 1:
+        raise ValueError(
+            f"{learner} drives AGV 0 and parks the others on the guide path, where zone "
+            "control makes them block it: use agvs.count = 1 or agvs.zone_control = false"
+        )
 
 
 class HierarchicalLearner:
@@ -81,11 +121,15 @@ class HierarchicalLearner:
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)} (got {mode!r})")
+        if joint not in JOINT_CONTEXTS:
+            raise ValueError(f"joint must be one of {', '.join(JOINT_CONTEXTS)} (got {joint!r})")
+        if not isinstance(legal_only, bool):
+            raise ValueError(f"legal_only must be true or false (got {legal_only!r})")
         self.mode = mode
         self.settings = Settings(
-            alpha=make_schedule(alpha),
+            alpha=_alpha_setting(alpha),
             epsilon=_epsilon_setting(PAPER_EPSILON if epsilon is None else epsilon),
-            gamma=gamma,
+            gamma=_number("gamma", gamma, 0.0, 1.0),
             discount=discount,
             exploration=exploration,
         )
@@ -108,6 +152,8 @@ class HierarchicalLearner:
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """Build the graph for ``plant`` and one learning agent per AGV it drives."""
         self.plant = plant
+        if self.mode == "single":
+            _refuse_parking_under_zone_control(plant, "single-hrl")
         agv_graph = build_graph(
             plant,
             cooperative_root=self.mode in ("coop", "coop-nav"),
@@ -228,9 +274,13 @@ class FlatQLearner:
         gamma: float = 0.99,
         legal_only: bool = True,
     ) -> None:
-        self.alpha = make_schedule(alpha)
-        self.epsilon = make_schedule(PAPER_EPSILON if epsilon is None else epsilon)
-        self.gamma = gamma
+        self.alpha = _alpha_setting(alpha)
+        epsilon_schedule = make_schedule(PAPER_EPSILON if epsilon is None else epsilon)
+        _check_range("epsilon", epsilon_schedule, 0.0, None)
+        self.epsilon = epsilon_schedule
+        self.gamma = _number("gamma", gamma, 0.0, 1.0)
+        if not isinstance(legal_only, bool):
+            raise ValueError(f"legal_only must be true or false (got {legal_only!r})")
         self.legal_only = legal_only
         self.config = {
             "alpha": alpha,
@@ -246,6 +296,7 @@ class FlatQLearner:
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """One flat learner for AGV 0."""
         self.plant = plant
+        _refuse_parking_under_zone_control(plant, "flat-q")
         self.q = FlatQ(
             n_actions=n_primitive_actions(plant.n_types),
             alpha=self.alpha,

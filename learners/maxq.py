@@ -388,6 +388,12 @@ class HierarchicalAgent:
             for task_id in range(len(self.tasks))
         ]
         self._worst: dict[int, float] = {}
+        # A subtask's value may be cached by state alone unless it or a descendant is
+        # cooperative (then it depends on what the teammates do now) or it is the root.
+        self._cacheable = [
+            task_id != graph.root and not self._cooperative_below(task_id)
+            for task_id in range(len(self.tasks))
+        ]
         # Where only Root is cooperative, its contexts list, recorded on the hot path.
         root_only = set(self.contexts) == {0} and self.tasks[graph.root].cooperative
         self._root_contexts = self.contexts[0] if root_only else None
@@ -427,6 +433,11 @@ class HierarchicalAgent:
             )
 
     # --------------------------------------------------------------- helpers
+
+    def _cooperative_below(self, task_id: int) -> bool:
+        """Whether ``task_id`` or any subtask below it is cooperative."""
+        task = self.tasks[task_id]
+        return task.cooperative or any(self._cooperative_below(c) for c in task.children)
 
     def _coop_depths(self) -> list[int]:
         return sorted({self.graph.depth[i] for i in self.graph.joint_values})
@@ -520,7 +531,7 @@ class HierarchicalAgent:
                 return known
         else:
             memo = {}
-        cacheable = not task.cooperative and task_id != self.graph.root
+        cacheable = self._cacheable[task_id]
         if cacheable:
             if self._value_cache_version != self.tables.version:
                 self._value_cache.clear()

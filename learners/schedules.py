@@ -93,11 +93,20 @@ def make_schedule(spec: float | Mapping[str, Any]) -> Schedule:
     ``{"kind": "paper", "start": 0.3, "hold": 2000, "every": 60, "divisor": 1.01}``.
     """
     if isinstance(spec, int | float) and not isinstance(spec, bool):
+        if not math.isfinite(spec):
+            raise ValueError(f"a schedule's value must be finite (got {spec})")
         return Constant(float(spec))
     if not isinstance(spec, Mapping):
         raise ValueError(f"a schedule is a number or a table, not {spec!r}")
     options = dict(spec)
     kind = options.pop("kind", "constant")
+    for name, value in options.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"schedule {kind!r}: {name} must be a number (got {value!r})")
+        if not math.isfinite(value) or value < 0:
+            raise ValueError(f"schedule {kind!r}: {name} must be finite and >= 0 (got {value})")
+    if kind == "paper" and options.get("divisor", 1.01) < 1:
+        raise ValueError("schedule 'paper': divisor must be >= 1")
     try:
         if kind == "constant":
             return Constant(**options)

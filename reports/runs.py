@@ -130,7 +130,14 @@ def load_runs(roots: Sequence[Path]) -> RunSet:
         record = summary if summary is not None else error
         if record is None:
             continue
-        key = (str(record.get("scenario")), str(record.get("dispatcher")), int(record["seed"]))
+        try:
+            key = (str(record["scenario"]), str(record["dispatcher"]), int(record["seed"]))
+        except (KeyError, TypeError, ValueError):
+            warnings.warn(
+                f"{directory}: run file without scenario, dispatcher and seed, left out",
+                stacklevel=2,
+            )
+            continue
         if key in seen:
             runs.duplicates.append(directory)
             continue

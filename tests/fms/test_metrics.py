@@ -205,3 +205,17 @@ def test_timeseries_mean_matches_summary(run: RunResult) -> None:
     )
     after = [row[1] for row in result.timeseries if row[0] > 1200.0]
     assert math.isclose(np.mean(after), result.summary["throughput_per_min"])  # type: ignore[arg-type]
+
+
+def test_an_open_zone_control_wait_counts_until_the_horizon() -> None:
+    from fms.run import simulate as run
+    from fms.scenario import load_scenario, replace_in
+
+    scenario = replace_in(load_scenario("paper"), **{"agvs.zone_control": True})
+    result = run(scenario, dispatchers.make("nsf"), seed=2, horizon_s=2000.0)
+    plant = result.plant
+    for k in range(plant.n_agvs):
+        waited = plant.agv_time[k][AgvActivity.WAITING]
+        # Every AGV's accounted time covers the horizon but for its action in flight.
+        assert sum(plant.agv_time[k]) == pytest.approx(2000.0, abs=1.5)
+        assert waited >= 0.0

@@ -176,3 +176,39 @@ def test_stats_report_table_entries_and_bytes() -> None:
     stats = learner.stats()  # type: ignore[attr-defined]
     assert stats["table_entries"] == sum(stats["table_entries_per_agent"]) > 0
     assert stats["table_bytes"] > stats["table_entries"] * 8
+
+
+def test_learner_settings_are_checked_when_made() -> None:
+    with pytest.raises(ValueError, match=r"alpha must be in \[0.0, 1.0\] \(got -3.0\)"):
+        HierarchicalLearner(alpha=-3)
+    with pytest.raises(ValueError, match="joint must be one of same-task, full"):
+        HierarchicalLearner(joint="bogus")
+    with pytest.raises(ValueError, match="needs a '\\*' entry"):
+        HierarchicalLearner(epsilon={"DM1": 0.1})
+    with pytest.raises(ValueError, match="gamma must be a number"):
+        HierarchicalLearner(gamma="x")
+    with pytest.raises(ValueError, match="must be finite and >= 0"):
+        HierarchicalLearner(epsilon={"kind": "paper", "start": 0.3, "hold": -1})
+
+
+def test_parked_agvs_under_zone_control_are_refused() -> None:
+    from fms.scenario import replace_in
+
+    scenario = replace_in(load_scenario("paper"), **{"agvs.zone_control": True})
+    for name in ("single-hrl", "flat-q"):
+        with pytest.raises(ValueError, match="zone control makes them block it"):
+            simulate(scenario, make(name), seed=1, horizon_s=10.0)
+
+
+def test_values_are_cached_only_where_no_cooperative_subtask_is_below() -> None:
+    learner = HierarchicalLearner(mode="coop-nav")
+    simulate(load_scenario("paper"), learner, seed=1, horizon_s=20.0)
+    agent = learner.agents[0]
+    tasks = learner.graph.subtasks
+    names = {task.name: i for i, task in enumerate(tasks)}
+    assert not agent._cacheable[names["DM1"]]  # its navigation children are cooperative
+    assert not agent._cacheable[names["NavLoad"]]
+    plain = HierarchicalLearner(mode="coop")
+    simulate(load_scenario("paper"), plain, seed=1, horizon_s=20.0)
+    assert plain.agents[0]._cacheable[names["DM1"]]
+    assert not plain.agents[0]._cacheable[names["Root"]]

@@ -121,3 +121,15 @@ def test_the_cli_report_takes_a_baseline_and_an_out(
     empty.mkdir()
     with pytest.raises(ReportError, match="no run files"):
         build_report([empty], out=empty)
+
+
+def test_a_run_file_without_its_identity_is_left_out(tmp_path: Path) -> None:
+    from reports import ReportError
+    from reports.runs import load_runs
+
+    run = tmp_path / "paper" / "nsf-v0" / "seed-1"
+    run.mkdir(parents=True)
+    (run / "summary.json").write_text('{"scenario": "paper", "dispatcher": "nsf-v0"}')
+    with pytest.warns(UserWarning, match="without scenario, dispatcher and seed"):
+        with pytest.raises(ReportError, match="no run"):
+            load_runs([tmp_path])

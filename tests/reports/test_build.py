@@ -130,6 +130,8 @@ def test_a_run_file_without_its_identity_is_left_out(tmp_path: Path) -> None:
     run = tmp_path / "paper" / "nsf-v0" / "seed-1"
     run.mkdir(parents=True)
     (run / "summary.json").write_text('{"scenario": "paper", "dispatcher": "nsf-v0"}')
-    with pytest.warns(UserWarning, match="without scenario, dispatcher and seed"):
-        with pytest.raises(ReportError, match="no run"):
-            load_runs([tmp_path])
+    with (
+        pytest.warns(UserWarning, match="without scenario, dispatcher and seed"),
+        pytest.raises(ReportError, match="no run"),
+    ):
+        load_runs([tmp_path])

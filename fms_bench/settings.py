@@ -1,8 +1,8 @@
 """Dispatcher settings from the command line: ``--set KEY=VALUE`` and ``--config FILE.toml``.
 
 Both become keyword arguments of ``dispatchers.make(id, **kwargs)``. A ``--set`` value is a
-TOML value (``--set alpha=0.1``, ``--set 'epsilon.schedule="paper"'``; dotted keys make
-nested tables) and applies to every dispatcher of the sweep, or with a ``NAME:`` prefix
+TOML value (``--set alpha=0.1``, ``--set epsilon.start=0.2 --set 'epsilon.kind="paper"'``; dotted
+keys make nested tables) and applies to every dispatcher of the sweep, or with a ``NAME:`` prefix
 (``--set coop-hrl:alpha=0.1``) to one. A config file has one table per dispatcher, named by
 its bare name or its versioned id (``[coop-hrl]``, ``[coop-hrl-v0]``), whose keys become the
 kwargs. Precedence, lowest first: the name's table, the id's table, global ``--set``, scoped

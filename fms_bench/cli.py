@@ -164,7 +164,8 @@ def _parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="[NAME:]KEY=VALUE",
-        help="a dispatcher kwarg, VALUE in TOML (--set alpha=0.1 --set 'epsilon={kind=\"paper\", hold=1000}'); "
+        help="a dispatcher kwarg, VALUE in TOML (--set alpha=0.1 "
+        "--set 'epsilon={kind=\"paper\", hold=1000}'); "
         "NAME: limits it to one dispatcher; repeatable",
     )
     learn.add_argument(

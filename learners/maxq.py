@@ -917,14 +917,9 @@ class HierarchicalAgent:
         if len(options) == 1:
             pos = options[0]
         elif settings.exploration == "epsilon-greedy":
-            if settings.exploring:
-                cached = self._epsilon_cache.get(task_id)
-                if cached is not None and cached[1] <= now < cached[2]:
-                    epsilon = cached[0]
-                else:
-                    epsilon = self._epsilon(task_id, now)
-            else:
-                epsilon = settings.evaluation_epsilon
+            epsilon = (
+                self._epsilon(task_id, now) if settings.exploring else settings.evaluation_epsilon
+            )
             uniforms = self._uniforms
             if len(uniforms) < 2:
                 uniforms.extend(self.rng.random(1024).tolist())
@@ -942,24 +937,7 @@ class HierarchicalAgent:
         self.states.append(state)
         self.times.append(now)
         if self.contexts:
-            stack = self.stack
-            tasks = self.tasks
-            context_cache = self._context_cache
-            epochs = team.epoch if team is not None else None
-            for depth, values in self.contexts.items():
-                owner = stack[depth][0] if depth < len(stack) else -1
-                if owner < 0 or not tasks[owner].cooperative:
-                    values.append(())
-                    continue
-                known = context_cache.get(owner)
-                if (
-                    known is not None
-                    and epochs is not None
-                    and known[0] == epochs[self._joint_depths[owner]]
-                ):
-                    values.append(known[1])
-                else:
-                    values.append(self._context(owner))
+            self._record_contexts()
         self.pending = child
         self.primitive_steps += 1
         return self._actions[child]

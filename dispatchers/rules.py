@@ -3,7 +3,7 @@
 Source: E. J. Egbelu and J. M. A. Tanchoco (1984), "Characterization of automatic guided
 vehicle dispatching rules", International Journal of Production Research 22(3), 359-374:
 vehicle-initiated rules, applied when a vehicle becomes free and picks its next job. The
-definitions and tie-breaks follow agv-domain.md section 8.
+definitions and tie-breaks are those of docs/model.md section 6.
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ from fms.scenario import Scenario
 
 @dataclass(frozen=True, slots=True)
 class Ceiling:
-    """The best throughput any dispatcher could reach (agv-domain.md section 7).
+    """The best throughput any dispatcher could reach (docs/model.md section 8).
 
     Attributes:
         per_min: the ceiling, assemblies per minute.

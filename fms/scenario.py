@@ -4,7 +4,7 @@ A :class:`Scenario` holds everything the simulation needs besides the layout its
 arrivals, machines and buffers, the AGV fleet and its action times, the reward and the
 throughput metrics. Every field defaults to the paper's value (Ghavamzadeh, Mahadevan & Makar,
 Section 4.2 and Table 1) or, where the paper is silent, to this project's documented choice
-(``agv-domain.md``), so ``Scenario()`` is the paper's plant.
+(``docs/model.md``, section 11), so ``Scenario()`` is the paper's plant.
 
 Scenarios are written as TOML. A file may set any subset of keys; missing ones take their
 defaults, or the values of the scenario it ``extends``::
@@ -225,8 +225,8 @@ class ArrivalConfig:
 
     warehouse_capacity: float = math.inf
     """Parts of each type the warehouse holds (a FIFO queue per type); ``inf`` (TOML ``inf``)
-    means unbounded, the default (agv-domain: "we decide"). Otherwise an integer >= 1, stored
-    as ``int``; parts arriving at a full queue are turned away."""
+    means unbounded, the default (docs/model.md §3.1: "we decide"). Otherwise an integer >= 1,
+    stored as ``int``; parts arriving at a full queue are turned away."""
 
     def __post_init__(self) -> None:
         s = self.SECTION
@@ -281,7 +281,7 @@ class MachineConfig:
 
     assembly_sd_s: float = 2.0
     """Standard deviation of the normal assembly time, in seconds (Table 1 gives 2 s as a
-    "variance"; agv-domain decides to use it as the sd). Draws are truncated below at
+    "variance"; docs/model.md §3.3 decides to use it as the sd). Draws are truncated below at
     ``agvs.min_duration_s``."""
 
     input_capacity: int = 3
@@ -333,11 +333,11 @@ class AgvConfig:
 
     min_duration_s: float = 1e-6
     """Every normal duration (actions and assembly) is truncated below at this positive time,
-    in seconds (agv-domain: "we decide")."""
+    in seconds (docs/model.md §3.3: "we decide")."""
 
     zone_control: bool = False
     """If true, an AGV may not enter a location another AGV occupies and waits instead. Off by
-    default: the paper does not model it (agv-domain: "we decide")."""
+    default: the paper does not model it (docs/model.md §4.5: "we decide")."""
 
     def __post_init__(self) -> None:
         s = self.SECTION
@@ -375,8 +375,9 @@ class AgvConfig:
 class RewardConfig:
     """Reward per primitive action, for learners (TOML table ``[reward]``).
 
-    The paper does not state the AGV reward; agv-domain decides, after the author's thesis for
-    the single-AGV version of the domain. Throughput, not reward, is what the benchmark reports.
+    The paper does not state the AGV reward; docs/model.md §5.3 decides, after the author's
+    thesis for the single-AGV version of the domain. Throughput, not reward, is what the
+    benchmark reports.
     """
 
     SECTION: ClassVar[str] = "reward"

@@ -10,9 +10,9 @@ A state is a tuple read off the plant at an AGV's decision point::
 
 ``event`` is what the AGV's last primitive achieved: the load status it unloaded (i for part
 i put into Di, n + i for assembly i delivered), else 0. It makes termination event-based, as
-agv-domain.md section 4 wants: DMi ends when part i is put into Di.
+docs/model.md section 9.2 says: DMi ends when part i is put into Di.
 
-Abstractions (agv-domain.md section 4): navigation keys on the location alone (100 values);
+Abstractions (docs/model.md section 9.3): navigation keys on the location alone (100 values);
 DMi on location, load status, Di level and whether the warehouse holds part i
 (100 x 9 x 4 x 2 = 7,200); DAi on location, load status and Pi level (100 x 9 x 4 = 3,600).
 Root keys C(Root, s, DMi) and C(Root, s, DAi) on the child's variables but the location

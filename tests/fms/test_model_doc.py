@@ -120,3 +120,24 @@ def test_section_11_lists_every_scenario_key_with_its_default() -> None:
         for key, value in keys.items()
     }
     assert stated == code, "docs/model.md section 11 must list every scenario key and default"
+
+
+CITATION = re.compile(r"docs/model\.md[`,\s]*(?:§|section )(\d+(?:\.\d+)?)")
+
+
+def test_every_citation_of_the_document_names_one_of_its_sections() -> None:
+    root = DOC.parents[1]
+    headings = set(re.findall(r"^##+ (\d+(?:\.\d+)?)\.? ", DOC.read_text(encoding="utf-8"), re.M))
+    files = [root / "README.md"] + [
+        path
+        for package in ("fms", "dispatchers", "learners", "fms_bench", "reports", "examples")
+        for path in (root / package).rglob("*")
+        if path.suffix in (".py", ".toml", ".md")
+    ]
+    cited = {}
+    for path in files:
+        for number in CITATION.findall(path.read_text(encoding="utf-8")):
+            cited.setdefault(number, path.relative_to(root).as_posix())
+    assert cited, "the code cites docs/model.md sections"
+    missing = {number: where for number, where in cited.items() if number not in headings}
+    assert not missing, f"citations of docs/model.md sections that do not exist: {missing}"

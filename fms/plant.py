@@ -22,7 +22,7 @@ import simpy
 from fms.actions import EMPTY, IDLE_TASK, Primitive, n_primitive_actions, n_tasks
 from fms.control import Controller, ControllerError, Level, ProcessGenerator
 from fms.layout import Layout
-from fms.scenario import Scenario, ScenarioError
+from fms.scenario import Scenario, ScenarioError, check_layout
 from fms.streams import RunStreams, categorical, standard_normals, truncated_normal, uniforms
 
 Item = tuple[float, float]
@@ -159,11 +159,8 @@ class Plant:
         self.seed = seed
         self.debug = debug
         n = self.n_types = scenario.n_types
-        if layout.n_types != n:
-            raise ValueError(
-                f"scenario {scenario.name!r} has {n} part types but layout "
-                f"{layout.source} has stations for {layout.n_types}"
-            )
+        # The scenario's own rules hold by construction; those that need the layout are here.
+        check_layout(scenario, layout, source=f"scenario {scenario.name!r}")
         agvs = scenario.agvs
         _check_truncation(scenario)
         self.n_agvs = agvs.count

@@ -45,6 +45,8 @@ from typing import Any, ClassVar
 
 import tomli_w
 
+from fms.layout import Layout
+
 __all__ = [
     "AgvConfig",
     "ArrivalConfig",
@@ -54,6 +56,7 @@ __all__ = [
     "Scenario",
     "ScenarioError",
     "builtin_scenarios",
+    "check_layout",
     "load_scenario",
     "replace_in",
     "scenario_from_dict",
@@ -573,8 +576,13 @@ def _expand(
     base_dir: Path | None,
     chain: tuple[str, ...],
     from_file: bool = True,
+    origins: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """Check ``data``'s keys and resolve its ``extends`` chain; return plain merged data.
+
+    An ``agvs.start`` belongs to the layout it was written for: when ``data`` names another
+    layout than its base (the built-in defaults' ``"paper"`` without ``extends``) and sets no
+    ``agvs.start`` of its own, the AGVs start at the new layout's default places (``[]``).
 
     Args:
         data: one scenario's raw key/value data.
@@ -583,6 +591,8 @@ def _expand(
             ``layout`` path) resolves against; None if there is none.
         chain: sources already being expanded (the files that extend this one).
         from_file: whether ``data`` was read from a file; only then is ``layout`` resolved.
+        origins: filled with the source that last set each of ``_TRACKED`` keys, so an error
+            can say where a value the user never wrote came from.
     """
     try:
         _check_keys(data, allow_extends=True)
@@ -593,7 +603,8 @@ def _expand(
     if from_file and isinstance(layout, str) and _looks_like_path(layout) and base_dir:
         own["layout"] = str((base_dir / layout).resolve())
     if _EXTENDS not in own:
-        return own
+        _note_origins(own, source, origins)
+        return _own_starts_for_new_layout(own, {})
     target = own.pop(_EXTENDS)
     if not isinstance(target, str):
         raise ScenarioError(
@@ -618,12 +629,44 @@ def _expand(
                     source=source,
                 )
             path = base_dir / path
-        base = _load_raw_file(path, chain=(*chain, source))
+        base = _load_raw_file(path, chain=(*chain, source), origins=origins)
     else:
         if target not in builtin_scenarios():
             raise _unknown_builtin(target, key=_EXTENDS).with_source(source)
-        base = _load_raw_builtin(target, chain=(*chain, source))
-    return _merge(base, own)
+        base = _load_raw_builtin(target, chain=(*chain, source), origins=origins)
+    _note_origins(own, source, origins)
+    return _own_starts_for_new_layout(_merge(base, own), base, own)
+
+
+_TRACKED = ("layout", "agvs.start", "agvs.count")
+"""Keys whose origin (the file that set them) errors report when the user did not write them."""
+
+_DEFAULT_LAYOUT = "paper"
+
+
+def _note_origins(own: Mapping[str, Any], source: str, origins: dict[str, str] | None) -> None:
+    if origins is None:
+        return
+    for dotted in _TRACKED:
+        head, _, tail = dotted.partition(".")
+        table = own.get(head)
+        if (not tail and head in own) or (tail and isinstance(table, Mapping) and tail in table):
+            origins[dotted] = source
+
+
+def _own_starts_for_new_layout(
+    merged: dict[str, Any], base: Mapping[str, Any], own: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """Drop an inherited ``agvs.start`` when this level changes the layout (see ``_expand``)."""
+    own = merged if own is None else own
+    if "layout" not in own or own["layout"] == base.get("layout", _DEFAULT_LAYOUT):
+        return merged
+    agvs = own.get("agvs")
+    if isinstance(agvs, Mapping) and "start" in agvs:
+        return merged
+    old = merged.get("agvs")
+    merged["agvs"] = {**(old if isinstance(old, Mapping) else {}), "start": []}
+    return merged
 
 
 def _cycle(chain: tuple[str, ...], label: str) -> ScenarioError:
@@ -638,25 +681,44 @@ def _builtin_resource(name: str) -> Traversable:
     return _scenario_dir() / f"{name}.toml"
 
 
-def _load_raw_builtin(name: str, *, chain: tuple[str, ...]) -> dict[str, Any]:
+def _load_raw_builtin(
+    name: str, *, chain: tuple[str, ...], origins: dict[str, str] | None = None
+) -> dict[str, Any]:
     resource = _builtin_resource(name)
     label = str(resource)
     if label in chain:
         raise _cycle(chain, label)
     base_dir = Path(label).parent if isinstance(resource, Path) else None
     data = _read_toml(resource, label)
-    return _expand(data, source=label, base_dir=base_dir, chain=chain)
+    return _expand(data, source=label, base_dir=base_dir, chain=chain, origins=origins)
 
 
-def _load_raw_file(path: Path, *, chain: tuple[str, ...]) -> dict[str, Any]:
+def _load_raw_file(
+    path: Path, *, chain: tuple[str, ...], origins: dict[str, str] | None = None
+) -> dict[str, Any]:
     label = os.fspath(path)
     if label in chain or path.resolve() in {Path(c).resolve() for c in chain}:
         raise _cycle(chain, label)
     data = _read_toml(path, label)
-    return _expand(data, source=label, base_dir=path.resolve().parent, chain=chain)
+    return _expand(data, source=label, base_dir=path.resolve().parent, chain=chain, origins=origins)
 
 
-def _build(data: Mapping[str, Any], *, source: str) -> Scenario:
+def _inherited(err: ScenarioError, source: str, origins: Mapping[str, str] | None) -> ScenarioError:
+    """``err`` saying where its key's value came from, when ``source`` did not write it."""
+    if origins is None or err.key not in _TRACKED or origins.get(err.key) == source:
+        return err
+    origin = origins.get(err.key)
+    came = f"from {origin}" if origin else "from the built-in defaults (the paper's plant)"
+    return ScenarioError(
+        f"{err.message}; {err.key} is not set in this scenario: its value comes {came}",
+        key=err.key,
+        source=err.source,
+    )
+
+
+def _build(
+    data: Mapping[str, Any], *, source: str, origins: Mapping[str, str] | None = None
+) -> Scenario:
     """Build a validated Scenario from merged data without ``extends``."""
     try:
         _check_keys(data, allow_extends=False)
@@ -671,7 +733,7 @@ def _build(data: Mapping[str, Any], *, source: str) -> Scenario:
             kwargs[name] = value
         return Scenario(**kwargs)
     except ScenarioError as err:
-        raise err.with_source(source) from None
+        raise _inherited(err, source, origins).with_source(source) from None
 
 
 # --------------------------------------------------------------------------- public functions
@@ -699,7 +761,57 @@ def load_scenario(source: str | os.PathLike[str]) -> Scenario:
         label = str(_builtin_resource(source))
         return _build(_load_raw_builtin(source, chain=()), source=label)
     path = Path(source)
-    return _build(_load_raw_file(path, chain=()), source=os.fspath(path))
+    origins: dict[str, str] = {}
+    raw = _load_raw_file(path, chain=(), origins=origins)
+    return _build(raw, source=os.fspath(path), origins=origins)
+
+
+def check_layout(scenario: Scenario, layout: Layout, *, source: str | None = None) -> None:
+    """Check that ``scenario`` fits ``layout``, the layout its ``layout`` key names.
+
+    A scenario is valid on its own (see :class:`Scenario`); these rules need the layout too:
+    one part type per machine, every ``agvs.start`` node in the layout, and room for the
+    default starts (one AGV per location). Everything that puts a scenario on a layout calls
+    it: ``fms.plant.Plant``, the command line before any run, the RL environments.
+
+    Args:
+        scenario: the scenario.
+        layout: its layout, loaded.
+        source: where the scenario came from (its file), for the message.
+
+    Raises:
+        ScenarioError: naming the key at fault and the layout.
+    """
+    where = f"layout {layout.name!r} ({layout.source})"
+    try:
+        n = layout.n_types
+        if scenario.n_types != n:
+            raise ScenarioError(
+                f"arrivals.part_mix has {scenario.n_types} part types but {where} has "
+                f"{n} machines (stations D1..D{n}, P1..P{n}): give arrivals.part_mix and "
+                f"machines.assembly_mean_s one entry per machine",
+                key="arrivals.part_mix",
+            )
+        agvs = scenario.agvs
+        nodes = layout.node_ids
+        known = set(nodes)
+        for i, node in enumerate(agvs.start):
+            if node not in known:
+                close = difflib.get_close_matches(node, nodes, n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                raise ScenarioError(
+                    f"agvs.start[{i}] is {node!r}, which is not a node of {where}{hint}",
+                    key="agvs.start",
+                )
+        if not agvs.start and agvs.count > len(nodes):
+            raise ScenarioError(
+                f"agvs.count = {agvs.count} AGVs do not fit on the {len(nodes)} locations of "
+                f"{where}: the default starts (agvs.start = []) put one AGV per location; "
+                f"use at most {len(nodes)} AGVs or list agvs.start",
+                key="agvs.count",
+            )
+    except ScenarioError as err:
+        raise err.with_source(source) if source is not None else err from None
 
 
 def scenario_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Scenario:
@@ -721,8 +833,11 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Sc
     """
     if not isinstance(data, Mapping):
         raise ScenarioError(f"a scenario must be a table (got {_describe(data)})", source=source)
-    merged = _expand(data, source=source, base_dir=Path.cwd(), chain=(), from_file=False)
-    return _build(merged, source=source)
+    origins: dict[str, str] = {}
+    merged = _expand(
+        data, source=source, base_dir=Path.cwd(), chain=(), from_file=False, origins=origins
+    )
+    return _build(merged, source=source, origins=origins)
 
 
 def _config_to_dict(config: object) -> dict[str, Any]:

@@ -24,7 +24,13 @@ from dispatchers import UnknownDispatcherError, registered, resolve
 from dispatchers.registry import INDUSTRIAL_RULES
 from fms.layout import LayoutError, load_layout
 from fms.metrics import ceiling
-from fms.scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
+from fms.scenario import (
+    Scenario,
+    ScenarioError,
+    builtin_scenarios,
+    check_layout,
+    load_scenario,
+)
 from fms_bench.bench import run_bench, time_sweep
 from fms_bench.executors import (
     DASK_MISSING,
@@ -266,7 +272,8 @@ def _load_scenarios(sources: Sequence[str]) -> list[Scenario]:
                 f"{scenario.name!r}; give one of them another name"
             )
         seen[scenario.name] = source
-        load_layout(scenario.layout)  # a bad layout file fails now, not mid-sweep
+        # A bad layout file, or a scenario that does not fit it, fails now, not in every run.
+        check_layout(scenario, load_layout(scenario.layout), source=source)
     return list({scenario.name: scenario for scenario in scenarios}.values())
 
 

@@ -23,7 +23,7 @@ from fms.actions import EMPTY, Primitive, n_primitive_actions, n_tasks, primitiv
 from fms.control import Level
 from fms.layout import Heading, Layout
 from fms.plant import Plant
-from fms.scenario import Scenario, load_scenario, replace_in
+from fms.scenario import Scenario, check_layout, load_scenario, replace_in
 
 RENDER_MODES = ("ansi", "rgb_array")
 """The render modes both environments support."""
@@ -65,7 +65,8 @@ def one_agv(scenario: Scenario) -> Scenario:
         **{
             "name": f"{scenario.name}-1agv",
             "agvs.count": 1,
-            "agvs.start": (scenario.agvs.start[0],),
+            # [] (the layout's default starts) stays []: its first place is the first AGV's.
+            "agvs.start": scenario.agvs.start[:1],
         },
     )
 
@@ -157,6 +158,8 @@ class Observer:
     ) -> None:
         if isinstance(count_cap, bool) or not isinstance(count_cap, int) or count_cap < 1:
             raise ValueError(f"count_cap must be an int >= 1 (got {count_cap!r})")
+        # At make(), not at the first reset: a scenario that does not fit its layout.
+        check_layout(plant_scenario, layout, source=f"scenario {plant_scenario.name!r}")
         n = self.n_types = plant_scenario.n_types
         m = self.n_agvs = plant_scenario.agvs.count
         self.level = level

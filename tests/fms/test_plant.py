@@ -255,7 +255,9 @@ def test_layout_with_other_number_of_types_is_refused(layout: Layout) -> None:
         arrivals=ArrivalConfig(part_mix=(0.5, 0.25, 0.25)),
         machines=MachineConfig(assembly_mean_s=(15.0, 24.0, 24.0)),
     )
-    with pytest.raises(ValueError, match="has 3 part types but layout"):
+    with pytest.raises(
+        ScenarioError, match=r"arrivals\.part_mix has 3 part types but layout 'paper'"
+    ):
         Plant(three, layout, dispatchers.make("nsf"), seed=0)
 
 

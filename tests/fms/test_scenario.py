@@ -9,6 +9,8 @@ from typing import Any
 
 import pytest
 
+import fms.scenario
+from fms.layout import load_layout
 from fms.scenario import (
     AgvConfig,
     ArrivalConfig,
@@ -18,6 +20,7 @@ from fms.scenario import (
     Scenario,
     ScenarioError,
     builtin_scenarios,
+    check_layout,
     load_scenario,
     replace_in,
     scenario_from_dict,
@@ -428,3 +431,97 @@ def test_replace_in_unknown_keys() -> None:
         replace_in(Scenario(), **{"agv.count": 1})
     with pytest.raises(ScenarioError, match=r"name\.x: name is not a table"):
         replace_in(Scenario(), **{"name.x": 1})
+
+
+# --------------------------------------------------------------------------- scenario on its layout
+
+
+def test_check_layout_names_a_start_node_that_is_not_in_the_layout(user_plant: Any) -> None:
+    scenario = load_scenario(
+        user_plant.write_scenario(
+            "bad-start.toml",
+            'extends = "user-plant.toml"\n[agvs]\nstart = ["x0y10", "x0y11"]\n',
+        )
+    )
+    with pytest.raises(ScenarioError) as info:
+        check_layout(scenario, load_layout(scenario.layout), source="bad-start.toml")
+    assert info.value.key == "agvs.start"
+    assert str(info.value) == (
+        "bad-start.toml: agvs.start[1] is 'x0y11', which is not a node of layout 'user-ring' "
+        f"({user_plant.layout.resolve()}); did you mean 'x0y10'?"
+    )
+
+
+def test_check_layout_refuses_part_types_that_do_not_match_the_machines(user_plant: Any) -> None:
+    two = load_scenario(
+        user_plant.write_scenario(
+            "two.toml",
+            'extends = "user-plant.toml"\n[arrivals]\npart_mix = [0.5, 0.5]\n'
+            "[machines]\nassembly_mean_s = [20.0, 20.0]\n",
+        )
+    )
+    with pytest.raises(ScenarioError, match=r"^two\.toml: arrivals\.part_mix has 2 part types "):
+        check_layout(two, load_layout(two.layout), source="two.toml")
+    with pytest.raises(ScenarioError, match="has 3 machines") as info:
+        check_layout(two, load_layout(two.layout))
+    assert info.value.key == "arrivals.part_mix"
+
+
+def test_check_layout_refuses_more_agvs_than_default_start_locations(user_plant: Any) -> None:
+    crowd = load_scenario(
+        user_plant.write_scenario("crowd.toml", 'extends = "user-plant.toml"\n[agvs]\ncount = 35\n')
+    )
+    with pytest.raises(
+        ScenarioError, match=r"agvs\.count = 35 AGVs do not fit on the 34 locations"
+    ):
+        check_layout(crowd, load_layout(crowd.layout))
+    check_layout(replace_in(crowd, **{"agvs.count": 34}), load_layout(crowd.layout))
+
+
+def test_an_inherited_start_names_where_it_came_from(tmp_path: Path) -> None:
+    path = write(tmp_path, 'extends = "paper"\n[agvs]\ncount = 3\n', "three.toml")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: agvs.start must list one node per AGV: 3 for agvs.count")
+    paper = Path(fms.scenario.__file__).parent / "data" / "scenarios" / "paper.toml"
+    assert message.endswith(
+        f"(got 4); agvs.start is not set in this scenario: its value comes from {paper}"
+    )
+    bare = write(tmp_path, "[agvs]\ncount = 3\n", "bare.toml")
+    with pytest.raises(
+        ScenarioError, match=r"comes from the built-in defaults \(the paper's plant\)$"
+    ):
+        load_scenario(bare)
+    # Written in the file itself, the message is the plain rule.
+    own = write(tmp_path, '[agvs]\ncount = 3\nstart = ["x100y60"]\n', "own.toml")
+    with pytest.raises(ScenarioError, match=r"\(got 1\)$"):
+        load_scenario(own)
+
+
+def test_another_layout_without_starts_takes_the_layouts_default_starts(user_plant: Any) -> None:
+    path = user_plant.write_scenario(
+        "on-ring.toml",
+        'extends = "paper"\nname = "on-ring"\nlayout = "user-layout.toml"\n'
+        "[arrivals]\npart_mix = [0.3, 0.3, 0.4]\n"
+        "[machines]\nassembly_mean_s = [20.0, 20.0, 20.0]\n",
+    )
+    scenario = load_scenario(path)
+    assert scenario.agvs.count == 4 and scenario.agvs.start == ()
+    check_layout(scenario, load_layout(scenario.layout))
+    # The same layout as the base keeps the base's starts; starts written with it are kept.
+    same = write(user_plant.folder, 'extends = "paper"\nlayout = "paper"\n', "same.toml")
+    assert load_scenario(same).agvs.start == Scenario().agvs.start
+    kept = user_plant.write_scenario(
+        "kept.toml",
+        'extends = "on-ring.toml"\n[agvs]\ncount = 1\nstart = ["x0y10"]\n',
+    )
+    assert load_scenario(kept).agvs.start == ("x0y10",)
+    from_dict = scenario_from_dict(
+        {
+            "layout": str(user_plant.layout),
+            "arrivals": {"part_mix": [0.3, 0.3, 0.4]},
+            "machines": {"assembly_mean_s": [20.0, 20.0, 20.0]},
+        }
+    )
+    assert from_dict.agvs.start == ()

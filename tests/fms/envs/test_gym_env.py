@@ -15,6 +15,7 @@ from gymnasium.utils.env_checker import check_env
 
 from fms.envs import AgvEnv
 from fms.envs.bench import NearestTask
+from fms.plant import default_starts
 from fms.run import simulate
 from fms.scenario import load_scenario
 
@@ -124,3 +125,17 @@ def test_bad_actions_and_arguments_are_named() -> None:
         env.step(9)
     with pytest.raises(ValueError, match="an action is an int"):
         env.step(1.5)  # type: ignore[arg-type]
+
+
+def test_make_cuts_a_default_start_fleet_to_its_first_agv(user_plant: object) -> None:
+    # Issue 12: agvs.start = [] with several AGVs raised IndexError in one_agv.
+    scenario = load_scenario(user_plant.scenario)  # type: ignore[attr-defined]
+    assert scenario.agvs.count == 2 and scenario.agvs.start == ()
+    env = gymnasium.make("fms.envs:AGV-v0", scenario=scenario, horizon_s=50)
+    assert env.unwrapped.scenario.agvs.count == 1
+    assert env.unwrapped.scenario.agvs.start == ()
+    observation, _ = env.reset(seed=1)
+    # The one AGV starts where the first of the two would: the layout's first default start.
+    layout = env.unwrapped.layout
+    assert observation["observation"][0] == default_starts(layout, 2)[0]
+    env.close()

@@ -277,6 +277,25 @@ def _load_scenarios(sources: Sequence[str]) -> list[Scenario]:
     return list({scenario.name: scenario for scenario in scenarios}.values())
 
 
+def _check_writable(directory: Path, what: str) -> None:
+    """Refuse a folder that cannot be written, before anything is computed or replaced.
+
+    Creates ``directory`` if needed and writes and removes a probe file in it; files already
+    there are not touched.
+    """
+    if directory.exists() and not directory.is_dir():
+        raise UsageError(f"{what} {directory}: exists and is not a directory")
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=directory, prefix=".fms-bench-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as error:
+        raise UsageError(
+            f"{what} {directory}: cannot write there ({error.strerror or error})"
+        ) from None
+
+
 def _command_list() -> int:
     print("scenarios:")
     for name in builtin_scenarios():
@@ -435,6 +454,7 @@ def _command_run(args: argparse.Namespace) -> int:
                     save = _policy_path(args.save_policy, spec, n_runs, out)
                 specs.append(dataclasses.replace(spec, load_policy=load, save_policy=save))
     todo = [spec for spec in specs if not (args.resume and is_complete(spec, out))]
+    _check_writable(out, "--out")
     executor = make_executor(
         args.executor, workers=workers, n_jobs=max(1, len(todo)), scheduler=args.scheduler
     )
@@ -476,6 +496,8 @@ def _command_run(args: argparse.Namespace) -> int:
             path = build_report([out], out=out, baseline=args.baseline)
         except ReportError as error:
             print(f"fms-bench: report not written: {error}", file=sys.stderr)
+        except OSError as error:  # the runs are written and kept; only the report is lost
+            print(f"fms-bench: report not written: {_os_error(error)}", file=sys.stderr)
         else:
             print(f"report: {path}")
     if result.failed:
@@ -494,7 +516,12 @@ def _row_dir(out: Path, row: dict[str, Any]) -> Path:
 
 
 def _command_report(args: argparse.Namespace) -> int:
-    path = build_report(args.dirs, out=args.out or args.dirs[0], baseline=args.baseline)
+    for directory in args.dirs:
+        if not directory.is_dir():
+            raise UsageError(f"{directory}: no such sweep directory")
+    out = args.out or args.dirs[0]
+    _check_writable(out, "--out" if args.out else "report folder (the first DIR; give --out)")
+    path = build_report(args.dirs, out=out, baseline=args.baseline)
     print(f"report: {path}")
     print(f"        {path.with_suffix('.md')}")
     return 0
@@ -577,6 +604,12 @@ def _command_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _os_error(error: OSError) -> str:
+    """One line for a file system error: the path and the reason, no traceback."""
+    where = f"{error.filename}: " if error.filename else ""
+    return f"{where}{error.strerror or error}"
+
+
 _argv: tuple[str, ...] | None = None
 
 
@@ -600,6 +633,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return commands[args.command]()
     except (*USER_ERRORS, UsageError, SettingsError, ReportError, ExecutorUnavailable) as error:
         print(f"fms-bench: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as error:  # a file that cannot be read or written: finished runs are kept
+        print(f"fms-bench: error: {_os_error(error)}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("fms-bench: interrupted; finished runs are kept", file=sys.stderr)

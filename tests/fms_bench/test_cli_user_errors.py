@@ -6,6 +6,11 @@ Each test is a mistake a new user made on a plant of their own (``user_plant``: 
 
 from __future__ import annotations
 
+import builtins
+import errno
+import os
+import stat
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -114,3 +119,124 @@ def test_another_layout_without_starts_runs_from_the_layouts_default_starts(
     assert main(_run(ring, tmp_path / "o")) == 0
     written = (tmp_path / "o" / "ring" / "nsf-v0" / "seed-1" / "scenario.toml").read_text()
     assert "start = []" in written
+
+
+# --------------------------------------------------------------------------- read-only folders
+
+
+@pytest.fixture
+def read_only(monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[[Path], None]]:
+    """``freeze(folder)`` makes a folder and everything in it read-only for this process.
+
+    With chmod for a user other than root; root writes anywhere, so for root the writes,
+    renames and removals the CLI could make under a frozen folder fail as they would.
+    """
+    frozen: list[Path] = []
+
+    def blocked(path: Any) -> bool:
+        target = Path(os.fsdecode(path)).absolute()
+        return any(target == f or f in target.parents for f in frozen)
+
+    def deny(path: Any) -> None:
+        raise PermissionError(errno.EACCES, "Permission denied", os.fsdecode(path))
+
+    if os.geteuid() == 0:
+        real_open, real_builtin_open = os.open, builtins.open
+        writes = os.O_CREAT | os.O_WRONLY | os.O_RDWR | os.O_APPEND | os.O_TRUNC
+
+        def fake_open(path: Any, flags: int, *args: Any, **kwargs: Any) -> int:
+            if flags & writes and blocked(path):
+                deny(path)
+            return real_open(path, flags, *args, **kwargs)
+
+        def fake_builtin_open(file: Any, mode: str = "r", *args: Any, **kwargs: Any) -> Any:
+            writing = set(mode) & set("wax+")
+            if writing and isinstance(file, str | bytes | os.PathLike) and blocked(file):
+                deny(file)
+            return real_builtin_open(file, mode, *args, **kwargs)
+
+        def guard(real: Callable[..., Any]) -> Callable[..., Any]:
+            def fake(path: Any, *args: Any, **kwargs: Any) -> Any:
+                if blocked(path) or any(blocked(a) for a in args if isinstance(a, str | Path)):
+                    deny(path)
+                return real(path, *args, **kwargs)
+
+            return fake
+
+        monkeypatch.setattr(os, "open", fake_open)
+        monkeypatch.setattr(builtins, "open", fake_builtin_open)
+        for name in ("mkdir", "replace", "rename", "unlink", "remove", "rmdir", "chmod"):
+            monkeypatch.setattr(os, name, guard(getattr(os, name)))
+
+    def freeze(folder: Path) -> None:
+        frozen.append(folder.absolute())
+        if os.geteuid() != 0:
+            for path in [folder, *folder.rglob("*")]:
+                path.chmod(path.stat().st_mode & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
+
+    yield freeze
+    monkeypatch.undo()
+    for folder in frozen:
+        for path in [folder, *folder.rglob("*")]:
+            path.chmod(path.stat().st_mode | stat.S_IWUSR)
+
+
+def _snapshot(folder: Path) -> dict[str, tuple[bytes, int]]:
+    return {
+        str(path.relative_to(folder)): (path.read_bytes(), path.stat().st_mtime_ns)
+        for path in sorted(folder.rglob("*"))
+        if path.is_file()
+    }
+
+
+@pytest.fixture
+def sweep(user_plant: Any, tmp_path: Path) -> tuple[Path, list[str]]:
+    """A finished sweep of the user plant, and the command line that made it."""
+    out = tmp_path / "sweep"
+    argv = [*_run(user_plant.scenario, out), "--workers", "1"]
+    assert main([arg for arg in argv if arg != "--no-report"]) == 0  # with its report
+    return out, argv
+
+
+def test_report_out_that_is_a_file_exits_2(
+    sweep: tuple[Path, list[str]], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out, _ = sweep
+    existing = tmp_path / "report.txt"
+    existing.write_text("mine")
+    line = _one_line_exit_2(["report", str(out), "--out", str(existing)], capsys)
+    assert line == f"--out {existing}: exists and is not a directory"
+    assert existing.read_text() == "mine"
+
+
+def test_a_read_only_out_exits_2_before_any_run(
+    tmp_path: Path,
+    user_plant: Any,
+    read_only: Callable[[Path], None],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    parent = tmp_path / "locked"
+    parent.mkdir()
+    read_only(parent)
+    line = _one_line_exit_2(_run(user_plant.scenario, parent / "new"), capsys)
+    assert line == f"--out {parent / 'new'}: cannot write there (Permission denied)"
+
+
+def test_resume_and_report_on_a_read_only_sweep_exit_2_and_touch_nothing(
+    sweep: tuple[Path, list[str]],
+    read_only: Callable[[Path], None],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    out, argv = sweep
+    before = _snapshot(out)
+    assert "report.html" in before and "results.csv" in before
+    read_only(out)
+    line = _one_line_exit_2([*argv, "--resume"], capsys)
+    assert line == f"--out {out}: cannot write there (Permission denied)"
+    line = _one_line_exit_2(["report", str(out)], capsys)
+    assert line == (
+        f"report folder (the first DIR; give --out) {out}: cannot write there (Permission denied)"
+    )
+    line = _one_line_exit_2(["report", str(out), "--out", str(out / "again")], capsys)
+    assert line == f"--out {out / 'again'}: cannot write there (Permission denied)"
+    assert _snapshot(out) == before

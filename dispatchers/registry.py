@@ -33,7 +33,7 @@ _ID = re.compile(r"^(?P<name>[a-z0-9][a-z0-9_.-]*?)-v(?P<version>\d+)$")
 
 
 class UnknownDispatcherError(LookupError):
-    """No dispatcher is registered under the name asked for."""
+    """No dispatcher is registered under the name asked for, or its entry point cannot load."""
 
     def __str__(self) -> str:
         return str(self.args[0])
@@ -81,6 +81,11 @@ class DispatcherSpec:
             raise UnknownDispatcherError(
                 f"dispatcher {self.id!r}: cannot load entry point {self.entry_point!r} "
                 f"(from {self.source}): {error}"
+            ) from error
+        except Exception as error:  # a plugin's module that raises while it is imported
+            raise UnknownDispatcherError(
+                f"dispatcher {self.id!r}: cannot load entry point {self.entry_point!r} "
+                f"(from {self.source}): importing it raised {type(error).__name__}: {error}"
             ) from error
         if not callable(target):
             raise UnknownDispatcherError(

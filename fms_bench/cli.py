@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from dispatchers import UnknownDispatcherError, registered, resolve
-from dispatchers.registry import INDUSTRIAL_RULES
+from dispatchers.registry import INDUSTRIAL_RULES, DispatcherSpec
 from fms.layout import LayoutError, load_layout
 from fms.metrics import ceiling
 from fms.scenario import (
@@ -296,16 +296,30 @@ def _check_writable(directory: Path, what: str) -> None:
         ) from None
 
 
+def _plugin_health(spec: DispatcherSpec) -> str:
+    """``spec``'s summary, marked BROKEN with the reason if it is a plugin that cannot load."""
+    if spec.family != "plugin":
+        return spec.summary  # the built-ins are tested; importing them all would be slow
+    try:
+        spec.load()
+    except UnknownDispatcherError as error:
+        return f"BROKEN: {error}"
+    return spec.summary
+
+
 def _command_list() -> int:
+    names = builtin_scenarios()
+    specs = registered()
+    # One width for both tables, so that long ids (plugins) keep the columns aligned.
+    width = max(len(text) for text in [*names, *(spec.id for spec in specs)])
     print("scenarios:")
-    for name in builtin_scenarios():
+    for name in names:
         scenario = load_scenario(name)
-        print(
-            f"  {name:<14} {scenario.description.splitlines()[0] if scenario.description else ''}"
-        )
+        summary = scenario.description.splitlines()[0] if scenario.description else ""
+        print(f"  {name:<{width}}  {summary}".rstrip())
     print("dispatchers:")
-    for spec in registered():
-        print(f"  {spec.id:<14} {spec.family:<8} {spec.summary}")
+    for spec in specs:
+        print(f"  {spec.id:<{width}}  {spec.family:<8} {_plugin_health(spec)}".rstrip())
     return 0
 
 

@@ -62,12 +62,15 @@ class DispatcherRecipe:
         entry_point: ``"module:attribute"`` of its class or factory.
         defaults: the registry's default kwargs.
         kwargs: the user's kwargs (``--set`` and ``--config``), overriding the defaults.
+        source: where it was registered from (``"fms-bench"`` or the plugin's distribution),
+            for the message when its entry point cannot be loaded.
     """
 
     id: str
     entry_point: str
     defaults: Mapping[str, Any] = field(default_factory=dict)
     kwargs: Mapping[str, Any] = field(default_factory=dict)
+    source: str = "fms-bench"
 
     @classmethod
     def resolve(cls, name: str, kwargs: Mapping[str, Any] | None = None) -> DispatcherRecipe:
@@ -78,6 +81,7 @@ class DispatcherRecipe:
             entry_point=spec.entry_point,
             defaults=dict(spec.kwargs),
             kwargs=dict(kwargs or {}),
+            source=spec.source,
         )
 
     @property
@@ -87,7 +91,7 @@ class DispatcherRecipe:
 
     def factory(self) -> Callable[..., Dispatcher]:
         """Import the entry point (``UnknownDispatcherError`` if it cannot be loaded)."""
-        return DispatcherSpec(id=self.id, entry_point=self.entry_point).load()
+        return DispatcherSpec(id=self.id, entry_point=self.entry_point, source=self.source).load()
 
     def build(self) -> Dispatcher:
         """A new dispatcher, as ``dispatchers.make(id, **kwargs)`` would build it."""

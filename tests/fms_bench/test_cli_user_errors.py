@@ -240,3 +240,32 @@ def test_resume_and_report_on_a_read_only_sweep_exit_2_and_touch_nothing(
     line = _one_line_exit_2(["report", str(out), "--out", str(out / "again")], capsys)
     assert line == f"--out {out / 'again'}: cannot write there (Permission denied)"
     assert _snapshot(out) == before
+
+
+def test_list_keeps_its_columns_aligned_for_long_ids(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["list"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rows = lines[lines.index("dispatchers:") + 1 :]
+    assert any(len(row.split()[0]) > 14 for row in rows)  # coop-hrl-nav-v0
+    # The family column starts at the same place on every row, and so do the summaries.
+    family_at = {row.index(row.split()[1], len(row.split()[0]) + 2) for row in rows}
+    assert len(family_at) == 1
+    scenarios = lines[1 : lines.index("dispatchers:")]
+    assert {row.index(row.split()[1]) for row in scenarios} == family_at
+
+
+def test_a_plugin_load_error_names_the_plugins_distribution(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from dispatchers import registry
+
+    spec = registry.DispatcherSpec(
+        id="gone-v0", entry_point="no_such_module_fms:Rule", family="plugin", source="acme-rules"
+    )
+    registry.load_plugins()
+    monkeypatch.setitem(registry._registry, spec.id, spec)
+    argv = ["run", "--dispatcher", "gone", "--out", str(tmp_path / "o"), "--quiet"]
+    assert _one_line_exit_2(argv, capsys) == (
+        "dispatcher 'gone-v0': cannot load entry point 'no_such_module_fms:Rule' "
+        "(from acme-rules): No module named 'no_such_module_fms'"
+    )

@@ -102,3 +102,62 @@ def test_the_plugin_passes_check_dispatcher(plugin_site: Path, tmp_path: Path) -
     checked = _run(plugin_site, tmp_path, "-c", code)
     assert checked.returncode == 0, checked.stderr
     assert int(checked.stdout.strip()) > 0
+
+
+BROKEN_PYPROJECT = """
+[build-system]
+requires = ["setuptools>=68"]
+build-backend = "setuptools.build_meta"
+
+[project]
+name = "fms-bench-broken-plugin"
+version = "0.0.1"
+
+[project.entry-points."fms.dispatchers"]
+broken-on-import-v0 = "broken_plugin:Rule"
+
+[tool.setuptools]
+py-modules = ["broken_plugin"]
+"""
+
+
+@pytest.fixture(scope="module")
+def broken_plugin_site(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A plugin whose module raises (not ImportError) when it is imported."""
+    root = tmp_path_factory.mktemp("broken-plugin")
+    source = root / "src"
+    source.mkdir()
+    (source / "pyproject.toml").write_text(textwrap.dedent(BROKEN_PYPROJECT))
+    (source / "broken_plugin.py").write_text('raise RuntimeError("no licence server")\n')
+    site = root / "site"
+    subprocess.run(
+        [
+            *(sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-index"),
+            *("--no-build-isolation", "--target", str(site), str(source)),
+        ],
+        check=True,
+        capture_output=True,
+    )
+    return site
+
+
+def test_a_plugin_that_raises_on_import_is_marked_by_list_and_refused_by_run(
+    broken_plugin_site: Path, tmp_path: Path
+) -> None:
+    listed = _run(broken_plugin_site, tmp_path, "-m", "fms_bench.cli", "list")
+    assert listed.returncode == 0, listed.stderr
+    line = next(row for row in listed.stdout.splitlines() if "broken-on-import-v0" in row)
+    reason = (
+        "dispatcher 'broken-on-import-v0': cannot load entry point 'broken_plugin:Rule' "
+        "(from fms-bench-broken-plugin): importing it raised RuntimeError: no licence server"
+    )
+    assert line.split(None, 2)[1:] == ["plugin", f"BROKEN: {reason}"]
+    out = tmp_path / "out"
+    ran = _run(
+        broken_plugin_site,
+        tmp_path,
+        *("-m", "fms_bench.cli", "run", "--dispatcher", "broken-on-import", "--out", str(out)),
+    )
+    assert ran.returncode == 2
+    assert ran.stderr == f"fms-bench: error: {reason}\n"
+    assert not out.exists()

@@ -15,6 +15,9 @@ import numpy as np
 BATCH = 4096
 """Draws are made this many at a time: one numpy call per batch, not per action."""
 
+MAX_SEED = 2**63 - 1
+"""The largest seed: seeds are stored as signed 64-bit integers (results.csv read by pandas)."""
+
 
 @dataclass(frozen=True, slots=True)
 class RunStreams:
@@ -36,7 +39,12 @@ class RunStreams:
 
     @classmethod
     def from_seed(cls, seed: int, *, n_machines: int, n_agvs: int) -> RunStreams:
-        """Spawn the run's streams. The spawn order is part of the results' definition."""
+        """Spawn the run's streams. The spawn order is part of the results' definition.
+
+        Raises:
+            ValueError: ``seed`` is not an integer in ``0 .. MAX_SEED``.
+        """
+        check_seed(seed)
         root = np.random.SeedSequence(seed)
         arrivals, part_types, assembly, action_times, dispatcher = root.spawn(5)
         return cls(
@@ -46,6 +54,19 @@ class RunStreams:
             action_times=tuple(np.random.default_rng(s) for s in action_times.spawn(n_agvs)),
             dispatcher=np.random.default_rng(dispatcher),
         )
+
+
+def check_seed(seed: object) -> int:
+    """Return ``seed`` if it is an integer in ``0 .. MAX_SEED``, else raise ValueError."""
+    if (
+        isinstance(seed, bool)
+        or not isinstance(seed, int | np.integer)
+        or not (0 <= seed <= MAX_SEED)
+    ):
+        raise ValueError(
+            f"a seed must be an integer from 0 to {MAX_SEED} (2**63 - 1), got {seed!r}"
+        )
+    return int(seed)
 
 
 def standard_normals(rng: np.random.Generator) -> Iterator[float]:

@@ -31,6 +31,7 @@ from fms.scenario import (
     check_layout,
     load_scenario,
 )
+from fms.streams import MAX_SEED
 from fms_bench.bench import run_bench, time_sweep
 from fms_bench.executors import (
     DASK_MISSING,
@@ -73,6 +74,8 @@ def _seed(text: str) -> int:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0 (got {text})")
+    if value > MAX_SEED:  # the runs would finish and the report then fail on it
+        raise argparse.ArgumentTypeError(f"must be <= {MAX_SEED} (2**63 - 1) (got {text})")
     return value
 
 

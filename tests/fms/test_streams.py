@@ -16,6 +16,7 @@ from fms.plant import MachineState, Plant
 from fms.scenario import Scenario, load_scenario
 from fms.streams import (
     BATCH,
+    MAX_SEED,
     RunStreams,
     categorical,
     standard_normals,
@@ -209,3 +210,16 @@ def test_other_seed_other_arrivals(paper: Scenario, layout: Layout) -> None:
     _, a, _ = record_run(paper, layout, "nsf", 3, 300.0)
     _, b, _ = record_run(paper, layout, "nsf", 4, 300.0)
     assert a != b
+
+
+@pytest.mark.parametrize("seed", [-1, 2**63, 99999999999999999999999, True, 1.0])
+def test_a_seed_outside_0_to_max_seed_is_refused(seed: object) -> None:
+    with pytest.raises(
+        ValueError, match=r"a seed must be an integer from 0 to 9223372036854775807"
+    ):
+        RunStreams.from_seed(seed, n_machines=4, n_agvs=4)  # type: ignore[arg-type]
+
+
+def test_the_largest_seed_spawns_streams() -> None:
+    streams = RunStreams.from_seed(MAX_SEED, n_machines=2, n_agvs=1)
+    assert MAX_SEED == 2**63 - 1 and len(streams.assembly) == 2

@@ -269,3 +269,21 @@ def test_a_plugin_load_error_names_the_plugins_distribution(
         "dispatcher 'gone-v0': cannot load entry point 'no_such_module_fms:Rule' "
         "(from acme-rules): No module named 'no_such_module_fms'"
     )
+
+
+def test_a_seed_beyond_64_bits_exits_2_before_any_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "o"
+    argv = ["run", "--dispatcher", "nsf", "--horizon", "100", "--out", str(out), "--quiet"]
+    with pytest.raises(SystemExit) as info:
+        main([*argv, "--seed", "99999999999999999999999"])
+    assert info.value.code == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        "fms-bench run: error: argument --seed: must be <= 9223372036854775807 (2**63 - 1) "
+        "(got 99999999999999999999999)"
+    )
+    assert not out.exists()
+    # The largest seed allowed goes through the runs and the report.
+    assert main([*argv, "--seed", str(2**63 - 1)]) == 0
+    assert (out / "report.html").is_file()

@@ -41,7 +41,7 @@ from fms_bench.executors import (
 )
 from fms_bench.runner import DispatcherRecipe, RunContext, RunSpec
 from fms_bench.settings import SettingsError, kwargs_for, load_config, parse_set, validate
-from fms_bench.sweep import RESULTS, holds_results, is_complete, run_sweep
+from fms_bench.sweep import RESULTS, differs, holds_results, is_complete, run_sweep
 from fms_bench.workspace import git_commit
 from reports import ReportError, build_report
 
@@ -415,6 +415,18 @@ def _check_policy(recipe: DispatcherRecipe, path: Path, checked: set[tuple[str, 
         raise UsageError(f"--load-policy: {error}") from None
 
 
+def _refuse_changed_runs(specs: Sequence[RunSpec], out: Path) -> None:
+    """``--resume`` completes a sweep; it never replaces a finished run of other settings."""
+    changed = [(spec, reason) for spec in specs if (reason := differs(spec, out)) is not None]
+    if changed:
+        spec, reason = changed[0]
+        more = f" (and {len(changed) - 1} more)" if len(changed) > 1 else ""
+        raise UsageError(
+            f"--resume: {spec.directory(out)} holds a finished run of other settings: "
+            f"{reason}{more}; resume with the sweep's own settings, or choose another --out"
+        )
+
+
 def _command_run(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     if args.scheduler is not None and args.executor != "dask":
@@ -470,6 +482,8 @@ def _command_run(args: argparse.Namespace) -> int:
                 if args.save_policy is not None:
                     save = _policy_path(args.save_policy, spec, n_runs, out)
                 specs.append(dataclasses.replace(spec, load_policy=load, save_policy=save))
+    if args.resume:
+        _refuse_changed_runs(specs, out)
     todo = [spec for spec in specs if not (args.resume and is_complete(spec, out))]
     _check_writable(out, "--out")
     executor = make_executor(

@@ -55,25 +55,38 @@ _IDENTITY_DEFAULTS: dict[str, Any] = {
 }
 
 
-def is_complete(spec: RunSpec, out: Path) -> bool:
-    """Whether ``spec``'s run directory holds a finished run of exactly this spec.
+def differs(spec: RunSpec, out: Path) -> str | None:
+    """Why the finished run in ``spec``'s directory is not a run of ``spec``; None if it is.
 
-    The summary must exist and match the spec's dispatcher id, seed, horizon, dispatcher
-    kwargs, loaded policy and evaluation flag; the resolved scenario TOML must be identical;
-    a policy the spec saves must exist.
+    None too when the directory holds no finished run (no ``summary.json``): nothing would be
+    replaced. Otherwise the first setting that differs, e.g. ``horizon_s is 2000.0 there,
+    3000.0 now``, or that the resolved scenario differs.
     """
     directory = spec.directory(out)
     summary = _read_json(directory / "summary.json")
     if summary is None:
-        return False
+        return None
     for key, wanted in spec.identity().items():
-        if summary.get(key, _IDENTITY_DEFAULTS.get(key)) != wanted:
-            return False
+        found = summary.get(key, _IDENTITY_DEFAULTS.get(key))
+        if found != wanted:
+            return f"{key} is {found!r} there, {wanted!r} now"
     try:
         scenario_text = (directory / "scenario.toml").read_text(encoding="utf-8")
     except OSError:
-        return False
+        return "its scenario.toml cannot be read"
     if scenario_text != scenario_to_toml(spec.scenario):
+        return f"its scenario.toml differs from scenario {spec.scenario.name!r} as resolved now"
+    return None
+
+
+def is_complete(spec: RunSpec, out: Path) -> bool:
+    """Whether ``spec``'s run directory holds a finished run of exactly this spec.
+
+    The summary must exist and match the spec's dispatcher id, seed, horizon, dispatcher
+    kwargs, loaded policy and evaluation flag (see :func:`differs`); the resolved scenario
+    TOML must be identical; a policy the spec saves must exist.
+    """
+    if not (spec.directory(out) / "summary.json").is_file() or differs(spec, out) is not None:
         return False
     return spec.save_policy is None or spec.save_policy.exists()
 

@@ -287,3 +287,19 @@ def test_a_seed_beyond_64_bits_exits_2_before_any_run(
     # The largest seed allowed goes through the runs and the report.
     assert main([*argv, "--seed", str(2**63 - 1)]) == 0
     assert (out / "report.html").is_file()
+
+
+def test_resume_with_a_changed_scenario_refuses_to_replace_finished_runs(
+    sweep: tuple[Path, list[str]], user_plant: Any, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out, argv = sweep
+    before = _snapshot(out)
+    text = user_plant.scenario.read_text().replace("[20.0, 20.0, 20.0]", "[20.0, 20.0, 21.0]")
+    user_plant.scenario.write_text(text)
+    line = _one_line_exit_2([*argv, "--resume"], capsys)
+    assert line == (
+        f"--resume: {out / 'user-plant/nsf-v0/seed-1'} holds a finished run of other settings: "
+        "its scenario.toml differs from scenario 'user-plant' as resolved now; resume with the "
+        "sweep's own settings, or choose another --out"
+    )
+    assert _snapshot(out) == before

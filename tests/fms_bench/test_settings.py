@@ -62,7 +62,7 @@ def test_config_file_mistakes_name_the_file_and_key(tmp_path: Path) -> None:
 
 
 def test_kwargs_reach_the_dispatcher_and_the_summary(
-    test_plugins: list[str], tmp_path: Path
+    test_plugins: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "out"
     argv = [*RUN, "--dispatcher", "tiny-learner", "--set", "alpha=0.25"]
@@ -77,9 +77,12 @@ def test_kwargs_reach_the_dispatcher_and_the_summary(
         "loaded_alpha": None,
         "epsilon": {"schedule": "paper"},
     }
-    # Other kwargs are another run: --resume reruns it.
-    assert main([*argv, "--set", "alpha=0.5", "--out", str(out), "--resume"]) == 0
-    assert _summary(out, "tiny-learner-v0")["dispatcher_kwargs"] == {"alpha": 0.5}
+    # Other kwargs are another run: --resume refuses to replace it, naming the difference.
+    assert main([*argv, "--set", "alpha=0.5", "--out", str(out), "--resume"]) == 2
+    assert "dispatcher_kwargs is {'alpha': 0.25, 'epsilon': {'schedule': 'paper'}} there, " in (
+        capsys.readouterr().err
+    )
+    assert _summary(out, "tiny-learner-v0")["dispatcher_kwargs"]["alpha"] == 0.25
 
 
 def test_an_unknown_kwarg_exits_2_naming_key_and_dispatcher(

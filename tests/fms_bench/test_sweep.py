@@ -91,7 +91,9 @@ def test_resume_does_no_work(
     assert "6 run(s) into" in err and "0 to run, 6 already complete" in err
 
 
-def test_resume_reruns_missing_and_changed_runs(in_process: Path, tmp_path: Path) -> None:
+def test_resume_reruns_missing_runs_and_refuses_changed_ones(
+    in_process: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "partial"
     base = ["run", "--dispatcher", "nsf", "--seeds", "2", "--horizon", "1500", "--no-report"]
     assert main([*base, "--workers", "1", "--out", str(out)]) == 0
@@ -100,10 +102,15 @@ def test_resume_reruns_missing_and_changed_runs(in_process: Path, tmp_path: Path
     assert main([*base, "--seeds", "3", "--out", str(out), "--resume", "--workers", "1"]) == 0
     assert (out / "paper/nsf-v0/seed-1/summary.json").stat().st_mtime_ns == kept
     assert [r["seed"] for r in _results(out)] == ["1", "2", "3"]
-    # A different horizon is a different run: everything reruns.
-    assert main([*base, "--horizon", "1200", "--out", str(out), "--resume"]) == 0
-    summary = json.loads((out / "paper/nsf-v0/seed-1/summary.json").read_text())
-    assert summary["horizon_s"] == 1200.0
+    # A different horizon is a different run: --resume refuses to replace the finished ones.
+    capsys.readouterr()
+    assert main([*base, "--horizon", "1200", "--out", str(out), "--resume"]) == 2
+    assert capsys.readouterr().err == (
+        f"fms-bench: error: --resume: {out / 'paper/nsf-v0/seed-1'} holds a finished run of "
+        "other settings: horizon_s is 1500.0 there, 1200.0 now (and 1 more); resume with the "
+        "sweep's own settings, or choose another --out\n"
+    )
+    assert (out / "paper/nsf-v0/seed-1/summary.json").stat().st_mtime_ns == kept
 
 
 def test_an_existing_sweep_is_not_overwritten_without_resume(

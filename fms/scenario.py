@@ -316,9 +316,10 @@ class AgvConfig:
 
     start: tuple[str, ...] = ("x100y60", "x100y70", "x100y80", "x100y90")
     """Layout node id where each AGV starts, one per AGV (``len == count``); checked against
-    the layout when the plant is built. An empty tuple means the default: the AGVs wait on
+    the layout by :func:`check_layout`. An empty tuple means the default: the AGVs wait on
     the path from the Unload point to the Load point, one per location, starting at the
-    location before Load and going back (so they work with any layout)."""
+    location before Load and going back (so they work with any layout). A file that names
+    another layout than its base and sets no ``start`` gets this default, not the base's."""
 
     primitive_mean_s: float = 0.001
     """Mean duration of left, forward, right, load and unload, in seconds (Table 1: 0.001;

@@ -427,6 +427,18 @@ def _refuse_changed_runs(specs: Sequence[RunSpec], out: Path) -> None:
         )
 
 
+def _warn_warmup(scenario: Scenario, horizon_s: float) -> None:
+    """One line when the warm-up covers the whole run, so throughput is counted from 0 s."""
+    warmup = scenario.metrics.warmup_s
+    if warmup >= horizon_s:
+        print(
+            f"fms-bench: warning: scenario {scenario.name!r}: metrics.warmup_s = {warmup:g} s is "
+            f"not shorter than --horizon {horizon_s:g} s, so throughput is measured from 0 s "
+            "(summary.json says warmup_s = 0)",
+            file=sys.stderr,
+        )
+
+
 def _command_run(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     if args.scheduler is not None and args.executor != "dask":
@@ -486,6 +498,8 @@ def _command_run(args: argparse.Namespace) -> int:
         _refuse_changed_runs(specs, out)
     todo = [spec for spec in specs if not (args.resume and is_complete(spec, out))]
     _check_writable(out, "--out")
+    for scenario in scenarios:
+        _warn_warmup(scenario, args.horizon)
     executor = make_executor(
         args.executor, workers=workers, n_jobs=max(1, len(todo)), scheduler=args.scheduler
     )

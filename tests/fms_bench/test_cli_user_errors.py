@@ -303,3 +303,20 @@ def test_resume_with_a_changed_scenario_refuses_to_replace_finished_runs(
         "sweep's own settings, or choose another --out"
     )
     assert _snapshot(out) == before
+
+
+def test_a_warmup_not_shorter_than_the_horizon_is_one_warning_line(
+    user_plant: Any, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = [*_run(user_plant.scenario, tmp_path / "o"), "--seed", "1", "--seed", "2"]
+    argv[argv.index("300")] = "1000"  # the scenario's warmup_s is the default, 1000 s
+    assert main(argv) == 0
+    warnings = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    assert warnings == [
+        "fms-bench: warning: scenario 'user-plant': metrics.warmup_s = 1000 s is not shorter "
+        "than --horizon 1000 s, so throughput is measured from 0 s (summary.json says "
+        "warmup_s = 0)"
+    ]
+    argv[argv.index("1000")] = "1000.5"
+    assert main([*argv, "--out", str(tmp_path / "p")]) == 0
+    assert "warning" not in capsys.readouterr().err

@@ -503,6 +503,9 @@ def _command_run(args: argparse.Namespace) -> int:
     executor = make_executor(
         args.executor, workers=workers, n_jobs=max(1, len(todo)), scheduler=args.scheduler
     )
+    # The provenance names what runs them, not what was asked: local x1 runs in process.
+    context = dataclasses.replace(context, executor=executor.kind, workers=executor.workers)
+    specs = [dataclasses.replace(spec, context=context) for spec in specs]
     skipped = len(specs) - len(todo)
     if not args.quiet:
         print(

@@ -320,3 +320,18 @@ def test_a_warmup_not_shorter_than_the_horizon_is_one_warning_line(
     argv[argv.index("1000")] = "1000.5"
     assert main([*argv, "--out", str(tmp_path / "p")]) == 0
     assert "warning" not in capsys.readouterr().err
+
+
+def test_a_single_run_in_process_says_so_in_provenance_and_report(
+    user_plant: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import json
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)  # the default --workers: the cores
+    out = tmp_path / "o"
+    argv = [arg for arg in _run(user_plant.scenario, out) if arg != "--no-report"]
+    assert main(argv) == 0
+    record = json.loads((out / "user-plant/nsf-v0/seed-1/provenance.json").read_text())
+    assert (record["executor"]["kind"], record["executor"]["workers"]) == ("in-process", 1)
+    report = (out / "report.md").read_text()
+    assert "in-process x1" in report and "local x2" not in report

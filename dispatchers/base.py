@@ -7,13 +7,13 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from fms.actions import IDLE_TASK
-from fms.control import Controller, Level
-from fms.plant import Plant
+from fms.control import Level
+from fms.plant import Controller, Plant
 
 
 @runtime_checkable
 class Dispatcher(Controller, Protocol):
-    """A decider the benchmark can run: a ``fms.control.Controller``.
+    """A decider the benchmark can run: a ``fms.plant.Controller``.
 
     ``bind(plant, rng)`` is called once per run before it starts, ``decide(agv)`` at every
     decision point of every AGV, answering with one action of ``level``: task codes for

@@ -11,8 +11,8 @@ import simpy
 
 from dispatchers.base import Dispatcher
 from fms.actions import IDLE_TASK
-from fms.control import Controller, Level
-from fms.plant import Plant
+from fms.control import Level
+from fms.plant import Controller, Plant
 from fms.run import simulate
 from fms.scenario import Scenario, load_scenario
 

@@ -1,4 +1,4 @@
-"""The decision interface between the plant and whatever drives its AGVs.
+"""The words of the decision interface, below the plant: levels of answers, bad answers.
 
 An AGV reaches a decision point whenever its last action (primitive or task) has ended, the
 paper's tau_continue scheme: only that AGV chooses, seeing what the others are doing now. The
@@ -7,20 +7,19 @@ plant then calls ``controller.decide(agv)``. The controller answers with an acti
 action as the event's value; the AGV waits on that event. An external driver
 (``fms.run.Stepper``) uses the second form to step the model one decision at a time, with no
 threads.
+
+The ``Controller`` protocol itself is ``fms.plant.Controller``: it names the ``Plant`` a
+controller binds to, and the plant names it, so both live in one module. This module imports
+nothing of ``fms``; the plant and the deciders import it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Generator
 from enum import StrEnum
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import Any
 
-import numpy as np
 import simpy
-
-if TYPE_CHECKING:
-    from fms.plant import Plant
-
 
 ProcessGenerator = Generator[simpy.Event, Any, None]
 """The type of a SimPy process function's generator."""
@@ -33,24 +32,6 @@ class Level(StrEnum):
     """Task codes (idle, DMi, DAi); the plant's router carries each out by shortest path."""
     PRIMITIVE = "primitive"
     """Primitive codes (left, forward, right, unload, idle, load-i), one per decision."""
-
-
-@runtime_checkable
-class Controller(Protocol):
-    """What the plant needs from a decider. Dispatchers and learners implement it."""
-
-    @property
-    def level(self) -> Level:
-        """Whether ``decide`` answers with task codes or primitive codes."""
-        ...
-
-    def bind(self, plant: Plant, rng: np.random.Generator) -> None:
-        """Attach to a new run before it starts; ``rng`` is the run's dispatcher stream."""
-        ...
-
-    def decide(self, agv: int) -> int | simpy.Event:
-        """Choose the next action of AGV ``agv`` (0-based), or return an event that will."""
-        ...
 
 
 class ControllerError(RuntimeError):

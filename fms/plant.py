@@ -1,7 +1,7 @@
 """The simulated plant: warehouse, machines with their buffers, AGVs, as SimPy processes.
 
 The plant knows nothing about who decides: at each decision point it asks its controller
-(``fms.control``). Every public attribute below is state that deciders may read; only the
+(``Controller`` below). Every public attribute below is state that deciders may read; only the
 plant writes it. Lists of plain numbers are used on purpose: the AGV loop runs millions of
 times and list indexing is the cheapest access Python has.
 
@@ -15,12 +15,13 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Iterator
 from enum import IntEnum
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
+import numpy as np
 import simpy
 
 from fms.actions import EMPTY, IDLE_TASK, Primitive, n_primitive_actions, n_tasks
-from fms.control import Controller, ControllerError, Level, ProcessGenerator
+from fms.control import ControllerError, Level, ProcessGenerator
 from fms.layout import Layout
 from fms.scenario import Scenario, ScenarioError, check_layout
 from fms.streams import RunStreams, categorical, standard_normals, truncated_normal, uniforms
@@ -110,6 +111,28 @@ def default_starts(layout: Layout, count: int) -> list[int]:
     if count > len(order):
         raise ValueError(f"{count} AGVs do not fit on the {len(order)} locations of the layout")
     return order[:count]
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """What the plant needs from a decider. Dispatchers and learners implement it.
+
+    It sits beside ``Plant`` because each names the other; ``Level`` and
+    ``ControllerError`` are in ``fms.control``, below both.
+    """
+
+    @property
+    def level(self) -> Level:
+        """Whether ``decide`` answers with task codes or primitive codes."""
+        ...
+
+    def bind(self, plant: Plant, rng: np.random.Generator) -> None:
+        """Attach to a new run before it starts; ``rng`` is the run's dispatcher stream."""
+        ...
+
+    def decide(self, agv: int) -> int | simpy.Event:
+        """Choose the next action of AGV ``agv`` (0-based), or return an event that will."""
+        ...
 
 
 class Plant:

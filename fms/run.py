@@ -14,10 +14,10 @@ import numpy as np
 import simpy
 from simpy.core import URGENT
 
-from fms.control import Controller, Level
+from fms.control import Level
 from fms.layout import Layout, load_layout
 from fms.metrics import TimeseriesRecorder, summarize
-from fms.plant import Plant
+from fms.plant import Controller, Plant
 from fms.scenario import Scenario
 
 

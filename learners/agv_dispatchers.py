@@ -1,6 +1,6 @@
 """The paper's learners as dispatchers: single-agent, selfish and Cooperative HRL, flat Q.
 
-Each is a primitive-level ``fms.control.Controller``: at every decision point of an AGV it
+Each is a primitive-level ``fms.plant.Controller``: at every decision point of an AGV it
 observes the AGV's state, learns from the reward of its last primitive (the plant's
 ``last_reward``), and answers with the next primitive. Learning is online during the run.
 Single-agent learners drive AGV 0 and keep the others parked (idle at their start), so the

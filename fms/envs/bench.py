@@ -31,11 +31,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from fms.actions import EMPTY, IDLE_TASK, Primitive, load_action
-from fms.control import Controller, Level
+from fms.control import Level
 from fms.envs.aec import aec_env
 from fms.envs.core import Observer
 from fms.layout import Layout, load_layout
-from fms.plant import Plant
+from fms.plant import Controller, Plant
 from fms.run import Stepper, simulate
 from fms.scenario import Scenario, ScenarioError, load_scenario
 from fms.streams import BATCH

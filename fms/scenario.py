@@ -605,7 +605,7 @@ def _expand(
         own["layout"] = str((base_dir / layout).resolve())
     if _EXTENDS not in own:
         _note_origins(own, source, origins)
-        return _own_starts_for_new_layout(own, {})
+        return _drop_foreign_starts(own, own, base_layout=_DEFAULT_LAYOUT)
     target = own.pop(_EXTENDS)
     if not isinstance(target, str):
         raise ScenarioError(
@@ -636,13 +636,15 @@ def _expand(
             raise _unknown_builtin(target, key=_EXTENDS).with_source(source)
         base = _load_raw_builtin(target, chain=(*chain, source), origins=origins)
     _note_origins(own, source, origins)
-    return _own_starts_for_new_layout(_merge(base, own), base, own)
+    base_layout = base.get("layout", _DEFAULT_LAYOUT)
+    return _drop_foreign_starts(_merge(base, own), own, base_layout=base_layout)
 
 
 _TRACKED = ("layout", "agvs.start", "agvs.count")
 """Keys whose origin (the file that set them) errors report when the user did not write them."""
 
 _DEFAULT_LAYOUT = "paper"
+"""The layout of the built-in defaults (``Scenario().layout``), whose starts they are."""
 
 
 def _note_origins(own: Mapping[str, Any], source: str, origins: dict[str, str] | None) -> None:
@@ -655,18 +657,25 @@ def _note_origins(own: Mapping[str, Any], source: str, origins: dict[str, str] |
             origins[dotted] = source
 
 
-def _own_starts_for_new_layout(
-    merged: dict[str, Any], base: Mapping[str, Any], own: Mapping[str, Any] | None = None
+def _drop_foreign_starts(
+    merged: dict[str, Any], own: Mapping[str, Any], *, base_layout: object
 ) -> dict[str, Any]:
-    """Drop an inherited ``agvs.start`` when this level changes the layout (see ``_expand``)."""
-    own = merged if own is None else own
-    if "layout" not in own or own["layout"] == base.get("layout", _DEFAULT_LAYOUT):
+    """``merged`` with ``agvs.start = []`` if ``own`` changes the layout but not the starts.
+
+    Start nodes name nodes of the layout they were written for (see ``_expand``). Values of
+    the wrong type are left alone, for ``_build`` to report.
+    """
+    own_agvs = own.get("agvs", {})
+    merged_agvs = merged.get("agvs", {})
+    if (
+        "layout" not in own
+        or own["layout"] == base_layout
+        or not isinstance(own_agvs, Mapping)
+        or "start" in own_agvs
+        or not isinstance(merged_agvs, Mapping)
+    ):
         return merged
-    agvs = own.get("agvs")
-    if isinstance(agvs, Mapping) and "start" in agvs:
-        return merged
-    old = merged.get("agvs")
-    merged["agvs"] = {**(old if isinstance(old, Mapping) else {}), "start": []}
+    merged["agvs"] = {**merged_agvs, "start": []}
     return merged
 
 
@@ -783,36 +792,41 @@ def check_layout(scenario: Scenario, layout: Layout, *, source: str | None = Non
     Raises:
         ScenarioError: naming the key at fault and the layout.
     """
+    problem = _misfit(scenario, layout)
+    if problem is not None:
+        raise problem if source is None else problem.with_source(source)
+
+
+def _misfit(scenario: Scenario, layout: Layout) -> ScenarioError | None:
+    """The first rule of :func:`check_layout` that ``scenario`` breaks on ``layout``."""
     where = f"layout {layout.name!r} ({layout.source})"
-    try:
-        n = layout.n_types
-        if scenario.n_types != n:
-            raise ScenarioError(
-                f"arrivals.part_mix has {scenario.n_types} part types but {where} has "
-                f"{n} machines (stations D1..D{n}, P1..P{n}): give arrivals.part_mix and "
-                f"machines.assembly_mean_s one entry per machine",
-                key="arrivals.part_mix",
+    n = layout.n_types
+    if scenario.n_types != n:
+        return ScenarioError(
+            f"arrivals.part_mix has {scenario.n_types} part types but {where} has {n} "
+            f"machines (stations D1..D{n}, P1..P{n}): give arrivals.part_mix and "
+            "machines.assembly_mean_s one entry per machine",
+            key="arrivals.part_mix",
+        )
+    agvs = scenario.agvs
+    nodes = layout.node_ids
+    known = set(nodes)
+    for i, node in enumerate(agvs.start):
+        if node not in known:
+            close = difflib.get_close_matches(node, nodes, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            return ScenarioError(
+                f"agvs.start[{i}] is {node!r}, which is not a node of {where}{hint}",
+                key="agvs.start",
             )
-        agvs = scenario.agvs
-        nodes = layout.node_ids
-        known = set(nodes)
-        for i, node in enumerate(agvs.start):
-            if node not in known:
-                close = difflib.get_close_matches(node, nodes, n=1)
-                hint = f"; did you mean {close[0]!r}?" if close else ""
-                raise ScenarioError(
-                    f"agvs.start[{i}] is {node!r}, which is not a node of {where}{hint}",
-                    key="agvs.start",
-                )
-        if not agvs.start and agvs.count > len(nodes):
-            raise ScenarioError(
-                f"agvs.count = {agvs.count} AGVs do not fit on the {len(nodes)} locations of "
-                f"{where}: the default starts (agvs.start = []) put one AGV per location; "
-                f"use at most {len(nodes)} AGVs or list agvs.start",
-                key="agvs.count",
-            )
-    except ScenarioError as err:
-        raise err.with_source(source) if source is not None else err from None
+    if not agvs.start and agvs.count > len(nodes):
+        return ScenarioError(
+            f"agvs.count = {agvs.count} AGVs do not fit on the {len(nodes)} locations of "
+            f"{where}: the default starts (agvs.start = []) put one AGV per location; use at "
+            f"most {len(nodes)} AGVs or list agvs.start",
+            key="agvs.count",
+        )
+    return None
 
 
 def scenario_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Scenario:

@@ -566,7 +566,7 @@ def _row_dir(out: Path, row: dict[str, Any]) -> Path:
 def _command_report(args: argparse.Namespace) -> int:
     for directory in args.dirs:
         if not directory.is_dir():
-            raise UsageError(f"{directory}: no such directory")  # as reports says
+            raise UsageError(f"{directory}: no such directory")
     out = args.out or args.dirs[0]
     _check_writable(out, "--out" if args.out else "report folder (the first DIR; give --out)")
     path = build_report(args.dirs, out=out, baseline=args.baseline)

@@ -525,3 +525,9 @@ def test_another_layout_without_starts_takes_the_layouts_default_starts(user_pla
         }
     )
     assert from_dict.agvs.start == ()
+
+
+def test_a_wrong_agvs_type_is_still_reported_when_the_layout_changes(tmp_path: Path) -> None:
+    path = write(tmp_path, 'extends = "paper"\nlayout = "other.toml"\nagvs = 3\n', "typed.toml")
+    with pytest.raises(ScenarioError, match=r"typed\.toml: agvs must be a table \(got int 3\)"):
+        load_scenario(path)

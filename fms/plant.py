@@ -1,7 +1,7 @@
 """The simulated plant: warehouse, machines with their buffers, AGVs, as SimPy processes.
 
 The plant knows nothing about who decides: at each decision point it asks its controller
-(``fms.control``). Every public attribute below is state that deciders may read; only the
+(``Controller`` below). Every public attribute below is state that deciders may read; only the
 plant writes it. Lists of plain numbers are used on purpose: the AGV loop runs millions of
 times and list indexing is the cheapest access Python has.
 
@@ -15,14 +15,15 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Iterator
 from enum import IntEnum
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
+import numpy as np
 import simpy
 
 from fms.actions import EMPTY, IDLE_TASK, Primitive, n_primitive_actions, n_tasks
-from fms.control import Controller, ControllerError, Level, ProcessGenerator
+from fms.control import ControllerError, Level, ProcessGenerator
 from fms.layout import Layout
-from fms.scenario import Scenario, ScenarioError
+from fms.scenario import Scenario, ScenarioError, check_layout
 from fms.streams import RunStreams, categorical, standard_normals, truncated_normal, uniforms
 
 Item = tuple[float, float]
@@ -112,6 +113,28 @@ def default_starts(layout: Layout, count: int) -> list[int]:
     return order[:count]
 
 
+@runtime_checkable
+class Controller(Protocol):
+    """What the plant needs from a decider. Dispatchers and learners implement it.
+
+    It sits beside ``Plant`` because each names the other; ``Level`` and
+    ``ControllerError`` are in ``fms.control``, below both.
+    """
+
+    @property
+    def level(self) -> Level:
+        """Whether ``decide`` answers with task codes or primitive codes."""
+        ...
+
+    def bind(self, plant: Plant, rng: np.random.Generator) -> None:
+        """Attach to a new run before it starts; ``rng`` is the run's dispatcher stream."""
+        ...
+
+    def decide(self, agv: int) -> int | simpy.Event:
+        """Choose the next action of AGV ``agv`` (0-based), or return an event that will."""
+        ...
+
+
 class Plant:
     """One run of the plant model.
 
@@ -159,11 +182,8 @@ class Plant:
         self.seed = seed
         self.debug = debug
         n = self.n_types = scenario.n_types
-        if layout.n_types != n:
-            raise ValueError(
-                f"scenario {scenario.name!r} has {n} part types but layout "
-                f"{layout.source} has stations for {layout.n_types}"
-            )
+        # The scenario's own rules hold by construction; those that need the layout are here.
+        check_layout(scenario, layout, source=f"scenario {scenario.name!r}")
         agvs = scenario.agvs
         _check_truncation(scenario)
         self.n_agvs = agvs.count

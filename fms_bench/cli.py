@@ -21,10 +21,17 @@ from pathlib import Path
 from typing import Any
 
 from dispatchers import UnknownDispatcherError, registered, resolve
-from dispatchers.registry import INDUSTRIAL_RULES
+from dispatchers.registry import INDUSTRIAL_RULES, DispatcherSpec
 from fms.layout import LayoutError, load_layout
 from fms.metrics import ceiling
-from fms.scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
+from fms.scenario import (
+    Scenario,
+    ScenarioError,
+    builtin_scenarios,
+    check_layout,
+    load_scenario,
+)
+from fms.streams import MAX_SEED
 from fms_bench.bench import run_bench, time_sweep
 from fms_bench.executors import (
     DASK_MISSING,
@@ -34,7 +41,7 @@ from fms_bench.executors import (
 )
 from fms_bench.runner import DispatcherRecipe, RunContext, RunSpec
 from fms_bench.settings import SettingsError, kwargs_for, load_config, parse_set, validate
-from fms_bench.sweep import RESULTS, holds_results, is_complete, run_sweep
+from fms_bench.sweep import RESULTS, differs, holds_results, is_complete, run_sweep
 from fms_bench.workspace import git_commit
 from reports import ReportError, build_report
 
@@ -67,6 +74,8 @@ def _seed(text: str) -> int:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0 (got {text})")
+    if value > MAX_SEED:  # the runs would finish and the report then fail on it
+        raise argparse.ArgumentTypeError(f"must be <= {MAX_SEED} (2**63 - 1) (got {text})")
     return value
 
 
@@ -266,20 +275,54 @@ def _load_scenarios(sources: Sequence[str]) -> list[Scenario]:
                 f"{scenario.name!r}; give one of them another name"
             )
         seen[scenario.name] = source
-        load_layout(scenario.layout)  # a bad layout file fails now, not mid-sweep
+        # A bad layout file, or a scenario that does not fit it, fails now, not in every run.
+        check_layout(scenario, load_layout(scenario.layout), source=source)
     return list({scenario.name: scenario for scenario in scenarios}.values())
 
 
+def _check_writable(directory: Path, what: str) -> None:
+    """Refuse a folder that cannot be written, before anything is computed or replaced.
+
+    Creates ``directory`` if needed and writes and removes a probe file in it; files already
+    there are not touched.
+    """
+    if directory.exists() and not directory.is_dir():
+        raise UsageError(f"{what} {directory}: exists and is not a directory")
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=directory, prefix=".fms-bench-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as error:
+        raise UsageError(
+            f"{what} {directory}: cannot write there ({error.strerror or error})"
+        ) from None
+
+
+def _plugin_health(spec: DispatcherSpec) -> str:
+    """``spec``'s summary, marked BROKEN with the reason if it is a plugin that cannot load."""
+    if spec.family != "plugin":
+        return spec.summary  # the built-ins are tested; importing them all would be slow
+    try:
+        spec.load()
+    except UnknownDispatcherError as error:
+        return f"BROKEN: {error}"
+    return spec.summary
+
+
 def _command_list() -> int:
+    names = builtin_scenarios()
+    specs = registered()
+    # One width for both tables, so that long ids (plugins) keep the columns aligned.
+    width = max(len(text) for text in [*names, *(spec.id for spec in specs)])
     print("scenarios:")
-    for name in builtin_scenarios():
+    for name in names:
         scenario = load_scenario(name)
-        print(
-            f"  {name:<14} {scenario.description.splitlines()[0] if scenario.description else ''}"
-        )
+        summary = scenario.description.splitlines()[0] if scenario.description else ""
+        print(f"  {name:<{width}}  {summary}".rstrip())
     print("dispatchers:")
-    for spec in registered():
-        print(f"  {spec.id:<14} {spec.family:<8} {spec.summary}")
+    for spec in specs:
+        print(f"  {spec.id:<{width}}  {spec.family:<8} {_plugin_health(spec)}".rstrip())
     return 0
 
 
@@ -372,6 +415,30 @@ def _check_policy(recipe: DispatcherRecipe, path: Path, checked: set[tuple[str, 
         raise UsageError(f"--load-policy: {error}") from None
 
 
+def _refuse_changed_runs(specs: Sequence[RunSpec], out: Path) -> None:
+    """``--resume`` completes a sweep; it never replaces a finished run of other settings."""
+    changed = [(spec, reason) for spec in specs if (reason := differs(spec, out)) is not None]
+    if changed:
+        spec, reason = changed[0]
+        more = f" (and {len(changed) - 1} more)" if len(changed) > 1 else ""
+        raise UsageError(
+            f"--resume: {spec.directory(out)} holds a finished run of other settings: "
+            f"{reason}{more}; resume with the sweep's own settings, or choose another --out"
+        )
+
+
+def _warn_warmup(scenario: Scenario, horizon_s: float) -> None:
+    """One line when the warm-up covers the whole run, so throughput is counted from 0 s."""
+    warmup = scenario.metrics.warmup_s
+    if warmup >= horizon_s:
+        print(
+            f"fms-bench: warning: scenario {scenario.name!r}: metrics.warmup_s = {warmup:g} s is "
+            f"not shorter than --horizon {horizon_s:g} s, so throughput is measured from 0 s "
+            "(summary.json says warmup_s = 0)",
+            file=sys.stderr,
+        )
+
+
 def _command_run(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     if args.scheduler is not None and args.executor != "dask":
@@ -427,10 +494,18 @@ def _command_run(args: argparse.Namespace) -> int:
                 if args.save_policy is not None:
                     save = _policy_path(args.save_policy, spec, n_runs, out)
                 specs.append(dataclasses.replace(spec, load_policy=load, save_policy=save))
+    if args.resume:
+        _refuse_changed_runs(specs, out)
     todo = [spec for spec in specs if not (args.resume and is_complete(spec, out))]
+    _check_writable(out, "--out")
+    for scenario in scenarios:
+        _warn_warmup(scenario, args.horizon)
     executor = make_executor(
         args.executor, workers=workers, n_jobs=max(1, len(todo)), scheduler=args.scheduler
     )
+    # The provenance names what runs them, not what was asked: local x1 runs in process.
+    context = dataclasses.replace(context, executor=executor.kind, workers=executor.workers)
+    specs = [dataclasses.replace(spec, context=context) for spec in specs]
     skipped = len(specs) - len(todo)
     if not args.quiet:
         print(
@@ -469,6 +544,8 @@ def _command_run(args: argparse.Namespace) -> int:
             path = build_report([out], out=out, baseline=args.baseline)
         except ReportError as error:
             print(f"fms-bench: report not written: {error}", file=sys.stderr)
+        except OSError as error:  # the runs are written and kept; only the report is lost
+            print(f"fms-bench: report not written: {_os_error(error)}", file=sys.stderr)
         else:
             print(f"report: {path}")
     if result.failed:
@@ -487,7 +564,12 @@ def _row_dir(out: Path, row: dict[str, Any]) -> Path:
 
 
 def _command_report(args: argparse.Namespace) -> int:
-    path = build_report(args.dirs, out=args.out or args.dirs[0], baseline=args.baseline)
+    for directory in args.dirs:
+        if not directory.is_dir():
+            raise UsageError(f"{directory}: no such directory")
+    out = args.out or args.dirs[0]
+    _check_writable(out, "--out" if args.out else "report folder (the first DIR; give --out)")
+    path = build_report(args.dirs, out=out, baseline=args.baseline)
     print(f"report: {path}")
     print(f"        {path.with_suffix('.md')}")
     return 0
@@ -570,6 +652,12 @@ def _command_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _os_error(error: OSError) -> str:
+    """One line for a file system error: the path and the reason, no traceback."""
+    where = f"{error.filename}: " if error.filename else ""
+    return f"{where}{error.strerror or error}"
+
+
 _argv: tuple[str, ...] | None = None
 
 
@@ -593,6 +681,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return commands[args.command]()
     except (*USER_ERRORS, UsageError, SettingsError, ReportError, ExecutorUnavailable) as error:
         print(f"fms-bench: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as error:  # a file that cannot be read or written: finished runs are kept
+        print(f"fms-bench: error: {_os_error(error)}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("fms-bench: interrupted; finished runs are kept", file=sys.stderr)

@@ -10,13 +10,13 @@ import os
 import platform
 import subprocess
 import sys
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import fms
+from fms.files import write_atomic as write_atomic  # the run files' writer, shared with reports
 
 RESULT_COLUMNS = (
     "scenario",
@@ -40,27 +40,9 @@ RESULT_COLUMNS = (
 """Columns of ``results.csv``: one row per run."""
 
 
-_UMASK = os.umask(0)
-os.umask(_UMASK)
-
-
 def run_dir(root: Path, scenario: str, dispatcher: str, seed: int) -> Path:
     """``root/<scenario>/<dispatcher>/seed-<seed>``."""
     return root / scenario / dispatcher / f"seed-{seed}"
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` so a reader never sees a half-written file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            handle.write(text)
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _json_default(value: object) -> object:

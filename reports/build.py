@@ -21,6 +21,7 @@ from typing import Any
 
 import pandas as pd
 
+from fms.files import write_atomic
 from fms.layout import Layout, LayoutError, load_layout
 from fms.scenario import ScenarioError, load_scenario
 from reports import ReportError
@@ -549,8 +550,6 @@ def to_markdown(report: Report, root: Path) -> str:
 
 def write_report(dirs: Sequence[Path], *, out: Path, baseline: str | None = None) -> Path:
     """Read the runs under ``dirs`` and write the report into ``out``; see ``build_report``."""
-    from fms_bench.workspace import write_atomic
-
     runs = load_runs(dirs)
     chosen = _pick_baseline(runs, baseline)
     out.mkdir(parents=True, exist_ok=True)

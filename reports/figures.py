@@ -22,8 +22,8 @@ import pandas as pd
 from matplotlib.figure import Figure
 from scipy import stats
 
+from fms.drawing import draw_plant, heat_colorbar
 from fms.layout import Layout
-from reports.plant_figure import draw_plant, heat_colorbar
 from reports.stats import CONFIDENCE
 
 STYLE: dict[str, Any] = {

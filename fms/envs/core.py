@@ -418,13 +418,13 @@ def ansi_text(observer: Observer, plant: Plant, names: Mapping[int, str]) -> str
 def rgb_frame(observer: Observer, plant: Plant) -> np.ndarray:
     """The plant drawn with matplotlib (AGVs, loads, buffer levels) as an RGB array (H, W, 3).
 
-    The layout drawing is the report's (``reports.plant_figure.draw_plant``), imported here
-    so that the environments need matplotlib and the reports only when a frame is drawn.
+    The layout drawing is ``fms.drawing.draw_plant`` (the report draws the same), imported here
+    so that the environments need matplotlib only when a frame is drawn.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from reports.plant_figure import draw_plant
+    from fms.drawing import draw_plant
 
     figure = Figure(figsize=(7.0, 5.0), dpi=80)
     FigureCanvasAgg(figure)

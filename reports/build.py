@@ -20,12 +20,20 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+from matplotlib.figure import Figure as PlotFigure
 
 from fms.files import write_atomic
 from fms.layout import Layout, LayoutError, load_layout
 from fms.scenario import ScenarioError, load_scenario
 from reports import ReportError
-from reports.figures import Palette, learning_curves, plant_heat, save, welch_plot
+from reports.figures import (
+    Palette,
+    learning_curves,
+    plant_heat,
+    save,
+    smoothing_windows,
+    welch_plot,
+)
 from reports.runs import RunSet, load_runs
 from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
 
@@ -44,10 +52,16 @@ class Table:
 
 @dataclass
 class Figure:
-    """A figure written to ``figures/``: its file and what it shows."""
+    """A figure written to ``figures/``: its file and what it shows.
+
+    ``more`` is a second view of the same data, shown on request: folded away under
+    ``more_label`` in the HTML page (a ``<details>`` element, no script), linked in Markdown.
+    """
 
     path: Path
     caption: str
+    more: Figure | None = None
+    more_label: str = ""
 
 
 @dataclass
@@ -271,27 +285,45 @@ def scenario_section(
         series = series[series["scenario"] == scenario]
     if not series.empty:
         warmup = warmups[0] if warmups else None
-        path = figures / f"{slug}-learning-curves.png"
-        save(
-            learning_curves(
+        window = _window(runs, scenario)
+        n_windows = int(series.groupby(["dispatcher", "seed"]).size().max())
+        smooth = smoothing_windows(n_windows)
+
+        def curves(smoothing: int) -> PlotFigure:
+            return learning_curves(
                 series,
                 scenario=scenario,
                 dispatchers=dispatchers,
                 palette=palette,
                 ceiling=ceiling,
                 warmup_s=warmup,
-            ),
-            path,
-        )
-        section.figures.append(
-            Figure(
-                path,
-                "Learning curves: throughput per time-series window against simulated time, "
-                f"mean over seeds with its {CONFIDENCE:.0%} t-interval band; the dashed line "
-                "is the ceiling. Rules give flat lines; a learner's rises as it learns.",
+                smooth=smoothing,
+                window_s=window,
             )
+
+        raw_path = figures / f"{slug}-learning-curves{'-raw' if smooth > 1 else ''}.png"
+        save(curves(1), raw_path)
+        band = (
+            f"mean over seeds with its {CONFIDENCE:.0%} t-interval band; the dashed line is the "
+            "ceiling. Rules give flat lines; a learner's rises as it learns."
         )
-        window = _window(runs, scenario)
+        raw = Figure(raw_path, f"Learning curves, raw: throughput per time-series window, {band}")
+        if smooth > 1:
+            path = figures / f"{slug}-learning-curves.png"
+            save(curves(smooth), path)
+            span = f" ({smooth * window:g} s of simulated time)" if window else ""
+            section.figures.append(
+                Figure(
+                    path,
+                    f"Learning curves: each seed's throughput as a rolling mean over {smooth} "
+                    f"consecutive time-series windows{span} centred on each point, then the "
+                    f"{band} The raw windows are below, on request.",
+                    more=raw,
+                    more_label=f"Raw windows (unsmoothed, {n_windows} per run)",
+                )
+            )
+        else:
+            section.figures.append(raw)
         path = figures / f"{slug}-welch.png"
         save(
             welch_plot(
@@ -437,6 +469,8 @@ p.note { font-size: .85em; color: #444; margin-top: -.4em; }
 figure { margin: 1.2em 0; page-break-inside: avoid; }
 figure img { max-width: 100%; border: 1px solid #ddd; }
 figcaption { font-size: .85em; color: #333; }
+details { margin: -.6em 0 1.2em; }
+summary { cursor: pointer; font-size: .85em; color: #1f4e79; }
 pre { background: #f6f6f6; border: 1px solid #ddd; padding: .6em; font-size: .8em;
       overflow-x: auto; }
 .failed { background: #fdecea; border: 1px solid #e0a39c; padding: .5em 1em; }
@@ -480,6 +514,14 @@ def _data_uri(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
 
 
+def _html_figure(figure: Figure) -> str:
+    return (
+        f'<figure><img alt="{html.escape(figure.path.stem)}" '
+        f'src="{_data_uri(figure.path)}"><figcaption>{html.escape(figure.caption)}'
+        "</figcaption></figure>"
+    )
+
+
 @dataclass
 class Report:
     """Everything the two outputs show."""
@@ -511,11 +553,12 @@ def to_html(report: Report) -> str:
         for name, table in section.tables:
             parts.append(f"<h3>{html.escape(name)}</h3>{_html_table(table)}")
         for figure in section.figures:
-            parts.append(
-                f'<figure><img alt="{html.escape(figure.path.stem)}" '
-                f'src="{_data_uri(figure.path)}"><figcaption>{html.escape(figure.caption)}'
-                "</figcaption></figure>"
-            )
+            parts.append(_html_figure(figure))
+            if figure.more is not None:
+                parts.append(
+                    f"<details><summary>{html.escape(figure.more_label)}</summary>"
+                    f"{_html_figure(figure.more)}</details>"
+                )
     parts.append("<h2>Provenance</h2>")
     for name, table in report.provenance:
         parts.append(f"<h3>{html.escape(name)}</h3>{_html_table(table)}")
@@ -540,6 +583,9 @@ def to_markdown(report: Report, root: Path) -> str:
         for figure in section.figures:
             rel = figure.path.relative_to(root).as_posix()
             parts += [f"![{figure.path.stem}]({rel})", "", f"*{figure.caption}*", ""]
+            if figure.more is not None:
+                more = figure.more.path.relative_to(root).as_posix()
+                parts += [f"{figure.more_label}: [{more}]({more})", ""]
     parts += ["## Provenance", ""]
     for name, table in report.provenance:
         parts += [f"### {name}", "", _md_table(table), ""]

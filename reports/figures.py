@@ -88,6 +88,34 @@ def _t_band(frame: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def smoothing_windows(n_windows: int) -> int:
+    """How many time-series windows the smoothed learning curve averages over.
+
+    About a twentieth of the run (so a learner's rise keeps its shape), at least three
+    windows, at most a quarter of them; 1 (no smoothing) for runs of fewer than eight.
+    """
+    return max(1, min(n_windows // 4, max(3, round(n_windows / 20))))
+
+
+def rolling_mean(series: pd.DataFrame, windows: int) -> pd.DataFrame:
+    """Each run's throughput replaced by its mean over ``windows`` consecutive windows
+    centred on each one; points without a full span at either end are left out.
+
+    Args:
+        series: time-series rows with ``scenario``, ``dispatcher``, ``seed``, ``t_s`` and
+            ``throughput_per_min``.
+        windows: the span, in windows (1 returns the rows unchanged).
+    """
+    if windows <= 1 or series.empty:
+        return series
+    keys = ["scenario", "dispatcher", "seed"]
+    ordered = series.sort_values([*keys, "t_s"], kind="stable")
+    smooth = ordered.groupby(keys, sort=False)["throughput_per_min"].transform(
+        lambda s: s.rolling(windows, center=True, min_periods=windows).mean()
+    )
+    return ordered.assign(throughput_per_min=smooth).dropna(subset=["throughput_per_min"])
+
+
 def learning_curves(
     series: pd.DataFrame,
     *,
@@ -96,10 +124,26 @@ def learning_curves(
     palette: Palette,
     ceiling: float | None,
     warmup_s: float | None,
+    smooth: int = 1,
+    window_s: float | None = None,
 ) -> Figure:
     """Throughput per minute against simulated time: the mean over seeds per dispatcher, with
     its 95% t-interval as a band (the paper's Figures 6-10). A rule's line is flat but for
-    noise; a learner's rises as it learns."""
+    noise; a learner's rises as it learns.
+
+    Args:
+        series: the time-series rows (see :func:`rolling_mean`).
+        scenario: for the title.
+        dispatchers: the lines to draw, in legend order.
+        palette: each dispatcher's colour and line style.
+        ceiling: the throughput ceiling, drawn dashed (None or NaN: not drawn).
+        warmup_s: the warm-up, drawn dotted.
+        smooth: each seed's curve is first a rolling mean over this many windows
+            (:func:`rolling_mean`); 1 draws the raw windows.
+        window_s: the width of one window, for the title.
+    """
+    if smooth > 1:
+        series = rolling_mean(series, smooth)
     with style():
         fig, ax = plt.subplots(figsize=(7.5, 4.2))
         for dispatcher in dispatchers:
@@ -134,9 +178,12 @@ def learning_curves(
             ax.axvline(warmup_s, color="#777777", linewidth=0.8, linestyle=":")
         ax.set_xlabel("simulated time (s)")
         ax.set_ylabel("throughput (assemblies per minute)")
-        ax.set_title(
-            f"{scenario}: throughput per window, mean over seeds with {CONFIDENCE:.0%} interval"
-        )
+        span = f" of {window_s:g} s" if window_s else ""
+        if smooth > 1:
+            what = f"rolling mean over {smooth} windows{span}"
+        else:
+            what = f"throughput per window{span}"
+        ax.set_title(f"{scenario}: {what}, mean over seeds with {CONFIDENCE:.0%} interval")
         ax.set_ylim(bottom=0)
         ax.legend(loc="lower right", ncols=2 if len(dispatchers) > 4 else 1, framealpha=0.9)
     return fig

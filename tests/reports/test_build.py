@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from fms.scenario import load_scenario
+from fms.scenario import load_scenario, replace_in
 from fms_bench.cli import main
 from fms_bench.runner import RunSpec, execute
 from fms_bench.workspace import to_json, write_atomic
@@ -24,7 +24,8 @@ PNG = b"\x89PNG\r\n\x1a\n"
 def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Run files of fcfs and nsf x 3 seeds, plus one failed run, written by the runner."""
     out = tmp_path_factory.mktemp("report") / "sweep"
-    scenario = load_scenario("paper-slow")
+    # 150 s windows: 12 per run, so the learning curves are smoothed over 3 of them.
+    scenario = replace_in(load_scenario("paper-slow"), **{"metrics.window_s": 150.0})
     for dispatcher in ("fcfs", "nsf"):
         for seed in (1, 2, 3):
             spec = RunSpec(scenario=scenario, dispatcher=dispatcher, seed=seed, horizon_s=1800)
@@ -65,7 +66,7 @@ def test_the_html_is_one_self_contained_file(report: Path) -> None:
     for outside in ("http://", "https://", "<script", "<link", "@import", "url("):
         assert outside not in page
     images = re.findall(r'src="([^"]+)"', page)
-    assert len(images) == 3
+    assert len(images) == 4  # smoothed learning curves, the raw ones, Welch, plant
     for image in images:
         assert image.startswith("data:image/png;base64,")
         assert base64.b64decode(image.split(",", 1)[1]).startswith(PNG)
@@ -79,8 +80,34 @@ def test_the_markdown_links_the_figures(report: Path) -> None:
         "figures/paper-slow-welch.png",
         "figures/paper-slow-plant.png",
     ]
-    for link in links:
+    raw = "figures/paper-slow-learning-curves-raw.png"
+    assert f"Raw windows (unsmoothed, 12 per run): [{raw}]({raw})" in text
+    for link in [*links, raw]:
         assert (report.parent / link).read_bytes().startswith(PNG)
+
+
+def test_learning_curves_are_smoothed_and_the_raw_windows_shown_on_request(report: Path) -> None:
+    page = report.read_text()
+    caption = (
+        "Learning curves: each seed&#x27;s throughput as a rolling mean over 3 consecutive "
+        "time-series windows (450 s of simulated time) centred on each point"
+    )
+    assert caption in page
+    smoothed = page.index('alt="paper-slow-learning-curves"')
+    folded = page.index("<details><summary>Raw windows (unsmoothed, 12 per run)</summary>")
+    raw = page.index('alt="paper-slow-learning-curves-raw"')
+    assert smoothed < folded < raw < page.index("</details>", raw)
+    assert "Learning curves, raw: throughput per time-series window" in page
+
+
+def test_a_short_run_has_its_raw_curves_only(tmp_path: Path) -> None:
+    scenario = load_scenario("paper-slow")  # 600 s windows: 3 in 1,800 s, too few to smooth
+    spec = RunSpec(scenario=scenario, dispatcher="nsf", seed=1, horizon_s=1800)
+    assert execute(spec, tmp_path)["status"] == "ok"
+    text = build_report([tmp_path], out=tmp_path).with_suffix(".md").read_text()
+    assert "![paper-slow-learning-curves](figures/paper-slow-learning-curves.png)" in text
+    assert "Learning curves, raw: throughput per time-series window" in text
+    assert "Raw windows" not in text and "rolling mean" not in text
 
 
 def test_the_table_shows_means_intervals_and_paired_differences(sweep: Path, report: Path) -> None:

@@ -74,6 +74,43 @@ class Section:
     figures: list[Figure] = field(default_factory=list)
 
 
+def shown_path(path: str | Path, root: Path) -> str:
+    """``path`` as the report shows it: relative to the report's folder ``root`` if it lies
+    inside it (``"."`` for the folder itself), else by its name alone.
+
+    So no report carries a path of the machine it was made on, and a report still reads
+    right when its folder is moved, mailed or committed.
+    """
+    target = Path(path).resolve()
+    try:
+        return target.relative_to(root.resolve()).as_posix() or "."
+    except ValueError:
+        return target.name or str(path)
+
+
+def _shown_argument(argument: str, root: Path) -> str:
+    """A command-line argument with an absolute path in it (``/x/y`` or ``--opt=/x/y``)
+    shown by :func:`shown_path`; other arguments as they are."""
+    option, equals, value = argument.partition("=")
+    if equals and option.startswith("-") and Path(value).is_absolute():
+        return f"{option}={shown_path(value, root)}"
+    return shown_path(argument, root) if Path(argument).is_absolute() else argument
+
+
+_QUOTED_PATH = re.compile(r'"([^"\n]+)"')
+
+
+def _shown_toml(text: str, root: Path) -> str:
+    """A scenario file with every absolute path in a string (the ``layout``, made absolute
+    when the scenario was loaded) shown by :func:`shown_path`."""
+
+    def shorten(match: re.Match[str]) -> str:
+        value = match.group(1)
+        return f'"{shown_path(value, root)}"' if Path(value).is_absolute() else match.group(0)
+
+    return _QUOTED_PATH.sub(shorten, text)
+
+
 def _name(dispatcher: str) -> str:
     return re.sub(r"-v\d+$", "", dispatcher)
 
@@ -373,8 +410,8 @@ def _window(runs: RunSet, scenario: str) -> float | None:
         return None
 
 
-def failures_table(runs: RunSet) -> Table | None:
-    """The failed runs with their errors."""
+def failures_table(runs: RunSet, root: Path) -> Table | None:
+    """The failed runs with their errors; paths by :func:`shown_path` from ``root``."""
     if not runs.errors:
         return None
     rows = [
@@ -383,7 +420,7 @@ def failures_table(runs: RunSet) -> Table | None:
             str(e.get("dispatcher")),
             str(e.get("seed")),
             f"{e.get('type', 'Error')}: {e.get('message', '')}",
-            str(Path(e["directory"]) / "error.json"),
+            shown_path(Path(e["directory"]) / "error.json", root),
         ]
         for e in runs.errors
     ]
@@ -395,8 +432,9 @@ def failures_table(runs: RunSet) -> Table | None:
     )
 
 
-def provenance_tables(runs: RunSet) -> list[tuple[str, Table]]:
-    """What produced the runs: versions, commits, command lines, executors, wall times."""
+def provenance_tables(runs: RunSet, root: Path) -> list[tuple[str, Table]]:
+    """What produced the runs: versions, commits, command lines, executors, wall times;
+    paths by :func:`shown_path` from ``root``."""
     prov = runs.provenance
 
     def distinct(key: str) -> list[str]:
@@ -415,7 +453,7 @@ def provenance_tables(runs: RunSet) -> list[tuple[str, Table]]:
     )
     commands = list(
         dict.fromkeys(
-            shlex.join(map(str, p["command_line"]))
+            shlex.join(_shown_argument(str(a), root) for a in p["command_line"])
             for p in prov
             if isinstance(p.get("command_line"), list)
         )
@@ -439,14 +477,24 @@ def provenance_tables(runs: RunSet) -> list[tuple[str, Table]]:
         ["started (UTC)", f"{started[0]} .. {started[-1]}" if started else "—"],
     ]
     tables = [("Versions, executor and wall time", Table(["", ""], rows))]
-    tables.append(("Command lines", Table(["command"], [[c] for c in commands])))
+    tables.append(
+        (
+            "Command lines",
+            Table(
+                ["command"],
+                [[c] for c in commands],
+                "Absolute paths are shown relative to this report's folder if inside it, "
+                "else by name only.",
+            ),
+        )
+    )
     if runs.duplicates:
         tables.append(
             (
                 "Left out",
                 Table(
                     ["run directory"],
-                    [[str(d)] for d in runs.duplicates],
+                    [[shown_path(d, root)] for d in runs.duplicates],
                     "Same scenario, dispatcher and seed as a run found earlier.",
                 ),
             )
@@ -603,19 +651,22 @@ def write_report(dirs: Sequence[Path], *, out: Path, baseline: str | None = None
     palette = Palette(runs.dispatchers())
     sections = [scenario_section(runs, s, chosen, palette, figures) for s in runs.scenarios]
     generated = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    where = ", ".join(
+        "this folder" if (shown := shown_path(d, out)) == "." else shown for d in dirs
+    )
     header = [
-        f"{len(runs.summaries)} finished run(s), {len(runs.errors)} failed, from "
-        f"{', '.join(str(d) for d in dirs)}; generated {generated} from the run files alone.",
+        f"{len(runs.summaries)} finished run(s), {len(runs.errors)} failed, from {where}; "
+        f"generated {generated} from the run files alone.",
     ]
     if chosen:
         header.append(f"Baseline for the paired differences: {chosen}.")
     report = Report(
         title="fms-bench report",
         header=header,
-        failures=failures_table(runs),
+        failures=failures_table(runs, out),
         sections=sections,
-        provenance=provenance_tables(runs),
-        scenario_toml=runs.scenario_toml,
+        provenance=provenance_tables(runs, out),
+        scenario_toml={name: _shown_toml(text, out) for name, text in runs.scenario_toml.items()},
     )
     write_atomic(out / "report.md", to_markdown(report, out))
     path = out / "report.html"

@@ -17,6 +17,7 @@ from fms_bench.workspace import to_json, write_atomic
 from reports import ReportError, build_report
 from reports.stats import paired_difference, t_interval
 
+ROOT = Path(__file__).resolve().parents[2]
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
@@ -162,3 +163,37 @@ def test_a_run_file_without_its_identity_is_left_out(tmp_path: Path) -> None:
         pytest.raises(ReportError, match="no run"),
     ):
         load_runs([tmp_path])
+
+
+def test_no_report_carries_a_path_of_the_machine(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # A user's scenario with its own layout file, a sweep written to an absolute --out, a
+    # failed run beside the finished one, and the report rebuilt into another folder.
+    layout = tmp_path / "plants" / "my-layout.toml"
+    layout.parent.mkdir()
+    layout.write_text((ROOT / "fms" / "data" / "paper-layout.toml").read_text())
+    scenario = tmp_path / "plants" / "mine.toml"
+    scenario.write_text('extends = "paper"\nname = "mine"\nlayout = "my-layout.toml"\n')
+    out = tmp_path / "sweep"
+    command = ["run", "--scenario", str(scenario), "--dispatcher", "nsf", "--seed", "1"]
+    assert main([*command, "--horizon", "300", "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    write_atomic(
+        out / "mine" / "boom-v0" / "seed-1" / "error.json",
+        to_json({"scenario": "mine", "dispatcher": "boom-v0", "seed": 1, "message": "boom"}),
+    )
+    assert main(["report", str(out)]) == 0  # into the sweep
+    assert main(["report", str(out), f"--out={tmp_path / 'elsewhere'}"]) == 0
+    capsys.readouterr()
+    for folder, where in ((out, "from this folder;"), (tmp_path / "elsewhere", "from sweep;")):
+        for page in (folder / "report.html", folder / "report.md"):
+            text = page.read_text()
+            assert str(tmp_path) not in text and str(tmp_path.parent) not in text, page
+            assert where in text
+    text = (out / "report.md").read_text()
+    assert "--scenario mine.toml --dispatcher nsf --seed 1 --horizon 300" in text
+    assert "--quiet --out . |" in text
+    assert "| mine/boom-v0/seed-1/error.json |" in text
+    assert 'layout = "my-layout.toml"' in text
+    elsewhere = (tmp_path / "elsewhere" / "report.md").read_text()
+    assert "--quiet --out sweep |" in elsewhere and "| error.json |" in elsewhere

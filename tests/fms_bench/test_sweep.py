@@ -50,7 +50,8 @@ def test_the_sweep_writes_six_runs_results_and_the_report(in_process: Path) -> N
     ]
     page = (in_process / "report.html").read_text()
     assert "<table>" in page and "fcfs-v0" in page and "nsf-v0" in page
-    assert page.count('src="data:image/png;base64,') == 3
+    # Learning curves smoothed and raw, the Welch plot, the plant.
+    assert page.count('src="data:image/png;base64,') == 4
     figures = sorted(p.name for p in (in_process / "figures").iterdir())
     assert figures == ["paper-learning-curves.png", "paper-plant.png", "paper-welch.png"]
 

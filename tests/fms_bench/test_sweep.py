@@ -53,7 +53,12 @@ def test_the_sweep_writes_six_runs_results_and_the_report(in_process: Path) -> N
     # Learning curves smoothed and raw, the Welch plot, the plant.
     assert page.count('src="data:image/png;base64,') == 4
     figures = sorted(p.name for p in (in_process / "figures").iterdir())
-    assert figures == ["paper-learning-curves.png", "paper-plant.png", "paper-welch.png"]
+    assert figures == [
+        "paper-learning-curves-raw.png",
+        "paper-learning-curves.png",
+        "paper-plant.png",
+        "paper-welch.png",
+    ]
 
 
 def test_a_local_pool_gives_the_same_results(in_process: Path, tmp_path: Path) -> None:

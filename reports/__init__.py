@@ -5,8 +5,9 @@
 ``report.html`` (one self-contained file), ``report.md`` and ``figures/*.png``. So a report
 can be rebuilt at any time, and runs from several sweeps combined.
 
-``reports.plant_figure.draw_plant`` draws a plant's layout; it needs only ``fms.layout`` and
-matplotlib, and importing this package does not import pandas.
+The plant drawing is ``fms.drawing.draw_plant`` (the environments' ``render()`` uses it
+too), re-exported as ``reports.plant_figure.draw_plant``; it needs only ``fms.layout`` and
+matplotlib. Importing this package does not import pandas.
 """
 
 from __future__ import annotations

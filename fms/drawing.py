@@ -165,11 +165,11 @@ def _free_spot(
     return None
 
 
-@functools.lru_cache(maxsize=16)
 def plant_boxes(layout: Layout) -> dict[str, Rect | None]:
     """Where the boxes of ``layout`` are drawn: ``"M1"``..``"Mn"``, ``"Parts"`` and
     ``"Assemblies"`` -> the box's rectangle, or None if no free space was found near its
-    stations (the label is then drawn alone).
+    stations (then a machine's name is drawn alone, and a store is named only by its
+    station's label).
 
     Each box goes where it belongs (machine ``Mi`` at :func:`_machine_anchor`, the parts
     store 1.4 units from ``Load`` towards ``Unload`` and the assemblies store as far from
@@ -177,8 +177,14 @@ def plant_boxes(layout: Layout) -> dict[str, Rect | None]:
     path and earlier box clear; otherwise at the nearest point of a grid (quarter units,
     within four units) that does, shrinking to 45 % of its size before giving up. Machines
     are placed first, in order.
+
     The result depends on the layout alone and is cached, as ``render()`` draws it per frame.
     """
+    return dict(_placed(layout))
+
+
+@functools.lru_cache(maxsize=16)
+def _placed(layout: Layout) -> tuple[tuple[str, Rect | None], ...]:
     unit = _unit(layout)
     segments = [
         (layout.xy[a], layout.xy[b])
@@ -209,7 +215,7 @@ def plant_boxes(layout: Layout) -> dict[str, Rect | None]:
     for name, anchor, size in wanted:
         taken = [box for box in boxes.values() if box is not None]
         boxes[name] = _free_spot(anchor, size, segments, taken, unit)
-    return boxes
+    return tuple(boxes.items())
 
 
 def _centre(box: Rect) -> tuple[float, float]:

@@ -191,3 +191,30 @@ def test_station_labels_keep_off_the_boxes() -> None:
         if text.get_text() in ("Load", "Unload", "D1 [2]", "P1", "D2", "P3"):
             assert not any(_inside(text.get_position(), box) for box in boxes), text.get_text()
     plt.close(fig)
+
+
+def test_a_box_with_no_room_anywhere_near_is_left_out() -> None:
+    from fms.drawing import _free_spot
+
+    # Horizontal paths half a unit apart over the whole search area: no box, however
+    # shrunk, fits between two of them with its clearance.
+    lines = [((-100.0, 5.0 * k), (100.0, 5.0 * k)) for k in range(-20, 21)]  # unit 10
+    assert _free_spot((0.0, 0.0), (1.3, 0.9), lines, [], 10.0) is None
+    # Two paths fewer in the middle, and the box fits in the gap, at its full size.
+    gap = [line for line in lines if line[0][1] not in (0.0, 5.0)]
+    box = _free_spot((0.0, 0.0), (1.3, 0.9), gap, [], 10.0)
+    assert box == (-6.5, -2.0, 6.5, 7.0)
+
+
+def test_a_machine_without_a_box_keeps_its_name(
+    layout: Layout, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import fms.drawing
+
+    placed = dict(plant_boxes(layout)) | {"M2": None}
+    monkeypatch.setattr(fms.drawing, "plant_boxes", lambda _: placed)
+    fig, ax = plt.subplots()
+    draw_plant(ax, layout)
+    assert sorted(_texts(ax)).count("M2") == 1
+    assert [name for name, _ in _drawn_boxes(ax) if name.startswith("M")] == ["M1", "M3", "M4"]
+    plt.close(fig)

@@ -17,10 +17,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
-from matplotlib.figure import Figure as PlotFigure
 
 from fms.files import write_atomic
 from fms.layout import Layout, LayoutError, load_layout
@@ -36,6 +35,9 @@ from reports.figures import (
 )
 from reports.runs import RunSet, load_runs
 from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure as PlotFigure
 
 BEST = "★"
 """Marks the best dispatcher of a scenario (highest mean throughput)."""

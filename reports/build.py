@@ -17,16 +17,27 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
+from fms.files import write_atomic
 from fms.layout import Layout, LayoutError, load_layout
 from fms.scenario import ScenarioError, load_scenario
 from reports import ReportError
-from reports.figures import Palette, learning_curves, plant_heat, save, welch_plot
+from reports.figures import (
+    Palette,
+    learning_curves,
+    plant_heat,
+    save,
+    smoothing_windows,
+    welch_plot,
+)
 from reports.runs import RunSet, load_runs
 from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure as PlotFigure
 
 BEST = "★"
 """Marks the best dispatcher of a scenario (highest mean throughput)."""
@@ -43,10 +54,16 @@ class Table:
 
 @dataclass
 class Figure:
-    """A figure written to ``figures/``: its file and what it shows."""
+    """A figure written to ``figures/``: its file and what it shows.
+
+    ``more`` is a second view of the same data, shown on request: folded away under
+    ``more_label`` in the HTML page (a ``<details>`` element, no script), linked in Markdown.
+    """
 
     path: Path
     caption: str
+    more: Figure | None = None
+    more_label: str = ""
 
 
 @dataclass
@@ -57,6 +74,43 @@ class Section:
     intro: list[str] = field(default_factory=list)
     tables: list[tuple[str, Table]] = field(default_factory=list)
     figures: list[Figure] = field(default_factory=list)
+
+
+def shown_path(path: str | Path, root: Path) -> str:
+    """``path`` as the report shows it: relative to the report's folder ``root`` if it lies
+    inside it (``"."`` for the folder itself), else by its name alone.
+
+    So no report carries a path of the machine it was made on, and a report still reads
+    right when its folder is moved, mailed or committed.
+    """
+    target = Path(path).resolve()
+    try:
+        return target.relative_to(root.resolve()).as_posix() or "."
+    except ValueError:
+        return target.name or str(path)
+
+
+def _shown_argument(argument: str, root: Path) -> str:
+    """A command-line argument with an absolute path in it (``/x/y`` or ``--opt=/x/y``)
+    shown by :func:`shown_path`; other arguments as they are."""
+    option, equals, value = argument.partition("=")
+    if equals and option.startswith("-") and Path(value).is_absolute():
+        return f"{option}={shown_path(value, root)}"
+    return shown_path(argument, root) if Path(argument).is_absolute() else argument
+
+
+_QUOTED_PATH = re.compile(r'"([^"\n]+)"')
+
+
+def _shown_toml(text: str, root: Path) -> str:
+    """A scenario file with every absolute path in a string (the ``layout``, made absolute
+    when the scenario was loaded) shown by :func:`shown_path`."""
+
+    def shorten(match: re.Match[str]) -> str:
+        value = match.group(1)
+        return f'"{shown_path(value, root)}"' if Path(value).is_absolute() else match.group(0)
+
+    return _QUOTED_PATH.sub(shorten, text)
 
 
 def _name(dispatcher: str) -> str:
@@ -270,27 +324,45 @@ def scenario_section(
         series = series[series["scenario"] == scenario]
     if not series.empty:
         warmup = warmups[0] if warmups else None
-        path = figures / f"{slug}-learning-curves.png"
-        save(
-            learning_curves(
+        window = _window(runs, scenario)
+        n_windows = int(series.groupby(["dispatcher", "seed"]).size().max())
+        smooth = smoothing_windows(n_windows)
+
+        def curves(smoothing: int) -> PlotFigure:
+            return learning_curves(
                 series,
                 scenario=scenario,
                 dispatchers=dispatchers,
                 palette=palette,
                 ceiling=ceiling,
                 warmup_s=warmup,
-            ),
-            path,
-        )
-        section.figures.append(
-            Figure(
-                path,
-                "Learning curves: throughput per time-series window against simulated time, "
-                f"mean over seeds with its {CONFIDENCE:.0%} t-interval band; the dashed line "
-                "is the ceiling. Rules give flat lines; a learner's rises as it learns.",
+                smooth=smoothing,
+                window_s=window,
             )
+
+        raw_path = figures / f"{slug}-learning-curves{'-raw' if smooth > 1 else ''}.png"
+        save(curves(1), raw_path)
+        band = (
+            f"mean over seeds with its {CONFIDENCE:.0%} t-interval band; the dashed line is the "
+            "ceiling. Rules give flat lines; a learner's rises as it learns."
         )
-        window = _window(runs, scenario)
+        raw = Figure(raw_path, f"Learning curves, raw: throughput per time-series window, {band}")
+        if smooth > 1:
+            path = figures / f"{slug}-learning-curves.png"
+            save(curves(smooth), path)
+            span = f" ({smooth * window:g} s of simulated time)" if window else ""
+            section.figures.append(
+                Figure(
+                    path,
+                    f"Learning curves: each seed's throughput as a rolling mean over {smooth} "
+                    f"consecutive time-series windows{span} centred on each point, then the "
+                    f"{band} The raw windows are below, on request.",
+                    more=raw,
+                    more_label=f"Raw windows (unsmoothed, {n_windows} per run)",
+                )
+            )
+        else:
+            section.figures.append(raw)
         path = figures / f"{slug}-welch.png"
         save(
             welch_plot(
@@ -340,8 +412,8 @@ def _window(runs: RunSet, scenario: str) -> float | None:
         return None
 
 
-def failures_table(runs: RunSet) -> Table | None:
-    """The failed runs with their errors."""
+def failures_table(runs: RunSet, root: Path) -> Table | None:
+    """The failed runs with their errors; paths by :func:`shown_path` from ``root``."""
     if not runs.errors:
         return None
     rows = [
@@ -350,7 +422,7 @@ def failures_table(runs: RunSet) -> Table | None:
             str(e.get("dispatcher")),
             str(e.get("seed")),
             f"{e.get('type', 'Error')}: {e.get('message', '')}",
-            str(Path(e["directory"]) / "error.json"),
+            shown_path(Path(e["directory"]) / "error.json", root),
         ]
         for e in runs.errors
     ]
@@ -362,8 +434,9 @@ def failures_table(runs: RunSet) -> Table | None:
     )
 
 
-def provenance_tables(runs: RunSet) -> list[tuple[str, Table]]:
-    """What produced the runs: versions, commits, command lines, executors, wall times."""
+def provenance_tables(runs: RunSet, root: Path) -> list[tuple[str, Table]]:
+    """What produced the runs: versions, commits, command lines, executors, wall times;
+    paths by :func:`shown_path` from ``root``."""
     prov = runs.provenance
 
     def distinct(key: str) -> list[str]:
@@ -382,7 +455,7 @@ def provenance_tables(runs: RunSet) -> list[tuple[str, Table]]:
     )
     commands = list(
         dict.fromkeys(
-            shlex.join(map(str, p["command_line"]))
+            shlex.join(_shown_argument(str(a), root) for a in p["command_line"])
             for p in prov
             if isinstance(p.get("command_line"), list)
         )
@@ -406,14 +479,24 @@ def provenance_tables(runs: RunSet) -> list[tuple[str, Table]]:
         ["started (UTC)", f"{started[0]} .. {started[-1]}" if started else "—"],
     ]
     tables = [("Versions, executor and wall time", Table(["", ""], rows))]
-    tables.append(("Command lines", Table(["command"], [[c] for c in commands])))
+    tables.append(
+        (
+            "Command lines",
+            Table(
+                ["command"],
+                [[c] for c in commands],
+                "Absolute paths are shown relative to this report's folder if inside it, "
+                "else by name only.",
+            ),
+        )
+    )
     if runs.duplicates:
         tables.append(
             (
                 "Left out",
                 Table(
                     ["run directory"],
-                    [[str(d)] for d in runs.duplicates],
+                    [[shown_path(d, root)] for d in runs.duplicates],
                     "Same scenario, dispatcher and seed as a run found earlier.",
                 ),
             )
@@ -436,6 +519,8 @@ p.note { font-size: .85em; color: #444; margin-top: -.4em; }
 figure { margin: 1.2em 0; page-break-inside: avoid; }
 figure img { max-width: 100%; border: 1px solid #ddd; }
 figcaption { font-size: .85em; color: #333; }
+details { margin: -.6em 0 1.2em; }
+summary { cursor: pointer; font-size: .85em; color: #1f4e79; }
 pre { background: #f6f6f6; border: 1px solid #ddd; padding: .6em; font-size: .8em;
       overflow-x: auto; }
 .failed { background: #fdecea; border: 1px solid #e0a39c; padding: .5em 1em; }
@@ -479,6 +564,14 @@ def _data_uri(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
 
 
+def _html_figure(figure: Figure) -> str:
+    return (
+        f'<figure><img alt="{html.escape(figure.path.stem)}" '
+        f'src="{_data_uri(figure.path)}"><figcaption>{html.escape(figure.caption)}'
+        "</figcaption></figure>"
+    )
+
+
 @dataclass
 class Report:
     """Everything the two outputs show."""
@@ -510,11 +603,12 @@ def to_html(report: Report) -> str:
         for name, table in section.tables:
             parts.append(f"<h3>{html.escape(name)}</h3>{_html_table(table)}")
         for figure in section.figures:
-            parts.append(
-                f'<figure><img alt="{html.escape(figure.path.stem)}" '
-                f'src="{_data_uri(figure.path)}"><figcaption>{html.escape(figure.caption)}'
-                "</figcaption></figure>"
-            )
+            parts.append(_html_figure(figure))
+            if figure.more is not None:
+                parts.append(
+                    f"<details><summary>{html.escape(figure.more_label)}</summary>"
+                    f"{_html_figure(figure.more)}</details>"
+                )
     parts.append("<h2>Provenance</h2>")
     for name, table in report.provenance:
         parts.append(f"<h3>{html.escape(name)}</h3>{_html_table(table)}")
@@ -539,6 +633,9 @@ def to_markdown(report: Report, root: Path) -> str:
         for figure in section.figures:
             rel = figure.path.relative_to(root).as_posix()
             parts += [f"![{figure.path.stem}]({rel})", "", f"*{figure.caption}*", ""]
+            if figure.more is not None:
+                more = figure.more.path.relative_to(root).as_posix()
+                parts += [f"{figure.more_label}: [{more}]({more})", ""]
     parts += ["## Provenance", ""]
     for name, table in report.provenance:
         parts += [f"### {name}", "", _md_table(table), ""]
@@ -549,8 +646,6 @@ def to_markdown(report: Report, root: Path) -> str:
 
 def write_report(dirs: Sequence[Path], *, out: Path, baseline: str | None = None) -> Path:
     """Read the runs under ``dirs`` and write the report into ``out``; see ``build_report``."""
-    from fms_bench.workspace import write_atomic
-
     runs = load_runs(dirs)
     chosen = _pick_baseline(runs, baseline)
     out.mkdir(parents=True, exist_ok=True)
@@ -558,19 +653,22 @@ def write_report(dirs: Sequence[Path], *, out: Path, baseline: str | None = None
     palette = Palette(runs.dispatchers())
     sections = [scenario_section(runs, s, chosen, palette, figures) for s in runs.scenarios]
     generated = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    where = ", ".join(
+        "this folder" if (shown := shown_path(d, out)) == "." else shown for d in dirs
+    )
     header = [
-        f"{len(runs.summaries)} finished run(s), {len(runs.errors)} failed, from "
-        f"{', '.join(str(d) for d in dirs)}; generated {generated} from the run files alone.",
+        f"{len(runs.summaries)} finished run(s), {len(runs.errors)} failed, from {where}; "
+        f"generated {generated} from the run files alone.",
     ]
     if chosen:
         header.append(f"Baseline for the paired differences: {chosen}.")
     report = Report(
         title="fms-bench report",
         header=header,
-        failures=failures_table(runs),
+        failures=failures_table(runs, out),
         sections=sections,
-        provenance=provenance_tables(runs),
-        scenario_toml=runs.scenario_toml,
+        provenance=provenance_tables(runs, out),
+        scenario_toml={name: _shown_toml(text, out) for name, text in runs.scenario_toml.items()},
     )
     write_atomic(out / "report.md", to_markdown(report, out))
     path = out / "report.html"

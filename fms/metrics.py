@@ -34,7 +34,7 @@ class Ceiling:
     fleet_bound: bool
 
 
-def ceiling(scenario: Scenario, layout: Layout) -> Ceiling:
+def ceiling(scenario: Scenario, layout: Layout, *, agvs: int | None = None) -> Ceiling:
     """The throughput ceiling: a small linear programme solved greedily.
 
     Maximise sum x_i subject to x_i <= min(arrival rate i, 1 / mean assembly time i) and
@@ -42,6 +42,12 @@ def ceiling(scenario: Scenario, layout: Layout) -> Ceiling:
     legs Load -> Di and Pi -> Unload, after each drop an empty leg to the nearest pick-up
     point (Load or any Pj), and four load/unload actions, every one at its mean time. With a
     single resource constraint, filling the cheapest t_i first is optimal.
+
+    Args:
+        scenario: the plant.
+        layout: its layout.
+        agvs: the AGVs that work (default: the scenario's fleet); a dispatcher that parks
+            some of them is judged against the ceiling of the ones it drives.
     """
     n = scenario.n_types
     stations = layout.stations
@@ -67,7 +73,7 @@ def ceiling(scenario: Scenario, layout: Layout) -> Ceiling:
                 1.0 / scenario.machines.assembly_mean_s[i],
             )
         )
-    budget = float(scenario.agvs.count)  # N AGVs supply N seconds of work per second
+    budget = float(scenario.agvs.count if agvs is None else agvs)  # N AGVs supply N seconds of work per second
     total = 0.0
     fleet_bound = False
     for i in sorted(range(n), key=lambda j: costs[j]):
@@ -147,8 +153,21 @@ def _mean(values: list[float]) -> float | None:
     return float(np.mean(values)) if values else None
 
 
+def working_agvs(plant: Plant) -> int:
+    """The AGVs the plant's controller drives: its ``working_agvs`` attribute, if it has one
+    (single-agent learners park all but one), else the whole fleet."""
+    declared = getattr(plant.controller, "working_agvs", None)
+    if isinstance(declared, int) and not isinstance(declared, bool) and 0 < declared:
+        return min(declared, plant.n_agvs)
+    return plant.n_agvs
+
+
 def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
-    """The measured figures of a finished run, as JSON-ready values (times in seconds)."""
+    """The measured figures of a finished run, as JSON-ready values (times in seconds).
+
+    ``bound_per_min`` is the ceiling of the AGVs the controller works with
+    (:func:`working_agvs`); ``bound_full_fleet_per_min`` is the whole fleet's.
+    """
     plant.advance_to_now()
     scenario = plant.scenario
     # A run no longer than its warm-up is measured from the start (warmup_s says so).
@@ -158,7 +177,9 @@ def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
     counted = plant.assemblies_delivered - delivered_after
     measured_s = horizon_s - warmup
     throughput = counted * 60.0 / measured_s if measured_s > 0 else math.nan
-    bound = ceiling(scenario, plant.layout)
+    working = working_agvs(plant)
+    full = ceiling(scenario, plant.layout)
+    bound = full if working == plant.n_agvs else ceiling(scenario, plant.layout, agvs=working)
     agv_shares = {}
     total_agv = sum(sum(row) for row in plant.agv_time) or 1.0
     for activity in AgvActivity:
@@ -180,6 +201,8 @@ def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
         "bound_per_min": bound.per_min,
         "share_of_bound": throughput / bound.per_min if bound.per_min > 0 else math.nan,
         "fleet_bound": bound.fleet_bound,
+        "working_agvs": working,
+        "bound_full_fleet_per_min": full.per_min,
         "assemblies_delivered": plant.assemblies_delivered,
         "assemblies_after_warmup": counted,
         "parts_arrived": plant.parts_arrived,

@@ -29,6 +29,7 @@ from fms.layout import Layout, load_layout
 from fms.metrics import TIMESERIES_COLUMNS, TimeseriesRecorder, summarize
 from fms.plant import Plant
 from fms.scenario import Scenario, scenario_to_toml
+from fms_bench.protocol import check_fit, trained_on
 from fms_bench.workspace import (
     RESULT_COLUMNS,
     normalise_json,
@@ -38,6 +39,7 @@ from fms_bench.workspace import (
     to_json,
     write_atomic,
 )
+from learners.policy import is_policy_file, stamp_policy
 
 ProgressCallback = Callable[[float], None]
 """Called with the simulated time reached, after every chunk of a run."""
@@ -127,6 +129,8 @@ class RunSpec:
         load_policy: a file to pass to the dispatcher's ``load_policy`` before the run.
         save_policy: a file to pass to the dispatcher's ``save_policy`` after the run.
         evaluation: call the dispatcher's ``set_evaluation(True)`` before the run.
+        allow_other_scenario: a loaded policy may come from another scenario (a transfer
+            study; the run is marked ``"transfer": true``); see ``fms_bench.protocol``.
         context: the sweep's provenance.
     """
 
@@ -138,6 +142,7 @@ class RunSpec:
     load_policy: Path | None = None
     save_policy: Path | None = None
     evaluation: bool = False
+    allow_other_scenario: bool = False
     context: RunContext = field(default_factory=RunContext)
 
     def __post_init__(self) -> None:
@@ -247,12 +252,18 @@ def record_failure(
     return error_row(spec, f"{kind}: {message}")
 
 
-def _save_policy(dispatcher: Any, path: Path) -> None:
-    """Save through a temporary name with the same suffix, then rename: never half a file."""
+def _save_policy(dispatcher: Any, path: Path, record: Mapping[str, Any] | None) -> None:
+    """Save through a temporary name with the same suffix, then rename: never half a file.
+
+    A learners' ``.npz`` policy gets ``record`` (what it was trained on) in its metadata; a
+    plugin's own file format is left as the plugin wrote it.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
     try:
         dispatcher.save_policy(tmp)
+        if record and is_policy_file(tmp):
+            stamp_policy(tmp, dict(record))
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
@@ -299,16 +310,23 @@ def execute(
         write_atomic(directory / "provenance.json", to_json(record))
 
     write_atomic(directory / "scenario.toml", scenario_to_toml(spec.scenario))
+    loaded: Mapping[str, Any] = {}
+    transfer = False
     try:
         dispatcher: Any = recipe.build()
         if spec.load_policy is not None:
+            fit = check_fit(
+                spec.load_policy,
+                dispatcher=recipe.id,
+                scenario=spec.scenario,
+                allow_other_scenario=spec.allow_other_scenario,
+            )
+            loaded, transfer = fit.record, fit.transfer
             dispatcher.load_policy(spec.load_policy)
         if spec.evaluation:
             dispatcher.set_evaluation(True)
         summary_part, timeseries = simulate_in_chunks(spec, dispatcher, progress)
         stats = dispatcher.stats() if callable(getattr(dispatcher, "stats", None)) else None
-        if spec.save_policy is not None:
-            _save_policy(dispatcher, spec.save_policy)
     except Exception as error:
         wall_s = time.perf_counter() - clock
         write_provenance(wall_s)
@@ -323,14 +341,35 @@ def execute(
     wall_s = time.perf_counter() - clock
     summary: dict[str, Any] = {"dispatcher": recipe.id, **summary_part}
     summary.update({key: value for key, value in spec.identity().items() if key not in summary})
-    if spec.save_policy is not None:
-        summary["saved_policy"] = str(spec.save_policy)
+    summary["transfer"] = transfer
+    if spec.load_policy is not None:
+        summary["policy_trained_on"] = dict(loaded)
     if stats is not None:
         summary["dispatcher_stats"] = dict(stats)
     summary["wall_s"] = wall_s
     summary["wall_actions_per_s"] = summary["primitive_actions"] / wall_s if wall_s > 0 else None
     write_atomic(directory / "timeseries.csv", to_csv(TIMESERIES_COLUMNS, timeseries))
     write_provenance(wall_s)
+    if spec.save_policy is not None:
+        # A policy that cannot be saved must not cost the run: its files are written all
+        # the same, and summary.json says why the policy is missing.
+        if spec.evaluation and loaded:
+            record: Mapping[str, Any] = loaded  # a frozen policy: trained on what it was
+        else:
+            record = trained_on(
+                dispatcher=recipe.id,
+                settings={**recipe.defaults, **recipe.kwargs},
+                scenario=spec.scenario,
+                seed=spec.seed,
+                horizon_s=spec.horizon_s,
+                before=loaded if spec.load_policy is not None else None,
+            )
+        try:
+            _save_policy(dispatcher, spec.save_policy, record)
+        except Exception as error:
+            summary["policy_save_error"] = f"{type(error).__name__}: {error}"
+        else:
+            summary["saved_policy"] = str(spec.save_policy)
     write_atomic(directory / "summary.json", to_json(summary))
     return row_from_summary(summary)
 
@@ -339,7 +378,8 @@ def row_from_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
     """The ``results.csv`` row of a complete run, from its summary."""
     row = {column: summary.get(column) for column in RESULT_COLUMNS}
     row["status"] = "ok"
-    row["error"] = ""
+    save_error = summary.get("policy_save_error")
+    row["error"] = f"policy not saved: {save_error}" if save_error else ""
     return row
 
 

@@ -278,7 +278,7 @@ def run_sweep(
         result.rows = collect_rows(out, specs)
         write_results(out, result.rows)
     for index, row in sorted(result.ran.items()):
-        if row["status"] != "ok":
+        if row["status"] != "ok" or row["error"]:  # a run whose policy was not saved too
             result.failed.append((specs[index].name, str(row["error"])))
     return result
 

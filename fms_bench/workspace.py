@@ -36,8 +36,10 @@ RESULT_COLUMNS = (
     "agv_utilisation",
     "wall_s",
     "error",
+    "transfer",
 )
-"""Columns of ``results.csv``: one row per run."""
+"""Columns of ``results.csv``: one row per run (``transfer``: the run loaded a policy trained
+on another scenario, see ``fms_bench.protocol``)."""
 
 
 _UMASK = os.umask(0)

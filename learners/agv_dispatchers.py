@@ -173,6 +173,8 @@ class HierarchicalLearner:
         ]
         self._previous_status = [0] * plant.n_agvs
         self._observe = Observer(plant)
+        # The fleet this learner works with: the run's ceiling is that fleet's.
+        self.working_agvs = learners
         if self._loaded is not None:
             self._apply_policy(self._loaded)
 
@@ -306,6 +308,7 @@ class FlatQLearner:
             available=legal_primitive(plant) if self.legal_only else None,
         )
         self._observe = Observer(plant)
+        self.working_agvs = 1  # the others are parked: the run's ceiling is one AGV's
         self.q.learning = self.learning
         self.q.exploring = self.exploring
         if self._loaded is not None:

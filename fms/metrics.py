@@ -73,7 +73,8 @@ def ceiling(scenario: Scenario, layout: Layout, *, agvs: int | None = None) -> C
                 1.0 / scenario.machines.assembly_mean_s[i],
             )
         )
-    budget = float(scenario.agvs.count if agvs is None else agvs)  # N AGVs supply N seconds of work per second
+    # N AGVs supply N seconds of work per second.
+    budget = float(scenario.agvs.count if agvs is None else agvs)
     total = 0.0
     fleet_bound = False
     for i in sorted(range(n), key=lambda j: costs[j]):
@@ -157,7 +158,7 @@ def working_agvs(plant: Plant) -> int:
     """The AGVs the plant's controller drives: its ``working_agvs`` attribute, if it has one
     (single-agent learners park all but one), else the whole fleet."""
     declared = getattr(plant.controller, "working_agvs", None)
-    if isinstance(declared, int) and not isinstance(declared, bool) and 0 < declared:
+    if isinstance(declared, int) and not isinstance(declared, bool) and declared > 0:
         return min(declared, plant.n_agvs)
     return plant.n_agvs
 

@@ -1,4 +1,5 @@
-"""The ``fms-bench`` command line: ``list``, ``run``, ``report``, ``bench``, ``bench-sweep``.
+"""The ``fms-bench`` command line: ``list``, ``run``, ``train``, ``evaluate``, ``report``,
+``bench``, ``bench-sweep``.
 
 A user's mistake (unknown scenario or dispatcher, bad TOML, bad value, a setting a dispatcher
 does not take) gets one line on stderr and exit code 2, before any run starts; runs already
@@ -32,10 +33,20 @@ from fms_bench.executors import (
     dask_available,
     make_executor,
 )
+from fms_bench.protocol import (
+    HELD_OUT_START,
+    PROTOCOL_FILE,
+    TRAINED_POLICY,
+    TrainedRun,
+    check_fit,
+    find_trained,
+    pair_policies,
+)
 from fms_bench.runner import DispatcherRecipe, RunContext, RunSpec
 from fms_bench.settings import SettingsError, kwargs_for, load_config, parse_set, validate
 from fms_bench.sweep import RESULTS, holds_results, is_complete, run_sweep
-from fms_bench.workspace import git_commit
+from fms_bench.workspace import git_commit, to_json, write_atomic
+from learners.policy import PolicyError
 from reports import ReportError, build_report
 
 EXIT_FAILED = 1
@@ -80,22 +91,9 @@ def _count(text: str) -> int:
     return value
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="fms-bench",
-        description="Benchmark AGV dispatchers on a simulated flexible manufacturing system.",
-    )
-    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    commands.add_parser("list", help="list the built-in scenarios and registered dispatchers")
-
-    run = commands.add_parser(
-        "run",
-        help="run dispatchers x scenarios x seeds, write the results and the report",
-        description="Run every combination of --scenario, --dispatcher and seed; write each "
-        "run's files, OUT/results.csv and the report (OUT/report.html).",
-    )
-    what = run.add_argument_group("what to run")
+def _what_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
+    """Scenarios, dispatchers, seeds, horizon of a sweep."""
+    what = parser.add_argument_group("what to run")
     what.add_argument(
         "--scenario",
         action="append",
@@ -127,7 +125,12 @@ def _parser() -> argparse.ArgumentParser:
     what.add_argument(
         "--debug", action="store_true", help="check the plant's invariants after every event"
     )
-    where = run.add_argument_group("where and how")
+    return what
+
+
+def _where_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
+    """Output directory, resume, executor and workers of a sweep."""
+    where = parser.add_argument_group("where and how")
     where.add_argument(
         "--out", type=Path, metavar="DIR", help="output directory (default: runs/<timestamp>)"
     )
@@ -157,7 +160,12 @@ def _parser() -> argparse.ArgumentParser:
     where.add_argument(
         "--quiet", action="store_true", help="no progress bar and no line per run on stderr"
     )
-    learn = run.add_argument_group("dispatcher settings and policies")
+    return where
+
+
+def _setting_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
+    """The dispatchers' settings: ``--set`` and ``--config``."""
+    learn = parser.add_argument_group("dispatcher settings and policies")
     learn.add_argument(
         "--set",
         dest="settings",
@@ -176,6 +184,121 @@ def _parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="TOML file of [dispatcher] tables whose keys become its kwargs; repeatable",
     )
+    return learn
+
+
+def _report_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
+    """The report written at the end of a sweep."""
+    report = parser.add_argument_group("report")
+    report.add_argument(
+        "--no-report", action="store_true", help="do not write the report at the end"
+    )
+    report.add_argument(
+        "--baseline",
+        metavar="NAME",
+        help="dispatcher the others are compared with, pairwise over common seeds "
+        "(default: nsf if present, else the first dispatcher)",
+    )
+
+    return report
+
+
+def _protocol_parsers(commands: Any) -> None:
+    """``train`` and ``evaluate``: the train/evaluate protocol of learned dispatchers."""
+    train = commands.add_parser(
+        "train",
+        help="train learners (a sweep with learning on); each run saves its policy",
+        description="Run every combination of --scenario, --dispatcher (learners) and seed "
+        f"with learning on; each run saves its policy as {TRAINED_POLICY} in its run "
+        "directory. Then evaluate the frozen policies with: fms-bench evaluate OUT.",
+    )
+    _what_arguments(train)
+    _where_arguments(train)
+    _setting_arguments(train)
+    _report_arguments(train)
+
+    evaluate = commands.add_parser(
+        "evaluate",
+        help="evaluate trained policies frozen on held-out seeds, beside the rules",
+        description="Load each policy of a train sweep frozen (no learning), run it on "
+        f"held-out seeds ({HELD_OUT_START} upward by default, disjoint from the training "
+        "seeds), run the rules on the same seeds (common random numbers), and write the "
+        "results and the report comparing the online and the frozen results into --out "
+        "(default: DIR/eval). The j-th held-out seed is "
+        "evaluated by the policy of the j-th training seed (cycling if there are more).",
+    )
+    evaluate.add_argument(
+        "dir", type=Path, metavar="DIR", help="output directory of fms-bench train"
+    )
+    what = evaluate.add_argument_group("what to run")
+    what.add_argument(
+        "--seed",
+        action="append",
+        type=_seed,
+        metavar="N",
+        help="held-out seed; repeatable (default: as many as the training seeds, "
+        f"from {HELD_OUT_START})",
+    )
+    what.add_argument(
+        "--seeds",
+        type=_count,
+        metavar="N",
+        help=f"held-out seeds {HELD_OUT_START}..{HELD_OUT_START - 1}+N",
+    )
+    what.add_argument(
+        "--horizon",
+        type=_positive_float,
+        metavar="SECONDS",
+        help="simulated seconds per run (default: the training horizon)",
+    )
+    what.add_argument(
+        "--rule",
+        action="append",
+        metavar="ID",
+        help="rule to run on the held-out seeds; repeatable (default: every industrial rule)",
+    )
+    what.add_argument(
+        "--scenario",
+        metavar="NAME|FILE",
+        help="evaluate on this scenario (default: the one each policy trained on); "
+        "another plant needs --allow-other-scenario",
+    )
+    what.add_argument(
+        "--allow-other-scenario",
+        action="store_true",
+        help="accept policies trained on another scenario than --scenario (a transfer "
+        "study; the runs are marked transfer in summary.json and results.csv)",
+    )
+    what.add_argument(
+        "--allow-seed-overlap",
+        action="store_true",
+        help="accept held-out seeds that were training seeds",
+    )
+    what.add_argument(
+        "--debug", action="store_true", help="check the plant's invariants after every event"
+    )
+    _where_arguments(evaluate)
+    _report_arguments(evaluate)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="fms-bench",
+        description="Benchmark AGV dispatchers on a simulated flexible manufacturing system.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    commands.add_parser("list", help="list the built-in scenarios and registered dispatchers")
+
+    run = commands.add_parser(
+        "run",
+        help="run dispatchers x scenarios x seeds, write the results and the report",
+        description="Run every combination of --scenario, --dispatcher and seed; write each "
+        "run's files, OUT/results.csv and the report (OUT/report.html).",
+    )
+    _what_arguments(run)
+    _where_arguments(run)
+    learn = _setting_arguments(run)
     learn.add_argument(
         "--load-policy",
         metavar="FILE",
@@ -194,16 +317,14 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="call the dispatcher's set_evaluation(True) before each run (no learning)",
     )
-    report = run.add_argument_group("report")
-    report.add_argument(
-        "--no-report", action="store_true", help="do not write the report at the end"
+    learn.add_argument(
+        "--allow-other-scenario",
+        action="store_true",
+        help="with --load-policy: accept a policy trained on another scenario (a transfer "
+        "study; the runs are marked transfer in summary.json and results.csv)",
     )
-    report.add_argument(
-        "--baseline",
-        metavar="NAME",
-        help="dispatcher the others are compared with, pairwise over common seeds "
-        "(default: nsf if present, else the first dispatcher)",
-    )
+    _report_arguments(run)
+    _protocol_parsers(commands)
 
     rep = commands.add_parser(
         "report",
@@ -360,8 +481,27 @@ def _recipes(args: argparse.Namespace) -> list[DispatcherRecipe]:
     return recipes
 
 
-def _check_policy(recipe: DispatcherRecipe, path: Path, checked: set[tuple[str, Path]]) -> None:
-    """Open a policy file once before the sweep, so a corrupt one stops it with exit 2."""
+def _check_policy(
+    recipe: DispatcherRecipe,
+    path: Path,
+    scenario: Scenario,
+    checked: set[tuple[str, Path]],
+    *,
+    allow_other_scenario: bool,
+    label: str = "--load-policy: ",
+) -> None:
+    """Check a policy file before the sweep, so a mismatched or corrupt one stops it with
+    exit 2: what it was trained on (``fms_bench.protocol.check_fit``), then the dispatcher's
+    own ``load_policy``, once per file. ``label`` starts the error's line."""
+    try:
+        check_fit(
+            path,
+            dispatcher=recipe.id,
+            scenario=scenario,
+            allow_other_scenario=allow_other_scenario,
+        )
+    except PolicyError as error:
+        raise UsageError(f"{label}{error}") from None
     if (recipe.id, path) in checked:
         return
     checked.add((recipe.id, path))
@@ -369,25 +509,27 @@ def _check_policy(recipe: DispatcherRecipe, path: Path, checked: set[tuple[str, 
     try:
         dispatcher.load_policy(path)
     except ValueError as error:  # the learners' PolicyError is a ValueError
-        raise UsageError(f"--load-policy: {error}") from None
+        raise UsageError(f"{label}{error}") from None
 
 
-def _command_run(args: argparse.Namespace) -> int:
-    seeds = _seeds(args)
+def _check_executor(args: argparse.Namespace) -> None:
     if args.scheduler is not None and args.executor != "dask":
         raise UsageError("--scheduler ADDRESS needs --executor dask")
     if args.executor == "dask" and not dask_available():
         raise UsageError(DASK_MISSING)
-    scenarios = _load_scenarios(args.scenario or ["paper"])
-    recipes = _recipes(args)
+
+
+def _check_baseline(args: argparse.Namespace, ids: Sequence[str]) -> None:
     if args.baseline is not None:
         baseline = resolve(args.baseline).id
-        if baseline not in [recipe.id for recipe in recipes]:
+        if baseline not in ids:
             raise UsageError(
-                f"--baseline {args.baseline!r} is not in this sweep "
-                f"({', '.join(recipe.id for recipe in recipes)})"
+                f"--baseline {args.baseline!r} is not in this sweep ({', '.join(ids)})"
             )
-    out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
+
+
+def _output_dir(args: argparse.Namespace, default: Path | None = None) -> Path:
+    out: Path = args.out or default or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: exists and is not a directory")
     if not args.resume and holds_results(out):
@@ -395,14 +537,27 @@ def _command_run(args: argparse.Namespace) -> int:
             f"--out {out} already holds results; add --resume to complete that sweep "
             "(finished runs are kept), or choose another --out"
         )
-    workers = args.workers or os.cpu_count() or 1
-    context = RunContext(
+    return out
+
+
+def _context(args: argparse.Namespace) -> RunContext:
+    return RunContext(
         command_line=tuple(["fms-bench", *sys.argv[1:]] if _argv is None else _argv),
         executor=args.executor,
-        workers=workers,
+        workers=args.workers or os.cpu_count() or 1,
         scheduler=args.scheduler,
         git_commit=git_commit(),
     )
+
+
+def _command_run(args: argparse.Namespace) -> int:
+    seeds = _seeds(args)
+    _check_executor(args)
+    scenarios = _load_scenarios(args.scenario or ["paper"])
+    recipes = _recipes(args)
+    _check_baseline(args, [recipe.id for recipe in recipes])
+    out = _output_dir(args)
+    context = _context(args)
     n_runs = len(scenarios) * len(recipes) * len(seeds)
     checked: set[tuple[str, Path]] = set()
     specs = []
@@ -416,6 +571,7 @@ def _command_run(args: argparse.Namespace) -> int:
                     horizon_s=args.horizon,
                     debug=args.debug,
                     evaluation=args.evaluation,
+                    allow_other_scenario=args.allow_other_scenario,
                     context=context,
                 )
                 load = save = None
@@ -423,11 +579,23 @@ def _command_run(args: argparse.Namespace) -> int:
                     load = _policy_path(args.load_policy, spec, 1, out)
                     if not load.exists():
                         raise UsageError(f"--load-policy {args.load_policy}: no such file {load}")
-                    _check_policy(recipe, load, checked)
+                    _check_policy(
+                        recipe,
+                        load,
+                        scenario,
+                        checked,
+                        allow_other_scenario=args.allow_other_scenario,
+                    )
                 if args.save_policy is not None:
                     save = _policy_path(args.save_policy, spec, n_runs, out)
                 specs.append(dataclasses.replace(spec, load_policy=load, save_policy=save))
+    return _execute(args, specs, out)
+
+
+def _execute(args: argparse.Namespace, specs: Sequence[RunSpec], out: Path) -> int:
+    """Run ``specs`` into ``out`` as a sweep, print the table, write the report."""
     todo = [spec for spec in specs if not (args.resume and is_complete(spec, out))]
+    workers = args.workers or os.cpu_count() or 1
     executor = make_executor(
         args.executor, workers=workers, n_jobs=max(1, len(todo)), scheduler=args.scheduler
     )
@@ -475,11 +643,160 @@ def _command_run(args: argparse.Namespace) -> int:
         names = "; ".join(f"{name} ({error})" for name, error in result.failed)
         print(
             f"fms-bench: {len(result.failed)} run(s) failed: {names}. Each failed run's "
-            "directory has error.json with the traceback.",
+            "directory has error.json with the traceback (a run whose policy was not saved "
+            "keeps its results; summary.json has the save error).",
             file=sys.stderr,
         )
         return EXIT_FAILED
     return 0
+
+
+def _command_train(args: argparse.Namespace) -> int:
+    if not args.dispatcher:
+        raise UsageError(
+            "train needs --dispatcher: the learner(s) to train, e.g. --dispatcher coop-hrl"
+        )
+    # train is run with every policy saved into its run directory, learning on.
+    args.save_policy, args.load_policy, args.evaluation = TRAINED_POLICY, None, False
+    seeds = _seeds(args)
+    _check_executor(args)
+    scenarios = _load_scenarios(args.scenario or ["paper"])
+    recipes = _recipes(args)
+    _check_baseline(args, [recipe.id for recipe in recipes])
+    out = _output_dir(args)
+    context = _context(args)
+    specs = []
+    for scenario in scenarios:
+        for recipe in recipes:
+            for seed in seeds:
+                spec = RunSpec(
+                    scenario=scenario,
+                    dispatcher=recipe,
+                    seed=seed,
+                    horizon_s=args.horizon,
+                    debug=args.debug,
+                    context=context,
+                )
+                save = spec.directory(out) / TRAINED_POLICY
+                specs.append(dataclasses.replace(spec, save_policy=save))
+    return _execute(args, specs, out)
+
+
+def _held_out(args: argparse.Namespace, trained: list[TrainedRun]) -> list[int]:
+    if args.seeds is not None and args.seed:
+        raise UsageError("give either --seed (repeatable) or --seeds N, not both")
+    if args.seed:
+        held = list(dict.fromkeys(args.seed))
+    else:
+        groups: dict[tuple[str, str], int] = {}
+        for run in trained:
+            key = (run.scenario.name, run.dispatcher)
+            groups[key] = groups.get(key, 0) + 1
+        n = args.seeds if args.seeds is not None else max(groups.values())
+        held = list(range(HELD_OUT_START, HELD_OUT_START + n))
+    training = sorted({run.seed for run in trained})
+    overlap = sorted(set(held) & set(training))
+    if overlap and not args.allow_seed_overlap:
+        raise UsageError(
+            f"held-out seed(s) {', '.join(map(str, overlap))} were training seeds of "
+            f"{args.dir} ({', '.join(map(str, training))}); choose disjoint seeds (default "
+            f"{HELD_OUT_START} upward) or add --allow-seed-overlap"
+        )
+    return held
+
+
+def _command_evaluate(args: argparse.Namespace) -> int:
+    if not args.dir.is_dir():
+        raise UsageError(f"{args.dir}: no such directory (the --out of fms-bench train)")
+    trained = find_trained(args.dir)
+    if not trained:
+        raise UsageError(
+            f"{args.dir}: no trained policies (no run directory with summary.json and "
+            f"{TRAINED_POLICY}); train first with fms-bench train --out {args.dir}"
+        )
+    _check_executor(args)
+    held = _held_out(args, trained)
+    horizons = sorted({run.horizon_s for run in trained})
+    if args.horizon is None and len(horizons) > 1:
+        raise UsageError(
+            f"{args.dir}: the policies trained for different horizons "
+            f"({', '.join(f'{h:g}' for h in horizons)} s); give --horizon"
+        )
+    horizon = args.horizon if args.horizon is not None else horizons[0]
+    chosen = _load_scenarios([args.scenario])[0] if args.scenario is not None else None
+    rules = [DispatcherRecipe.resolve(name) for name in (args.rule or INDUSTRIAL_RULES)]
+    rules = list({rule.id: rule for rule in rules}.values())
+    for rule in rules:
+        validate(rule)
+    groups: dict[tuple[str, str], list[TrainedRun]] = {}
+    for run in trained:
+        groups.setdefault((run.scenario.name, run.dispatcher), []).append(run)
+    ids = [*dict.fromkeys(dispatcher for _, dispatcher in groups), *(r.id for r in rules)]
+    _check_baseline(args, ids)
+    out = _output_dir(args, default=args.dir / "eval")
+    context = _context(args)
+    checked: set[tuple[str, Path]] = set()
+    specs: list[RunSpec] = []
+    scenarios: dict[str, Scenario] = {}
+    pairing: dict[str, dict[str, int]] = {}
+    for (_, dispatcher), runs in groups.items():
+        scenario = chosen if chosen is not None else runs[0].scenario
+        if scenarios.get(scenario.name, scenario) != scenario:
+            raise UsageError(
+                f"{args.dir}: two different scenarios are named {scenario.name!r}; "
+                "evaluate them separately with --scenario"
+            )
+        scenarios[scenario.name] = scenario
+        recipe = DispatcherRecipe.resolve(dispatcher, runs[0].kwargs)
+        pairs = pair_policies(runs, held)
+        pairing[f"{scenario.name}/{recipe.id}"] = {str(s): run.seed for s, run in pairs.items()}
+        for seed, run in pairs.items():
+            recipe = DispatcherRecipe.resolve(dispatcher, run.kwargs)
+            _check_policy(
+                recipe,
+                run.policy,
+                scenario,
+                checked,
+                allow_other_scenario=args.allow_other_scenario,
+                label="",
+            )
+            specs.append(
+                RunSpec(
+                    scenario=scenario,
+                    dispatcher=recipe,
+                    seed=seed,
+                    horizon_s=horizon,
+                    debug=args.debug,
+                    load_policy=run.policy,
+                    evaluation=True,
+                    allow_other_scenario=args.allow_other_scenario,
+                    context=context,
+                )
+            )
+    for scenario in scenarios.values():
+        for rule in rules:
+            for seed in held:
+                specs.append(
+                    RunSpec(
+                        scenario=scenario,
+                        dispatcher=rule,
+                        seed=seed,
+                        horizon_s=horizon,
+                        debug=args.debug,
+                        context=context,
+                    )
+                )
+    out.mkdir(parents=True, exist_ok=True)
+    record = {
+        "training_dir": os.path.relpath(args.dir.resolve(), out.resolve()),
+        "training_seeds": sorted({run.seed for run in trained}),
+        "held_out_seeds": held,
+        "horizon_s": horizon,
+        "pairing": pairing,
+        "rules": [rule.id for rule in rules],
+    }
+    write_atomic(out / PROTOCOL_FILE, to_json(record))
+    return _execute(args, specs, out)
 
 
 def _row_dir(out: Path, row: dict[str, Any]) -> Path:
@@ -585,6 +902,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     commands = {
         "list": lambda: _command_list(),
         "run": lambda: _command_run(args),
+        "train": lambda: _command_train(args),
+        "evaluate": lambda: _command_evaluate(args),
         "report": lambda: _command_report(args),
         "bench": lambda: _command_bench(args),
         "bench-sweep": lambda: _command_bench_sweep(args),

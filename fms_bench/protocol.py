@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fms.scenario import Scenario, scenario_to_toml
+from fms.scenario import Scenario, load_scenario, scenario_to_toml
 from fms_bench.workspace import normalise_json, package_version
 from learners.policy import TRAINED_ON, PolicyError, read_policy_meta
 
@@ -130,3 +131,75 @@ def check_fit(
         f"{scenario.name!r} is another plant (scenario digests differ); evaluate on "
         f"--scenario {record.get('scenario')}, or add {ALLOW_OTHER_SCENARIO} for a transfer study"
     )
+
+
+TRAINED_POLICY = "policy.npz"
+"""The file name ``fms-bench train`` saves each run's policy under, in its run directory."""
+
+HELD_OUT_START = 1001
+"""The first held-out seed of ``fms-bench evaluate``: far from the training seeds 1..N."""
+
+PROTOCOL_FILE = "protocol.json"
+"""What ``fms-bench evaluate`` evaluated, written into its output directory for the report."""
+
+
+@dataclass(frozen=True)
+class TrainedRun:
+    """A finished training run whose policy ``fms-bench evaluate`` can load.
+
+    Attributes:
+        directory: the run directory.
+        scenario: the scenario it trained on (its ``scenario.toml``).
+        dispatcher: the dispatcher id.
+        kwargs: the dispatcher's user settings, as the run recorded them.
+        seed: the training seed.
+        horizon_s: simulated seconds of training.
+        policy: the saved policy file.
+    """
+
+    directory: Path
+    scenario: Scenario
+    dispatcher: str
+    kwargs: Mapping[str, Any]
+    seed: int
+    horizon_s: float
+    policy: Path
+
+
+def find_trained(root: Path) -> list[TrainedRun]:
+    """Every finished run under ``root`` (``<scenario>/<dispatcher>/seed-<n>``) that saved a
+    policy as ``fms-bench train`` does, sorted by scenario, dispatcher and seed.
+
+    Raises:
+        ScenarioError: a run's ``scenario.toml`` no longer loads.
+    """
+    found = []
+    for directory in sorted(path for path in root.glob("*/*/seed-*") if path.is_dir()):
+        policy = directory / TRAINED_POLICY
+        try:
+            summary = json.loads((directory / "summary.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if not policy.is_file() or not isinstance(summary, dict):
+            continue
+        found.append(
+            TrainedRun(
+                directory=directory,
+                scenario=load_scenario(directory / "scenario.toml"),
+                dispatcher=str(summary["dispatcher"]),
+                kwargs=dict(summary.get("dispatcher_kwargs") or {}),
+                seed=int(summary["seed"]),
+                horizon_s=float(summary["horizon_s"]),
+                policy=policy,
+            )
+        )
+    return sorted(found, key=lambda run: (run.scenario.name, run.dispatcher, run.seed))
+
+
+def pair_policies(trained: list[TrainedRun], held_out: list[int]) -> dict[int, TrainedRun]:
+    """Which policy evaluates which held-out seed: the j-th held-out seed (in the order given)
+    gets the policy of the j-th training seed (sorted), cycling when there are more held-out
+    seeds than policies. With as many of each, every frozen run is an independent replication
+    of training and evaluation, so the t-interval over them counts both sources of variance."""
+    ordered = sorted(trained, key=lambda run: run.seed)
+    return {seed: ordered[j % len(ordered)] for j, seed in enumerate(held_out)}

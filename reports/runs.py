@@ -2,7 +2,8 @@
 
 A run directory is any folder holding ``summary.json`` (a finished run) or ``error.json``
 (a failed one), with ``timeseries.csv``, ``scenario.toml`` and ``provenance.json`` beside
-it. Folders are searched recursively, so a report can combine several sweeps.
+it. Folders are searched recursively, so a report can combine several sweeps; an evaluation
+directory nested inside (one holding ``protocol.json``) is left out of its parent's report.
 """
 
 from __future__ import annotations
@@ -94,9 +95,13 @@ def _run_dirs(roots: Sequence[Path]) -> list[Path]:
     for root in roots:
         if not root.is_dir():
             raise ReportError(f"{root}: no such directory")
+        # An evaluation nested in a training sweep (fms-bench evaluate's default DIR/eval,
+        # marked by its protocol.json) has its own report: held-out runs are not training runs.
+        nested = [p.parent for p in root.rglob("protocol.json") if p.parent != root]
         for name in ("summary.json", "error.json"):
             for path in root.rglob(name):
-                found[path.parent] = None
+                if not any(path.is_relative_to(folder) for folder in nested):
+                    found[path.parent] = None
     return sorted(found, key=_natural)
 
 

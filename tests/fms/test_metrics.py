@@ -219,3 +219,21 @@ def test_an_open_zone_control_wait_counts_until_the_horizon() -> None:
         # Every AGV's accounted time covers the horizon but for its action in flight.
         assert sum(plant.agv_time[k]) == pytest.approx(2000.0, abs=1.5)
         assert waited >= 0.0
+
+
+def test_a_run_is_judged_against_the_fleet_its_controller_works_with(layout: Layout) -> None:
+    slow = load_scenario("paper-slow")
+    single = simulate(slow, dispatchers.make("single-hrl"), seed=1, horizon_s=200).summary
+    # single-hrl parks three of the four AGVs: one AGV's ceiling, 60 / 132 per minute.
+    assert single["working_agvs"] == 1
+    assert ceiling(slow, layout, agvs=1).per_min == pytest.approx(60.0 / 132)
+    assert single["bound_per_min"] == ceiling(slow, layout, agvs=1).per_min
+    assert single["bound_full_fleet_per_min"] == pytest.approx(1.8181818181818183)
+    assert single["share_of_bound"] == single["throughput_per_min"] / single["bound_per_min"]
+    flat = simulate(slow, dispatchers.make("flat-q"), seed=1, horizon_s=200).summary
+    assert flat["working_agvs"] == 1 and flat["bound_per_min"] == single["bound_per_min"]
+    for name in ("nsf", "selfish-hrl"):
+        whole = simulate(slow, dispatchers.make(name), seed=1, horizon_s=200).summary
+        assert whole["working_agvs"] == 4
+        assert whole["bound_per_min"] == whole["bound_full_fleet_per_min"]
+        assert whole["bound_per_min"] == pytest.approx(1.8181818181818183)

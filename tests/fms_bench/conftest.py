@@ -15,6 +15,7 @@ PLUGINS = {
     "interrupting-v0": "fms_bench_test_plugins:Interrupting",
     "dying-v0": "fms_bench_test_plugins:Dying",
     "tiny-learner-v0": "fms_bench_test_plugins:TinyLearner",
+    "save-fails-v0": "fms_bench_test_plugins:SaveFails",
 }
 
 

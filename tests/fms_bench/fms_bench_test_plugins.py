@@ -3,6 +3,7 @@
 ``Boom`` raises mid-run, as a broken plugin would. ``Interrupting`` raises
 ``KeyboardInterrupt`` as Ctrl-C would. ``TinyLearner`` is a rule with the learner hooks the
 runner calls: kwargs, ``save_policy`` / ``load_policy`` / ``set_evaluation`` and ``stats``.
+``SaveFails`` is a TinyLearner whose ``save_policy`` raises.
 """
 
 from __future__ import annotations
@@ -71,3 +72,10 @@ class TinyLearner(NearestStationFirst):
             "loaded_alpha": self.loaded,
             "epsilon": dict(self.epsilon),
         }
+
+
+class SaveFails(TinyLearner):
+    """A learner whose policy cannot be saved, as on a full disk."""
+
+    def save_policy(self, path: Path) -> None:
+        raise OSError("disk full")

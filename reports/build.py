@@ -151,7 +151,8 @@ def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
         rows.append(row)
     note = (
         f"{BEST} highest mean throughput. Intervals are two-sided {level} Student-t intervals "
-        "over seeds (none from a single seed)."
+        "over seeds (none from a single seed). The share is of the ceiling of the AGVs the "
+        "dispatcher works with (one for a single-agent learner)."
     )
     if has_baseline:
         note += (
@@ -248,7 +249,9 @@ def scenario_section(
         return section
     horizons = sorted(set(frame["horizon_s"].dropna()))
     warmups = sorted(set(frame["warmup_s"].dropna()))
-    ceiling = _mean(frame, "bound_per_min")
+    # The whole fleet's ceiling: a single-agent learner's own bound is one AGV's.
+    full = frame["bound_full_fleet_per_min"]
+    ceiling = _mean(frame, "bound_full_fleet_per_min" if full.notna().any() else "bound_per_min")
     seeds = sorted(set(frame["seed"].astype(int)))
     section.intro.append(
         f"Horizon {', '.join(f'{h:g}' for h in horizons)} simulated s, warm-up "

@@ -34,6 +34,7 @@ SUMMARY_COLUMNS = (
     "wip_mean",
     "agv_utilisation",
     "wall_s",
+    "bound_full_fleet_per_min",
 )
 """The summary fields the report's tables use, one column each."""
 

@@ -304,3 +304,27 @@ def test_a_run_spec_given_a_mismatched_policy_fails_without_the_cli(
     row = execute(spec, tmp_path)
     assert row["status"] == "failed"
     assert row["error"].startswith(f"PolicyError: {policy}: policy trained on scenario")
+
+
+def test_the_report_keeps_the_whole_fleets_ceiling_beside_single_agent_learners(
+    every_learner: Path, tmp_path: Path
+) -> None:
+    assert main(["report", str(every_learner), "--out", str(tmp_path)]) == 0
+    report = (tmp_path / "report.md").read_text()
+    assert "throughput ceiling 1.818 assemblies/min" in report
+    rows = {r["dispatcher"]: r for r in _rows(every_learner)}
+    assert float(rows["single-hrl-v0"]["bound_per_min"]) == pytest.approx(60 / 132)
+    assert float(rows["coop-hrl-v0"]["bound_per_min"]) == pytest.approx(240 / 132)
+
+
+def test_evaluate_resumes_like_a_sweep(
+    trained: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "eval"
+    argv = ["evaluate", str(trained), "--rule", "nsf", "--seeds", "1", "--no-report"]
+    assert main([*argv, "--out", str(out), "--workers", "1"]) == 0
+    capsys.readouterr()
+    assert main([*argv, "--out", str(out), "--workers", "1"]) == 2  # holds results
+    assert "add --resume" in capsys.readouterr().err
+    assert main([*argv, "--out", str(out), "--workers", "1", "--resume"]) == 0
+    assert f"2 run(s) into {out}: 0 to run, 2 already complete" in capsys.readouterr().err

@@ -562,7 +562,7 @@ def write_report(dirs: Sequence[Path], *, out: Path, baseline: str | None = None
     sections = [scenario_section(runs, s, chosen, palette, figures) for s in runs.scenarios]
     from reports.protocol import protocol_sections  # it imports this module's tables
 
-    sections += protocol_sections(dirs, runs)
+    sections += protocol_sections(dirs, runs, figures=figures, palette=palette)
     generated = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     header = [
         f"{len(runs.summaries)} finished run(s), {len(runs.errors)} failed, from "

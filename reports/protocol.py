@@ -18,7 +18,8 @@ from typing import Any
 
 import pandas as pd
 
-from reports.build import Section, Table, _ci
+from reports.build import Figure, Section, Table, _ci, _slug
+from reports.figures import Palette, learning_curves, save
 from reports.runs import RunSet
 from reports.stats import CONFIDENCE, paired_difference, t_interval
 
@@ -50,12 +51,18 @@ def online_throughput(timeseries: pd.DataFrame, share: float = ONLINE_SHARE) -> 
     return math.fsum(values[-k:]) / k
 
 
-def _online(training: Path, scenario: str, learner: str, seeds: Sequence[int]) -> dict[int, float]:
+def _training_series(
+    training: Path, scenario: str, learner: str, seeds: Sequence[int]
+) -> dict[int, pd.DataFrame]:
     found = {}
     for seed in seeds:
         csv = training / scenario / learner / f"seed-{seed}" / "timeseries.csv"
         if csv.is_file():
-            found[seed] = online_throughput(pd.read_csv(csv))
+            frame = pd.read_csv(csv)
+            frame.insert(0, "seed", seed)
+            frame.insert(0, "dispatcher", learner)
+            frame.insert(0, "scenario", scenario)
+            found[seed] = frame
     return found
 
 
@@ -73,8 +80,11 @@ def _seeds(seeds: Sequence[int]) -> str:
     return ", ".join(map(str, sorted(seeds))) or "—"
 
 
-def protocol_sections(dirs: Sequence[Path], runs: RunSet) -> list[Section]:
-    """One section per scenario evaluated by ``fms-bench evaluate`` under ``dirs``."""
+def protocol_sections(
+    dirs: Sequence[Path], runs: RunSet, *, figures: Path, palette: Palette
+) -> list[Section]:
+    """One section per scenario evaluated by ``fms-bench evaluate`` under ``dirs``: tables,
+    and the training runs' learning curves (written into ``figures``)."""
     sections = []
     level = f"{CONFIDENCE:.0%}"
     for directory in dirs:
@@ -111,10 +121,13 @@ def protocol_sections(dirs: Sequence[Path], runs: RunSet) -> list[Section]:
                     "on another scenario (--allow-other-scenario)."
                 )
             frozen: dict[str, dict[int, float]] = {}
+            curves: list[pd.DataFrame] = []
             rows = []
             for learner, pairs in learners.items():
                 trained_seeds = sorted(set(pairs.values()))
-                online = _online(training, scenario, learner, trained_seeds)
+                series = _training_series(training, scenario, learner, trained_seeds)
+                curves += series.values()
+                online = {seed: online_throughput(frame) for seed, frame in series.items()}
                 frozen[learner] = _held_out(runs, scenario, learner, held)
                 rows.append(
                     [
@@ -175,6 +188,30 @@ def protocol_sections(dirs: Sequence[Path], runs: RunSet) -> list[Section]:
                             "(common random numbers: the same arrivals, part types and "
                             "assembly times); * marks an interval that excludes 0.",
                         ),
+                    )
+                )
+            if curves:
+                path = figures / f"{_slug(scenario)}-online-learning-curves.png"
+                bounds = runs.summaries.loc[
+                    runs.summaries["scenario"] == scenario, "bound_full_fleet_per_min"
+                ].dropna()
+                save(
+                    learning_curves(
+                        pd.concat(curves, ignore_index=True),
+                        scenario=scenario,
+                        dispatchers=list(learners),
+                        palette=palette,
+                        ceiling=float(bounds.iloc[0]) if len(bounds) else None,
+                        warmup_s=None,
+                    ),
+                    path,
+                )
+                section.figures.append(
+                    Figure(
+                        path,
+                        "Online: the training runs' learning curves (throughput per window, "
+                        f"mean over training seeds with its {level} t-interval band); the "
+                        "frozen, held-out results are in the first table.",
                     )
                 )
             pairing_rows = [

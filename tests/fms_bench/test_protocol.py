@@ -106,6 +106,8 @@ def test_evaluate_runs_the_frozen_policies_on_held_out_seeds_beside_the_rules(
     assert "| coop-hrl-v0 | online (last 10 % of training) | 1, 2 |" in report
     assert "| coop-hrl-v0 | 1001 ← 1, 1002 ← 2 |" in report
     assert "Δ vs nsf-v0" in report
+    assert "(figures/paper-slow-online-learning-curves.png)" in report
+    assert (out / "figures" / "paper-slow-online-learning-curves.png").stat().st_size > 0
 
     again = tmp_path / "again"
     assert main(["evaluate", str(trained), "--rule", "nsf", "--out", str(again), *QUIET]) == 0

@@ -128,11 +128,13 @@ def _what_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
     return what
 
 
-def _where_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
+def _where_arguments(
+    parser: argparse.ArgumentParser, out_default: str = "runs/<timestamp>"
+) -> argparse._ArgumentGroup:
     """Output directory, resume, executor and workers of a sweep."""
     where = parser.add_argument_group("where and how")
     where.add_argument(
-        "--out", type=Path, metavar="DIR", help="output directory (default: runs/<timestamp>)"
+        "--out", type=Path, metavar="DIR", help=f"output directory (default: {out_default})"
     )
     where.add_argument(
         "--resume",
@@ -277,7 +279,7 @@ def _protocol_parsers(commands: Any) -> None:
     what.add_argument(
         "--debug", action="store_true", help="check the plant's invariants after every event"
     )
-    _where_arguments(evaluate)
+    _where_arguments(evaluate, out_default="DIR/eval")
     _report_arguments(evaluate)
 
 

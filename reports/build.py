@@ -205,7 +205,8 @@ def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
         rows.append(row)
     note = (
         f"{BEST} highest mean throughput. Intervals are two-sided {level} Student-t intervals "
-        "over seeds (none from a single seed)."
+        "over seeds (none from a single seed). The share is of the ceiling of the AGVs the "
+        "dispatcher works with (one for a single-agent learner)."
     )
     if has_baseline:
         note += (
@@ -302,7 +303,9 @@ def scenario_section(
         return section
     horizons = sorted(set(frame["horizon_s"].dropna()))
     warmups = sorted(set(frame["warmup_s"].dropna()))
-    ceiling = _mean(frame, "bound_per_min")
+    # The whole fleet's ceiling: a single-agent learner's own bound is one AGV's.
+    full = frame["bound_full_fleet_per_min"]
+    ceiling = _mean(frame, "bound_full_fleet_per_min" if full.notna().any() else "bound_per_min")
     seeds = sorted(set(frame["seed"].astype(int)))
     section.intro.append(
         f"Horizon {', '.join(f'{h:g}' for h in horizons)} simulated s, warm-up "
@@ -652,6 +655,9 @@ def write_report(dirs: Sequence[Path], *, out: Path, baseline: str | None = None
     figures = out / "figures"
     palette = Palette(runs.dispatchers())
     sections = [scenario_section(runs, s, chosen, palette, figures) for s in runs.scenarios]
+    from reports.protocol import protocol_sections  # it imports this module's tables
+
+    sections += protocol_sections(dirs, runs, figures=figures, palette=palette)
     generated = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     where = ", ".join(
         "this folder" if (shown := shown_path(d, out)) == "." else shown for d in dirs

@@ -23,7 +23,7 @@ C(Root, s, idle) on the location and load status.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from fms.actions import Primitive, load_action
 from fms.plant import Plant
@@ -114,6 +114,9 @@ def observe(plant: Plant, agv: int, event: int) -> AgvState:
 JOINT_CONTEXTS = ("same-task", "full")
 """How cooperative subtasks key their joint values on what the other agents do."""
 
+ROOT_ABSTRACTIONS = ("paper", "located", "buffers")
+"""What Root's completion values key on (``build_graph``)."""
+
 
 def legal_primitive(plant: Plant) -> Callable[[AgvState, int], bool]:
     """``legal(s, action)``: whether a primitive can act in s at all (as ``legal_only``)."""
@@ -147,6 +150,8 @@ def build_graph(
     cooperative_nav: bool,
     joint: str = "same-task",
     legal_only: bool = True,
+    share_navigation: bool = True,
+    root_abstraction: str = "paper",
 ) -> AgvGraph:
     """The Figure 5 graph for ``plant``'s layout and capacities.
 
@@ -167,6 +172,11 @@ def build_graph(
     """
     if joint not in JOINT_CONTEXTS:
         raise ValueError(f"joint must be one of {', '.join(JOINT_CONTEXTS)} (got {joint!r})")
+    if root_abstraction not in ROOT_ABSTRACTIONS:
+        raise ValueError(
+            f"root_abstraction must be one of {', '.join(ROOT_ABSTRACTIONS)} "
+            f"(got {root_abstraction!r})"
+        )
     same_task = joint == "same-task"
     n_agents = plant.n_agvs
     # Filled once the graph exists: subtask id -> index in its level's U set.
@@ -241,7 +251,10 @@ def build_graph(
 
     # --- navigation
     def nav_key(s: AgvState, pos: int) -> int:
-        return s[0]
+        # Moves are relative to the heading, so the location alone is not Markov for
+        # navigation: where a junction is entered from two sides, "forward" leads to two
+        # different places. Location and heading together are.
+        return s[0] * 4 + s[1]
 
     # Per location and heading, the moves that have a branch: one lookup per decision.
     moves_at = [
@@ -266,7 +279,7 @@ def build_graph(
                 name=name,
                 children=moves,
                 key=nav_key,
-                key_size=n_nodes,
+                key_size=n_nodes * 4,
                 terminated=terminated,
                 options=move_options if legal_only else None,
                 cooperative=cooperative_nav,
@@ -283,6 +296,10 @@ def build_graph(
     for i in range(n):
         nav[f"NavPut{i + 1}"] = make_nav(f"NavPut{i + 1}", drop[i])
         nav[f"NavPick{i + 1}"] = make_nav(f"NavPick{i + 1}", pick[i])
+    if share_navigation and not cooperative_nav:
+        for nav_id in nav.values():
+            others = tuple(other for other in nav.values() if other != nav_id)
+            tasks[nav_id] = replace(tasks[nav_id], shares_with=others)
 
     # --- DMi and DAi
     def make_dm(i: int) -> int:
@@ -368,26 +385,64 @@ def build_graph(
     def same_child(pos: int, others: tuple[int, ...]) -> int:
         return others.count(members[root_children[pos]])
 
-    def root_key(s: AgvState, pos: int) -> int:
-        # Result-distribution irrelevance (Dietterich): DMi ends at Di and DAi at Unload
-        # wherever they started, so what follows them does not depend on the location they
-        # start from; the status and the child's own buffer remain. After idle the AGV is
-        # where it was, so that completion keeps the location.
-        if pos < n:
-            return (s[2] * (cap_in + 1) + s[D + pos]) * 2 + s[W + pos]
-        if pos < 2 * n:
-            return s[2] * (cap_out + 1) + s[P + pos - n]
-        return s[0] * statuses + s[2]
+    n_levels = (cap_in + 1) ** n * (cap_out + 1) ** n * 2**n
+
+    def levels_code(s: AgvState) -> int:
+        code = 0
+        for level in s[D : D + n]:
+            code = code * (cap_in + 1) + level
+        for level in s[P : P + n]:
+            code = code * (cap_out + 1) + level
+        for flag in s[W : W + n]:
+            code = code * 2 + flag
+        return code
+
+    if root_abstraction == "paper":
+
+        def root_key(s: AgvState, pos: int) -> int:
+            # Result-distribution irrelevance (Dietterich): DMi ends at Di and DAi at Unload
+            # wherever it started, so what follows it does not depend on the location it
+            # starts from; the status and the child's own buffer remain. After idle the AGV
+            # is where it was, so that completion keeps the location.
+            if pos < n:
+                return (s[2] * (cap_in + 1) + s[D + pos]) * 2 + s[W + pos]
+            if pos < 2 * n:
+                return s[2] * (cap_out + 1) + s[P + pos - n]
+            return s[0] * statuses + s[2]
+
+        root_size = max(n_nodes * statuses, statuses * (cap_in + 1) * 2, statuses * (cap_out + 1))
+    elif root_abstraction == "located":
+
+        def root_key(s: AgvState, pos: int) -> int:
+            # The paper's variables plus the location for every child: the completion value
+            # is discounted back to the child's start, so how far that start is from the
+            # child's end matters even where the end state does not depend on it.
+            if pos < n:
+                return ((s[0] * statuses + s[2]) * (cap_in + 1) + s[D + pos]) * 2 + s[W + pos]
+            if pos < 2 * n:
+                return (s[0] * statuses + s[2]) * (cap_out + 1) + s[P + pos - n]
+            return s[0] * statuses + s[2]
+
+        root_size = n_nodes * statuses * max((cap_in + 1) * 2, cap_out + 1)
+    else:  # "buffers"
+
+        def root_key(s: AgvState, pos: int) -> int:
+            # Every buffer level and warehouse flag with the status, for every child: what
+            # follows a child depends on the whole plant at its end, which the plant at its
+            # start predicts; the location is left out, as in the paper.
+            return s[2] * n_levels + levels_code(s)
+
+        root_size = statuses * n_levels
 
     tasks[0] = Subtask(
         name="Root",
         children=root_children,
         key=root_key,
-        key_size=max(n_nodes * statuses, statuses * (cap_in + 1) * 2, statuses * (cap_out + 1)),
+        key_size=root_size,
         cooperative=cooperative_root,
         joint_key=same_child if cooperative_root and same_task else None,
         joint_size=n_agents if same_task else 0,
-        key_per_child=True,
+        key_per_child=root_abstraction != "buffers",
     )
     graph = TaskGraph(tasks, root=0)
     for level_members in graph.joint_values.values():

@@ -19,7 +19,14 @@ import numpy as np
 from fms.actions import Primitive, n_primitive_actions
 from fms.control import Level
 from fms.plant import Plant
-from learners.agv import JOINT_CONTEXTS, AgvState, Observer, build_graph, legal_primitive
+from learners.agv import (
+    JOINT_CONTEXTS,
+    ROOT_ABSTRACTIONS,
+    AgvState,
+    Observer,
+    build_graph,
+    legal_primitive,
+)
 from learners.flatq import FlatQ
 from learners.maxq import HierarchicalAgent, Settings, Tables, Team
 from learners.policy import PolicyError, read_policy, write_policy
@@ -103,6 +110,13 @@ class HierarchicalLearner:
             AGVs run the subtask being valued) or ``"full"`` (the ordered tuple of what
             every other AGV runs); see ``learners.agv.build_graph``.
         legal_only: offer primitives only where they can act (``learners.agv.build_graph``).
+        first_update: ``"target"`` (default) or ``"blend"`` (the paper's update)
+            (``learners.maxq.Settings``).
+        evaluation_epsilon: the exploration left in evaluation (``learners.maxq.Settings``).
+        share_navigation: all-goals updating of the navigation subtasks
+            (``learners.agv.build_graph``).
+        root_abstraction: ``"paper"``, ``"located"`` or ``"buffers"``
+            (``learners.agv.build_graph``).
     """
 
     level = Level.PRIMITIVE
@@ -118,6 +132,10 @@ class HierarchicalLearner:
         exploration: str = "epsilon-greedy",
         joint: str = "same-task",
         legal_only: bool = True,
+        first_update: str = "target",
+        evaluation_epsilon: float = 0.01,
+        share_navigation: bool = True,
+        root_abstraction: str = "paper",
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)} (got {mode!r})")
@@ -132,6 +150,8 @@ class HierarchicalLearner:
             gamma=_number("gamma", gamma, 0.0, 1.0),
             discount=discount,
             exploration=exploration,
+            first_update=first_update,
+            evaluation_epsilon=_number("evaluation_epsilon", evaluation_epsilon, 0.0, 1.0),
         )
         self.config = {
             "mode": mode,
@@ -142,7 +162,20 @@ class HierarchicalLearner:
             "exploration": exploration,
             "joint": joint,
             "legal_only": legal_only,
+            "first_update": first_update,
+            "evaluation_epsilon": evaluation_epsilon,
+            "share_navigation": share_navigation,
+            "root_abstraction": root_abstraction,
         }
+        if root_abstraction not in ROOT_ABSTRACTIONS:
+            raise ValueError(
+                f"root_abstraction must be one of {', '.join(ROOT_ABSTRACTIONS)} "
+                f"(got {root_abstraction!r})"
+            )
+        self.root_abstraction = root_abstraction
+        if not isinstance(share_navigation, bool):
+            raise ValueError(f"share_navigation must be true or false (got {share_navigation!r})")
+        self.share_navigation = share_navigation
         self.joint = joint
         self.legal_only = legal_only
         self.plant: Plant | None = None
@@ -160,6 +193,8 @@ class HierarchicalLearner:
             cooperative_nav=self.mode == "coop-nav",
             joint=self.joint,
             legal_only=self.legal_only,
+            share_navigation=self.share_navigation,
+            root_abstraction=self.root_abstraction,
         )
         self.graph = agv_graph.graph
         learners = 1 if self.mode == "single" else plant.n_agvs

@@ -67,6 +67,14 @@ class Subtask:
         joint_size: the number of values ``joint_key`` returns.
         key_per_child: ``key`` depends on the child position (otherwise it is computed once
             per state, with position 0).
+        shares_with: ids of subtasks that differ from this one only in their termination
+            (the same primitive children, the same ``key``, neither cooperative): every
+            primitive transition made under this subtask also updates their completion
+            values, as if they had made it (all-goals updating, Kaelbling 1993; intra-option
+            learning, Sutton, Precup & Singh 1999). Navigation to each station is the case:
+            the moves do not depend on where the agent is going, so one trip teaches every
+            destination. The transitions are off-policy for the others, which Q-learning's
+            max target allows.
     """
 
     name: str
@@ -84,6 +92,7 @@ class Subtask:
     joint_key: Callable[[int, tuple[int, ...]], int] | None = None
     joint_size: int = 0
     key_per_child: bool = False
+    shares_with: tuple[int, ...] = ()
 
     @property
     def primitive(self) -> bool:
@@ -126,6 +135,20 @@ class TaskGraph:
         if self.subtasks[root].primitive:
             raise ValueError("the root must be a composite subtask")
         self.depth = [depth.get(i, -1) for i in range(len(self.subtasks))]
+        for task in self.subtasks:
+            for other_id in task.shares_with:
+                other = self.subtasks[other_id]
+                if (
+                    other.children != task.children
+                    or other.key is not task.key
+                    or task.cooperative
+                    or other.cooperative
+                    or not all(self.subtasks[c].primitive for c in task.children)
+                ):
+                    raise ValueError(
+                        f"{task.name} shares its transitions with {other.name}: both need the "
+                        "same primitive children and key, and neither may be cooperative"
+                    )
         self.joint_values: dict[int, dict[int, int]] = {}
         for task_id, task in enumerate(self.subtasks):
             if task.cooperative:
@@ -149,6 +172,10 @@ class TaskGraph:
         return task.joint_depth if task.joint_depth is not None else self.depth[task_id] + 1
 
 
+FIRST_UPDATES = ("blend", "target")
+"""How the first update of a value entry treats the entry's initial 0 (``Settings``)."""
+
+
 @dataclass
 class Settings:
     """Learning settings of a hierarchical agent.
@@ -166,6 +193,11 @@ class Settings:
             policy can hold untried (zero-valued, so attractive) choices that it would never
             learn to leave, and loop for ever; a little randomness, as in DQN's evaluation
             protocol (epsilon 0.05 there), breaks such loops. 0 for a purely greedy policy.
+        first_update: ``"blend"`` (the paper's update from the initial 0: an entry updated
+            once holds alpha times its target, so a rarely visited entry stays optimistic
+            for many visits) or ``"target"`` (the first update writes the target itself,
+            as a sample average would; later ones blend with alpha). The initial 0 still
+            drives exploration; it just does not linger in what a frozen policy reads.
     """
 
     alpha: Schedule = field(default_factory=lambda: Constant(0.2))
@@ -176,6 +208,7 @@ class Settings:
     learning: bool = True
     exploring: bool = True
     evaluation_epsilon: float = 0.01
+    first_update: str = "blend"
 
     def __post_init__(self) -> None:
         if self.discount not in ("step", "time"):
@@ -183,6 +216,11 @@ class Settings:
         if self.exploration not in ("epsilon-greedy", "softmax"):
             raise ValueError(
                 f"exploration must be 'epsilon-greedy' or 'softmax' (got {self.exploration!r})"
+            )
+        if self.first_update not in FIRST_UPDATES:
+            raise ValueError(
+                f"first_update must be one of {', '.join(FIRST_UPDATES)} "
+                f"(got {self.first_update!r})"
             )
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1] (got {self.gamma})")
@@ -268,14 +306,29 @@ class Team:
 
     def others(self, agent: int, task_id: int) -> tuple[int, ...]:
         """The other agents' current subtasks at ``task_id``'s joint depth, as indices in its
-        U_l (-1 where an agent runs none of them), in agent order."""
+        U_l (-1 where an agent runs none of them), in agent order.
+
+        A primitive child is never pushed on a stack, so an agent executing one (an AGV
+        that idles at Root) shows it through its parent frame's chosen child: otherwise a
+        teammate that idles would look like one that does nothing at all, and the joint
+        count of the idle choice would always be 0.
+        """
         members = self.graph.joint_values[task_id]
         depth = self.graph.joint_depth(task_id)
-        return tuple(
-            members.get(other.stack[depth][0], -1) if depth < len(other.stack) else -1
-            for other in self.agents
-            if other.index != agent
-        )
+        subtasks = self.graph.subtasks
+        found: list[int] = []
+        for other in self.agents:
+            if other.index == agent:
+                continue
+            stack = other.stack
+            if depth < len(stack):
+                found.append(members.get(stack[depth][0], -1))
+            elif depth == len(stack) and stack[-1][1] >= 0:
+                parent = subtasks[stack[-1][0]]
+                found.append(members.get(parent.children[stack[-1][1]], -1))
+            else:
+                found.append(-1)
+        return tuple(found)
 
     def code(self, task_id: int, pos: int, others: tuple[int, ...]) -> int:
         """The joint-context key of child ``pos`` of cooperative ``task_id``, given ``others``."""
@@ -388,6 +441,7 @@ class HierarchicalAgent:
             for task_id in range(len(self.tasks))
         ]
         self._worst: dict[int, float] = {}
+        self._replace_first = settings.first_update == "target"
         # A subtask's value may be cached by state alone unless it or a descendant is
         # cooperative (then it depends on what the teammates do now) or it is the root.
         self._cacheable = [
@@ -407,9 +461,17 @@ class HierarchicalAgent:
         ]
         self._actions = [task.action for task in self.tasks]
         self._joint_depths = {task_id: graph.joint_depth(task_id) for task_id in graph.joint_values}
+        # Depths whose subtasks some cooperative subtask watches: choosing a primitive there
+        # changes what the teammates see (Team.others).
+        self._watched_depths = frozenset(self._joint_depths.values())
         self._leafy = [
             bool(task.children) and all(flags)
             for task, flags in zip(self.tasks, self._child_primitive, strict=True)
+        ]
+        # Per subtask, the (termination, completion table) of the subtasks it shares its
+        # transitions with.
+        self._shared: list[tuple[tuple[Subtask, dict[int, float]], ...]] = [
+            tuple((self.tasks[o], tables.c[o]) for o in task.shares_with) for task in self.tasks
         ]
         self._plain_leaf: list[tuple[Any, ...] | None] = []
         for task_id, task in enumerate(self.tasks):
@@ -496,6 +558,25 @@ class HierarchicalAgent:
             worst = self._worst[primitive] = min(values) if values else 0.0
         return worst
 
+    def _unseen_completion(self, task_id: int) -> float:
+        """C of a composite subtask's child in a state (and context) where it was never tried.
+
+        0 while learning (optimism, as ``_untried``). A frozen agent assumes the worst
+        completion value its table holds for that subtask: on states its training never
+        reached (new seeds reach new buffer configurations) an untried child would otherwise
+        look better than every tried one, and a greedy policy would pick it, never learn
+        that it was wrong, and pick it again (an agent that never served a station sends
+        its AGV down a navigation it never learned, which wanders).
+        """
+        if self.settings.learning:
+            return 0.0
+        key = -1 - task_id  # composite ids share _worst with primitives, negated apart
+        worst = self._worst.get(key)
+        if worst is None:
+            values = self.tables.c[task_id].values()
+            worst = self._worst[key] = min(values) if values else 0.0
+        return worst
+
     def _startable(self, task_id: int, state: State) -> bool:
         if self._is_primitive[task_id]:
             return True
@@ -570,6 +651,7 @@ class HierarchicalAgent:
             codes = self._codes(task_id, self._context(task_id))
         own = 0 if per_child else key(state, 0)
         qs: dict[int, float] = {}
+        unseen = self._unseen_completion(task_id)
         primitive = self._child_primitive[task_id]
         child_key = self._child_key[task_id]
         start_check = self._start_check
@@ -593,7 +675,7 @@ class HierarchicalAgent:
             k = key(state, pos) if per_child else own
             if cooperative:
                 k = k * size + codes[pos]
-            qs[pos] = v + table.get(k * n_children + pos, 0.0)
+            qs[pos] = v + table.get(k * n_children + pos, unseen)
         return qs
 
     def _codes(self, task_id: int, others: tuple[int, ...]) -> list[int]:
@@ -625,10 +707,13 @@ class HierarchicalAgent:
                 pending = self.pending
                 table = self.tables.v[pending]
                 key = 0 if self._constant_key[pending] else tasks[pending].key(self.states[-1], 0)
-                old = table.get(key, 0.0)
+                old = table.get(key)
                 fresh = self._alpha_from <= now < self._alpha_until
                 alpha = self._alpha if fresh else self._alpha_now(now)
-                table[key] = old + alpha * (reward - old)
+                if old is None:
+                    table[key] = reward if self._replace_first else alpha * reward
+                else:
+                    table[key] = old + alpha * (reward - old)
                 if not self._root_level[pending]:
                     self.tables.version += 1
             # The lowest subtask on the stack (nearest the root) that has terminated: it and
@@ -640,6 +725,8 @@ class HierarchicalAgent:
                 if terminated is not None and terminated(state):
                     ended = depth
                     break
+            if learning and self._shared[stack[-1][0]]:
+                self._share_transition(stack[-1], state, now)
             if learning and ended == len(stack) and self._leafy[stack[-1][0]]:
                 # The hot path (navigation): the primitive's parent goes on and chooses
                 # another primitive. Equation 9 for one state, then the choice, inline.
@@ -672,6 +759,8 @@ class HierarchicalAgent:
             frame[1] = pos
             child = tasks[task_id].children[pos]
             if self._is_primitive[child]:
+                if self.team is not None and len(stack) in self._watched_depths:
+                    self.team.epoch[len(stack)] += 1  # what teammates see at that depth
                 self.states.append(state)
                 self.times.append(now)
                 for depth, values in self.contexts.items():
@@ -693,8 +782,12 @@ class HierarchicalAgent:
             primitive = self.tasks[self.pending]
             table = self.tables.v[self.pending]
             key = primitive.key(self.states[-1], 0)
-            old = table.get(key, 0.0)
-            table[key] = old + self._alpha_now(now) * (reward - old)
+            old = table.get(key)
+            alpha = self._alpha_now(now)
+            if old is None:
+                table[key] = reward if self._replace_first else alpha * reward
+            else:
+                table[key] = old + alpha * (reward - old)
             self.tables.version += 1
             if terminal:
                 top = len(self.stack) - 1
@@ -712,6 +805,53 @@ class HierarchicalAgent:
             values.clear()
         self.pending = -1
         self._fresh_qs = None
+
+    def _share_transition(self, frame: list[int], state: State, now: float) -> None:
+        """Equation 9 for the last primitive, in every subtask ``frame``'s shares with.
+
+        For each such subtask g the target is g's pseudo-reward if ``state`` ends g,
+        else gamma times g's best Q in ``state``; the entry updated is g's completion value
+        of the state the primitive started in.
+        """
+        task_id, last = frame[0], frame[1]
+        task = self.tasks[task_id]
+        children = task.children
+        n_children = len(children)
+        v_tables = self.tables.v
+        child_key = self._child_key[task_id]
+        constant = self._child_constant_key[task_id]
+        if task.options is not None:
+            options: Sequence[int] = task.options(state)
+        elif task.available is not None:
+            available = task.available
+            options = [pos for pos in range(n_children) if available(state, pos)]
+        else:
+            options = range(n_children)
+        child_v = [
+            v_tables[children[pos]].get(0 if constant[pos] else child_key[pos](state, 0), 0.0)
+            for pos in range(n_children)
+        ]
+        base = task.key(state, 0) * n_children
+        key = task.key(self.states[-1], 0) * n_children + last
+        settings = self.settings
+        if settings.discount == "time":
+            discount = settings.gamma ** (now - self.times[-1])
+        else:
+            discount = settings.gamma
+        alpha = self._alpha_now(now)
+        replace = self._replace_first
+        for other, table in self._shared[task_id]:
+            if other.terminated is not None and other.terminated(state):
+                pseudo = other.pseudo_reward
+                target = pseudo(state) if pseudo is not None else 0.0
+            else:
+                get = table.get
+                target = max((child_v[pos] + get(base + pos, 0.0) for pos in options), default=0.0)
+            old = table.get(key)
+            if old is None:
+                table[key] = (1.0 if replace else alpha) * discount * target
+            else:
+                table[key] = old + alpha * (discount * target - old)
 
     def _plain_leaf_step(self, state: State, now: float) -> int:
         """``_leaf_step`` for a non-cooperative leaf whose children's V have one key each
@@ -744,10 +884,13 @@ class HierarchicalAgent:
             discount = settings.gamma ** (now - self.times[-1])
         else:
             discount = settings.gamma
-        old = get(key, 0.0)
+        old = get(key)
         fresh = self._alpha_from <= now < self._alpha_until
         alpha = self._alpha if fresh else self._alpha_now(now)
-        table[key] = old + alpha * (discount * best - old)
+        if old is None:
+            table[key] = discount * best if self._replace_first else alpha * discount * best
+        else:
+            table[key] = old + alpha * (discount * best - old)
         self.tables.version += 1
         if key == base + last and last in options:
             # The update changed an entry s' reads: choose from fresh values.
@@ -784,6 +927,8 @@ class HierarchicalAgent:
                 pos = tied[int(uniforms.pop() * len(tied))]
         else:
             pos = self._choose(task_id, state, now)
+        if pos != last and len(self.stack) in self._watched_depths:
+            self.team.epoch[len(self.stack)] += 1  # type: ignore[union-attr]
         frame[1] = pos
         self.states.append(state)
         self.times.append(now)
@@ -898,10 +1043,13 @@ class HierarchicalAgent:
             discount = settings.gamma ** (now - self.times[-1])
         else:
             discount = settings.gamma
-        old = table.get(key, 0.0)
+        old = table.get(key)
         fresh = self._alpha_from <= now < self._alpha_until
         alpha = self._alpha if fresh else self._alpha_now(now)
-        table[key] = old + alpha * (discount * best - old)
+        if old is None:
+            table[key] = discount * best if self._replace_first else alpha * discount * best
+        else:
+            table[key] = old + alpha * (discount * best - old)
         self.tables.version += 1  # a leaf is never the root
         if key == own_entry and last in options:
             # The update changed an entry s' reads: choose from fresh values.
@@ -932,6 +1080,8 @@ class HierarchicalAgent:
                 pos = tied[int(uniforms.pop() * len(tied))]
         else:
             pos = self._choose(task_id, state, now)
+        if pos != last and len(self.stack) in self._watched_depths:
+            self.team.epoch[len(self.stack)] += 1  # type: ignore[union-attr]
         frame[1] = pos
         child = children[pos]
         self.states.append(state)
@@ -1011,6 +1161,7 @@ class HierarchicalAgent:
                 assert team is not None
                 own_key = own_key * size + team.code(task_id, pos, self._context(task_id))
             own_key = own_key * n_children + pos
+        replace = self._replace_first
         last_others: tuple[int, ...] | None = None
         last_code = 0
         stale = False
@@ -1020,8 +1171,11 @@ class HierarchicalAgent:
             for k in range(len(states) - 1, start - 1, -1):
                 discount *= gamma
                 key = key_of(states[k], key_pos) * n_children + pos
-                old = get(key, 0.0)
-                table[key] = old + alpha * (discount * target - old)
+                old = get(key)
+                if old is None:
+                    table[key] = (1.0 if replace else alpha) * discount * target
+                else:
+                    table[key] = old + alpha * (discount * target - old)
                 if key == own_key:
                     stale = True
         else:
@@ -1039,8 +1193,11 @@ class HierarchicalAgent:
                         last_code = team.code(task_id, pos, others)
                     key = key * size + last_code
                 key = key * n_children + pos
-                old = get(key, 0.0)
-                table[key] = old + alpha * (discount * target - old)
+                old = get(key)
+                if old is None:
+                    table[key] = (1.0 if replace else alpha) * discount * target
+                else:
+                    table[key] = old + alpha * (discount * target - old)
                 if key == own_key:
                     stale = True  # an entry s' reads has changed
         if stale and qs is not None and pos in qs:

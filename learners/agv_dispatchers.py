@@ -187,6 +187,17 @@ class HierarchicalLearner:
         self.plant = plant
         if self.mode == "single":
             _refuse_parking_under_zone_control(plant, "single-hrl")
+        elif plant.zone_control and plant.n_agvs > 1:
+            # Under zone control an AGV whose next location is taken waits without a
+            # decision point, and a learner's AGV that idles on the guide path holds up
+            # every AGV behind it: measured, the multi-AGV learners gridlock (no delivery
+            # in 50,000 s on a paper-slow variant). Refused until they can see and act on
+            # a blocked location.
+            raise ValueError(
+                f"{self.mode}-hrl cannot run under zone control with several AGVs: an AGV "
+                "waiting for a taken location gets no decision point, and the learners "
+                "gridlock; use agvs.zone_control = false"
+            )
         agv_graph = build_graph(
             plant,
             cooperative_root=self.mode in ("coop", "coop-nav"),

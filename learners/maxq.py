@@ -258,13 +258,19 @@ class Tables:
         return total
 
     def to_arrays(self, prefix: str) -> dict[str, np.ndarray]:
-        """Arrays for ``numpy.savez``: keys and values of every non-empty table."""
+        """Arrays for ``numpy.savez``: keys and values of every non-empty table.
+
+        Keys are Python ints and never overflow in memory; joint keys over many agents
+        (``joint = "full"``) outgrow 64 bits, so a table whose keys do not all fit in int64
+        stores them as rows of 64-bit limbs, least significant first (``uint64``, one
+        column per limb).
+        """
         arrays: dict[str, np.ndarray] = {}
         for kind, tables in (("v", self.v), ("c", self.c)):
             for task_id, table in enumerate(tables):
                 if table:
                     name = f"{prefix}{kind}:{self.graph.subtasks[task_id].name}"
-                    arrays[name + ":keys"] = np.fromiter(table.keys(), np.int64, len(table))
+                    arrays[name + ":keys"] = _keys_array(list(table.keys()))
                     arrays[name + ":values"] = np.fromiter(table.values(), np.float64, len(table))
         return arrays
 
@@ -285,7 +291,28 @@ class Tables:
                 raise ValueError(f"table {name!r} does not belong to this task graph")
             values = arrays[name[: -len(":keys")] + ":values"]
             target = self.v if kind == "v" else self.c
-            target[names[task_name]].update(zip(keys.tolist(), values.tolist(), strict=True))
+            target[names[task_name]].update(zip(_keys_list(keys), values.tolist(), strict=True))
+
+
+_INT64_MAX = 2**63 - 1
+
+
+def _keys_array(keys: list[int]) -> np.ndarray:
+    """Non-negative int keys as int64, or as uint64 limb rows when some key needs more."""
+    if not keys or max(keys) <= _INT64_MAX:
+        return np.array(keys, dtype=np.int64)
+    limbs = (max(keys).bit_length() + 63) // 64
+    mask = (1 << 64) - 1
+    return np.array(
+        [[(key >> (64 * i)) & mask for i in range(limbs)] for key in keys], dtype=np.uint64
+    )
+
+
+def _keys_list(keys: np.ndarray) -> list[int]:
+    """The inverse of ``_keys_array``."""
+    if keys.ndim == 1:
+        return [int(key) for key in keys.tolist()]
+    return [sum(int(limb) << (64 * i) for i, limb in enumerate(row)) for row in keys.tolist()]
 
 
 class Team:
@@ -711,7 +738,7 @@ class HierarchicalAgent:
                 fresh = self._alpha_from <= now < self._alpha_until
                 alpha = self._alpha if fresh else self._alpha_now(now)
                 if old is None:
-                    table[key] = reward if self._replace_first else alpha * reward
+                    table[key] = reward if self._replace_first and alpha > 0.0 else alpha * reward
                 else:
                     table[key] = old + alpha * (reward - old)
                 if not self._root_level[pending]:
@@ -785,7 +812,7 @@ class HierarchicalAgent:
             old = table.get(key)
             alpha = self._alpha_now(now)
             if old is None:
-                table[key] = reward if self._replace_first else alpha * reward
+                table[key] = reward if self._replace_first and alpha > 0.0 else alpha * reward
             else:
                 table[key] = old + alpha * (reward - old)
             self.tables.version += 1
@@ -849,7 +876,7 @@ class HierarchicalAgent:
                 target = max((child_v[pos] + get(base + pos, 0.0) for pos in options), default=0.0)
             old = table.get(key)
             if old is None:
-                table[key] = (1.0 if replace else alpha) * discount * target
+                table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
             else:
                 table[key] = old + alpha * (discount * target - old)
 
@@ -888,7 +915,9 @@ class HierarchicalAgent:
         fresh = self._alpha_from <= now < self._alpha_until
         alpha = self._alpha if fresh else self._alpha_now(now)
         if old is None:
-            table[key] = discount * best if self._replace_first else alpha * discount * best
+            table[key] = (
+                discount * best if self._replace_first and alpha > 0.0 else alpha * discount * best
+            )
         else:
             table[key] = old + alpha * (discount * best - old)
         self.tables.version += 1
@@ -1047,7 +1076,9 @@ class HierarchicalAgent:
         fresh = self._alpha_from <= now < self._alpha_until
         alpha = self._alpha if fresh else self._alpha_now(now)
         if old is None:
-            table[key] = discount * best if self._replace_first else alpha * discount * best
+            table[key] = (
+                discount * best if self._replace_first and alpha > 0.0 else alpha * discount * best
+            )
         else:
             table[key] = old + alpha * (discount * best - old)
         self.tables.version += 1  # a leaf is never the root
@@ -1173,7 +1204,7 @@ class HierarchicalAgent:
                 key = key_of(states[k], key_pos) * n_children + pos
                 old = get(key)
                 if old is None:
-                    table[key] = (1.0 if replace else alpha) * discount * target
+                    table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
                 else:
                     table[key] = old + alpha * (discount * target - old)
                 if key == own_key:
@@ -1195,7 +1226,7 @@ class HierarchicalAgent:
                 key = key * n_children + pos
                 old = get(key)
                 if old is None:
-                    table[key] = (1.0 if replace else alpha) * discount * target
+                    table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
                 else:
                     table[key] = old + alpha * (discount * target - old)
                 if key == own_key:

@@ -232,6 +232,9 @@ def test_parked_agvs_under_zone_control_are_refused() -> None:
     for name in ("single-hrl", "flat-q"):
         with pytest.raises(ValueError, match="zone control makes them block it"):
             simulate(scenario, make(name), seed=1, horizon_s=10.0)
+    for name in ("selfish-hrl", "coop-hrl", "coop-hrl-nav"):
+        with pytest.raises(ValueError, match="cannot run under zone control with several"):
+            simulate(scenario, make(name), seed=1, horizon_s=10.0)
 
 
 def test_values_are_cached_only_where_no_cooperative_subtask_is_below() -> None:

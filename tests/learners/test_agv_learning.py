@@ -1,0 +1,190 @@
+"""What the AGV learners learn: frozen policies, cooperation, fast paths, policy keys."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dispatchers import make
+from fms.run import simulate
+from fms.scenario import load_scenario, replace_in
+from learners.agv_dispatchers import HierarchicalLearner
+
+
+def _frozen_throughput(learner: HierarchicalLearner, seed: int, horizon_s: float) -> float:
+    learner.set_evaluation(True)
+    result = simulate(load_scenario("paper-slow"), learner, seed=seed, horizon_s=horizon_s)
+    return float(result.summary["throughput_per_min"])  # type: ignore[arg-type]
+
+
+def _trained(tmp_path: Path, alpha: float, name: str) -> Path:
+    learner = HierarchicalLearner(mode="coop", alpha=alpha)
+    simulate(load_scenario("paper-slow"), learner, seed=1, horizon_s=40000.0)
+    path = tmp_path / f"{name}.npz"
+    learner.save_policy(path)
+    return path
+
+
+def test_a_trained_frozen_policy_beats_an_untrained_one_on_held_out_seeds(
+    tmp_path: Path,
+) -> None:
+    # Fails if nothing is learned: with alpha = 0 the "trained" tables stay empty and the
+    # frozen policy is as good as an untrained one.
+    trained, untrained = _trained(tmp_path, 0.2, "trained"), _trained(tmp_path, 0.0, "zero")
+    for seed in (1001, 1002):
+        frozen = HierarchicalLearner(mode="coop")
+        frozen.load_policy(trained)
+        blank = HierarchicalLearner(mode="coop")
+        blank.load_policy(untrained)
+        ours, theirs = (
+            _frozen_throughput(frozen, seed, 10000.0),
+            _frozen_throughput(blank, seed, 10000.0),
+        )
+        assert ours > 0.5 and ours > 3 * theirs, (seed, ours, theirs)
+
+
+def _team_after(mode: str, joint: str = "same-task") -> HierarchicalLearner:
+    learner = HierarchicalLearner(mode=mode, joint=joint)
+    simulate(load_scenario("paper-slow"), learner, seed=2, horizon_s=20000.0)
+    return learner
+
+
+def _set_root_choice(learner: HierarchicalLearner, agent: int, name: str) -> None:
+    """Put ``agent`` at Root having chosen the child ``name`` (pushed if composite)."""
+    graph = learner.graph
+    root = graph.subtasks[graph.root]
+    child = graph.index(name)
+    stack = learner.agents[agent].stack
+    del stack[1:]
+    stack[0][1] = root.children.index(child)
+    if not graph.subtasks[child].primitive:
+        stack.append([child, -1, 0])
+    team = learner.agents[0].team
+    if team is not None:
+        team.epoch[1] += 1  # what the teammates see has changed
+
+
+def test_the_joint_contexts_and_codes_of_hand_checked_team_states() -> None:
+    for joint in ("same-task", "full"):
+        learner = _team_after("coop", joint)
+        graph = learner.graph
+        team = learner.agents[0].team
+        assert team is not None
+        # U_root in id order: idle was added before the DMs and DAs.
+        members = graph.joint_values[graph.root]
+        u_root = [graph.subtasks[i].name for i in sorted(members, key=members.__getitem__)]
+        assert u_root == [
+            "idle",
+            *(f"DM{i}" for i in range(1, 5)),
+            *(f"DA{i}" for i in range(1, 5)),
+        ]
+        _set_root_choice(learner, 1, "DM1")
+        _set_root_choice(learner, 2, "idle")  # a primitive: never on the stack
+        _set_root_choice(learner, 3, "DM1")
+        others = team.others(0, graph.root)
+        assert others == (1, 0, 1)
+        root = graph.subtasks[graph.root]
+        dm1, idle, da2 = (root.children.index(graph.index(n)) for n in ("DM1", "idle", "DA2"))
+        if joint == "same-task":
+            # How many others run the child being valued.
+            assert [team.code(graph.root, p, others) for p in (dm1, idle, da2)] == [2, 1, 0]
+        else:
+            # The ordered tuple in base |U_root| + 1 = 10: digits (1+1, 0+1, 1+1).
+            assert {team.code(graph.root, p, others) for p in (dm1, idle, da2)} == {212}
+            assert team.context_size(graph.root) == 1000
+
+
+def test_cooperative_root_choices_depend_on_the_teammates_and_selfish_ones_do_not() -> None:
+    # Fails when cooperation is lost (e.g. a constant joint key): then coop-hrl is
+    # selfish-hrl in disguise and no teammate situation changes any choice.
+    def choices(learner: HierarchicalLearner) -> set[tuple[int, int]]:
+        graph = learner.graph
+        agent = learner.agents[0]
+        agent.settings.learning = False
+        differing = set()
+        rng = np.random.default_rng(0)
+        for _ in range(300):
+            status = 0
+            levels = rng.integers(0, 4, 8).tolist()
+            flags = rng.integers(0, 2, 4).tolist()
+            state = (int(rng.integers(0, 100)), 0, status, *levels, *flags, 0)
+            seen = set()
+            for teammates in (
+                ("idle", "idle", "idle"),
+                ("DM1", "DM2", "DA1"),
+                ("DA4", "DA4", "DM4"),
+            ):
+                for k, name in enumerate(teammates, start=1):
+                    _set_root_choice(learner, k, name)
+                qs = agent._qs(graph.root, state)
+                seen.add(max(qs, key=qs.__getitem__))
+            if len(seen) > 1:
+                differing.add((state[0], len(seen)))
+        return differing
+
+    assert choices(_team_after("coop"))
+    assert not choices(_team_after("selfish"))
+
+
+def _tables(learner: HierarchicalLearner) -> list[dict[int, float]]:
+    return [table for agent in learner.agents for table in (*agent.tables.v, *agent.tables.c)]
+
+
+@pytest.mark.parametrize("mode", ["selfish", "coop", "coop-nav"])
+def test_fast_leaf_steps_update_and_choose_as_the_general_path(mode: str) -> None:
+    scenario = load_scenario("paper-slow")
+    for seed in (3, 4):
+        fast = HierarchicalLearner(mode=mode)
+        simulate(scenario, fast, seed=seed, horizon_s=4000.0)
+        general = HierarchicalLearner(mode=mode)
+        original_bind = general.bind
+
+        def bind_without_fast_paths(plant, rng, original_bind=original_bind, general=general):  # type: ignore[no-untyped-def]
+            original_bind(plant, rng)
+            for agent in general.agents:
+                agent._leafy = [False] * len(agent._leafy)
+
+        general.bind = bind_without_fast_paths  # type: ignore[method-assign]
+        simulate(scenario, general, seed=seed, horizon_s=4000.0)
+        assert _tables(fast) == _tables(general)
+
+
+def test_learners_never_use_the_plants_reservations() -> None:
+    # Claims are the rules' device (a task-level AGV claims what it serves); the learners
+    # must coordinate by what they learn, so no claim may ever be open in their runs.
+    for name in ("single-hrl", "selfish-hrl", "coop-hrl", "coop-hrl-nav", "flat-q"):
+        learner = make(name)
+        decide = learner.decide
+        open_claims: list[int] = []
+
+        def watched(agv: int, decide=decide, learner=learner, open_claims=open_claims) -> int:  # type: ignore[no-untyped-def]
+            plant = learner.plant
+            open_claims.append(
+                sum(plant.warehouse_claimed) + sum(plant.input_reserved) + sum(plant.output_claimed)
+            )
+            return decide(agv)
+
+        learner.decide = watched  # type: ignore[method-assign]
+        simulate(load_scenario("paper-slow"), learner, seed=1, horizon_s=3000.0)
+        assert len(open_claims) > 1000 and not any(open_claims), name
+
+
+def test_joint_full_keys_at_32_agvs_survive_a_policy_round_trip(tmp_path: Path) -> None:
+    scenario = replace_in(load_scenario("paper-slow"), **{"agvs.count": 32, "agvs.start": []})
+    learner = HierarchicalLearner(mode="coop", joint="full")
+    simulate(scenario, learner, seed=1, horizon_s=300.0)
+    root_table = learner.agents[0].tables.c[learner.graph.root]
+    assert max(root_table) > 2**63  # the keys outgrow int64
+    path = tmp_path / "coop32.npz"
+    learner.save_policy(path)
+    again = HierarchicalLearner(mode="coop", joint="full")
+    again.load_policy(path)
+    simulate(scenario, again, seed=1, horizon_s=1.0)
+    # bind() applied the loaded tables; the first second's updates may add entries.
+    assert all(
+        again.agents[k].tables.c[learner.graph.root].get(key) is not None
+        for k in (0,)
+        for key in root_table
+    )

@@ -667,8 +667,8 @@ def _execute(args: argparse.Namespace, specs: Sequence[RunSpec], out: Path) -> i
         _refuse_changed_runs(specs, out)
     todo = [spec for spec in specs if not (args.resume and is_complete(spec, out))]
     _check_writable(out, "--out")
-    for scenario in {spec.scenario.name: spec.scenario for spec in specs}.values():
-        _warn_warmup(scenario, args.horizon)
+    for scenario, horizon_s in {(spec.scenario, spec.horizon_s) for spec in specs}:
+        _warn_warmup(scenario, horizon_s)
     workers = args.workers or os.cpu_count() or 1
     context = specs[0].context if specs else _context(args)
     executor = make_executor(

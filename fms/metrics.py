@@ -163,11 +163,67 @@ def working_agvs(plant: Plant) -> int:
     return plant.n_agvs
 
 
+SCORE_FIELDS = {"throughput": "throughput_credited_per_min", "flow_time": "flow_time_little_s"}
+"""Per ``metrics.score``, the summary field that is the run's ``score``."""
+
+HIGHER_IS_BETTER = {"throughput": True, "flow_time": False}
+"""Per ``metrics.score``, whether a higher score is better."""
+
+
+@dataclass(frozen=True, slots=True)
+class WindowMeasures:
+    """What the measured window (warm-up to horizon) saw, by quantities no dispatcher can
+    inflate (docs/model.md §7.1 and §7.2).
+
+    Attributes:
+        credited: per type, min(deliveries, accepted arrivals, machine starts) in the window.
+        arrived: parts accepted into the warehouse in the window.
+        in_system_integral: the time integral of parts in the system over the window.
+    """
+
+    credited: tuple[int, ...]
+    arrived: int
+    in_system_integral: float
+
+
+def window_measures(plant: Plant, *, warmup_s: float) -> WindowMeasures:
+    """The window's counts: from the plant's warm-up mark (or from 0 when ``warmup_s`` is 0)
+    to now.
+
+    A delivery is credited only if its type's arrivals and machine starts in the window
+    cover it: a backlog built up before the window (material withheld during the warm-up, or
+    a full Pi held back) is then never counted, so no dispatcher gets more than the window's
+    own arrivals and machine capacity allow.
+    """
+    n = plant.n_types
+    start = plant.at_warmup if warmup_s > 0 else None
+    zero = (0,) * n
+    arrived0 = start.arrived if start else zero
+    started0 = start.started if start else zero
+    delivered0 = start.delivered if start else zero
+    credited = tuple(
+        min(
+            plant.delivered_by_type[i] - delivered0[i],
+            plant.arrived_by_type[i] - arrived0[i],
+            plant.started_by_type[i] - started0[i],
+        )
+        for i in range(n)
+    )
+    return WindowMeasures(
+        credited=credited,
+        arrived=sum(plant.arrived_by_type) - sum(arrived0),
+        in_system_integral=plant.in_system_integral()
+        - (start.in_system_integral if start else 0.0),
+    )
+
+
 def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
     """The measured figures of a finished run, as JSON-ready values (times in seconds).
 
     ``bound_per_min`` is the ceiling of the AGVs the controller works with
     (:func:`working_agvs`); ``bound_full_fleet_per_min`` is the whole fleet's.
+    ``score_name`` is the scenario's ``metrics.score`` and ``score`` its value: the credited
+    throughput per minute, or the flow time by Little's law in seconds.
     """
     plant.advance_to_now()
     scenario = plant.scenario
@@ -193,7 +249,22 @@ def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
             {state.name.lower(): plant.machine_time[i][state] / total for state in MachineState}
         )
     horizon = horizon_s or 1.0
+    window = window_measures(plant, warmup_s=warmup)
+    credited = sum(window.credited) * 60.0 / measured_s if measured_s > 0 else math.nan
+    # Little's law over the window: mean parts in the system / arrival rate = mean time a
+    # part spends in it, counting the parts not yet delivered (a dispatcher cannot shorten
+    # it by leaving old parts behind).
+    little = window.in_system_integral / window.arrived if window.arrived else math.nan
+    score_name = scenario.metrics.score
+    figures: dict[str, object] = {
+        "throughput_credited_per_min": credited,
+        "credited_share_of_bound": credited / bound.per_min if bound.per_min > 0 else math.nan,
+        "flow_time_little_s": little,
+    }
     return {
+        "score_name": score_name,
+        "score": figures[SCORE_FIELDS[score_name]],
+        **figures,
         "scenario": scenario.name,
         "seed": plant.seed,
         "horizon_s": horizon_s,

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterator
+from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any, Protocol, runtime_checkable
 
@@ -47,6 +48,23 @@ class AgvActivity(IntEnum):
     IDLE = 3
     FAILED = 4
     WAITING = 5
+
+
+@dataclass(frozen=True, slots=True)
+class WindowStart:
+    """Counters at the end of the warm-up, where the measured window starts.
+
+    Attributes:
+        arrived: per type, parts accepted into the warehouse so far.
+        started: per type, assemblies the machine has started so far.
+        delivered: per type, assemblies unloaded so far.
+        in_system_integral: the time integral of parts in the system so far.
+    """
+
+    arrived: tuple[int, ...]
+    started: tuple[int, ...]
+    delivered: tuple[int, ...]
+    in_system_integral: float
 
 
 class InvariantError(AssertionError):
@@ -269,6 +287,12 @@ class Plant:
         self.max_warehouse = 0
         self.max_input = [0] * n
         self.max_output = [0] * n
+        # Per type: parts accepted into the warehouse, assemblies started, assemblies
+        # delivered; with their values at the warm-up, what the credited throughput counts.
+        self.arrived_by_type = [0] * n
+        self.started_by_type = [0] * n
+        self.delivered_by_type = [0] * n
+        self.at_warmup: WindowStart | None = None
 
         reward = scenario.reward
         self._r_success = reward.success
@@ -285,6 +309,9 @@ class Plant:
         run_agv = self._task_agv if controller.level == Level.TASK else self._primitive_agv
         for k in range(agvs.count):
             env.process(run_agv(k))
+        if scenario.metrics.warmup_s > 0:
+            # Started last: it only reads the state, and leaves every other event's order alone.
+            env.process(self._mark_warmup(scenario.metrics.warmup_s))
 
     # ------------------------------------------------------------------ observation helpers
 
@@ -433,6 +460,25 @@ class Plant:
                 self.agv_time[k][AgvActivity.WAITING] += now - since
                 self._waiting_since[k] = now
 
+    def in_system_integral(self) -> float:
+        """The time integral of parts in the system (warehouse and shop) from 0 to now.
+
+        Read without advancing the integrals, so reading it changes no later value.
+        """
+        level = sum(len(q) for q in self.warehouse) + self.shop_wip()
+        return (
+            self.integral_warehouse + self.integral_wip + level * (self.env.now - self._levels_at)
+        )
+
+    def _mark_warmup(self, warmup_s: float) -> ProcessGenerator:
+        yield self.env.timeout(warmup_s)
+        self.at_warmup = WindowStart(
+            arrived=tuple(self.arrived_by_type),
+            started=tuple(self.started_by_type),
+            delivered=tuple(self.delivered_by_type),
+            in_system_integral=self.in_system_integral(),
+        )
+
     def shop_wip(self) -> int:
         """Parts and assemblies out of the warehouse and not yet delivered."""
         wip = sum(load != EMPTY for load in self.agv_load)
@@ -460,6 +506,7 @@ class Plant:
                 continue
             self._advance_levels()
             queue.append(self.env.now)
+            self.arrived_by_type[i] += 1
             total = sum(len(q) for q in self.warehouse)
             if total > self.max_warehouse:
                 self.max_warehouse = total
@@ -489,6 +536,7 @@ class Plant:
                 yield wake
             self._advance_levels()
             self.machine_item[i] = inputs.popleft()
+            self.started_by_type[i] += 1
             self._refresh_material(i)
             self._set_machine_state(i, MachineState.BUSY)
             yield env.timeout(next(durations))
@@ -589,6 +637,7 @@ class Plant:
         self.agv_load[k] = EMPTY
         self.agv_item[k] = None
         self.assemblies_delivered += 1
+        self.delivered_by_type[load - n - 1] += 1
         self.delivery_times.append(now)
         self.flow_times.append(now - item[0])
         self.shop_times.append(now - item[1])

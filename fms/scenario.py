@@ -62,7 +62,11 @@ __all__ = [
     "scenario_from_dict",
     "scenario_to_dict",
     "scenario_to_toml",
+    "suite_scenarios",
 ]
+
+SCORES = ("throughput", "flow_time")
+"""The allowed values of ``metrics.score`` (see :class:`MetricsConfig`)."""
 
 PART_MIX_TOLERANCE = 1e-9
 """How far ``arrivals.part_mix`` may sum away from 1."""
@@ -416,11 +420,23 @@ class MetricsConfig:
     window_s: float = 600.0
     """Width of one window of the throughput time series, in seconds. > 0."""
 
+    score: str = "throughput"
+    """What ranks dispatchers on this scenario (docs/model.md §7.2): ``"throughput"`` (the
+    credited throughput per minute, higher is better; for an overloaded plant) or
+    ``"flow_time"`` (the mean flow time by Little's law in seconds, lower is better; for a
+    plant below saturation, where every sane dispatcher delivers what arrives)."""
+
     def __post_init__(self) -> None:
         s = self.SECTION
         _normalize(self, s)
         _non_negative(s, "warmup_s", self.warmup_s)
         _positive(s, "window_s", self.window_s)
+        if self.score not in SCORES:
+            key = _key(s, "score")
+            raise ScenarioError(
+                f"{key} must be one of {', '.join(map(repr, SCORES))} (got {self.score!r})",
+                key=key,
+            )
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -436,6 +452,10 @@ class Scenario:
 
     description: str = ""
     """Free text: what the scenario is for, and its source."""
+
+    suite: bool = False
+    """Whether the scenario belongs to the benchmark suite (:func:`suite_scenarios`), the
+    scenarios every dispatcher is ranked on (docs/model.md §10)."""
 
     layout: str = "paper"
     """A built-in layout name, or a path to a layout TOML file. When a scenario is loaded from
@@ -526,6 +546,12 @@ def builtin_scenarios() -> list[str]:
         for entry in _scenario_dir().iterdir()
         if entry.name.endswith(".toml") and entry.is_file()
     )
+
+
+def suite_scenarios() -> list[str]:
+    """Names of the built-in scenarios that belong to the benchmark suite (``suite = true``),
+    sorted."""
+    return [name for name in builtin_scenarios() if load_scenario(name).suite]
 
 
 def _unknown_builtin(name: str, *, key: str | None = None) -> ScenarioError:

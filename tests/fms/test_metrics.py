@@ -237,3 +237,81 @@ def test_a_run_is_judged_against_the_fleet_its_controller_works_with(layout: Lay
         assert whole["working_agvs"] == 4
         assert whole["bound_per_min"] == whole["bound_full_fleet_per_min"]
         assert whole["bound_per_min"] == pytest.approx(1.8181818181818183)
+
+
+# --------------------------------------------------------------------------- credited throughput
+
+
+class WithholdTypeOne(dispatchers.TaskRule):
+    """Adversary (issue 11 §3): serves no type-1 material before ``until``, then is NSF.
+
+    The unbounded warehouse builds a type-1 backlog during the warm-up, which machine 1
+    (faster than type-1 arrivals) drains inside the measured window.
+    """
+
+    def __init__(self, until: float) -> None:
+        super().__init__()
+        self.until = until
+
+    def decide(self, agv: int) -> int:
+        plant = self.plant
+        assert plant is not None
+        withhold = plant.now < self.until
+        since = plant.request_since
+        requests = [r for r in range(len(since)) if since[r] >= 0.0 and not (withhold and r == 0)]
+        if not requests:
+            return 0
+        loc = plant.agv_location[agv]
+        return 1 + min(
+            requests, key=lambda r: (plant.distance(loc, plant.request_pickup_node(r)), r)
+        )
+
+
+def test_withholding_beats_the_ceiling_raw_but_not_credited(layout: Layout) -> None:
+    scenario = replace_in(load_scenario("paper"), **{"metrics.warmup_s": 5000.0})
+    for seed in (1, 2, 3):
+        adversary = simulate(
+            scenario, WithholdTypeOne(5000.0), seed=seed, horizon_s=20_000, layout=layout
+        ).summary
+        honest = simulate(
+            scenario, dispatchers.make("nsf"), seed=seed, horizon_s=20_000, layout=layout
+        ).summary
+        # The attack works on the raw count: 5 % and more above the ceiling ...
+        assert adversary["share_of_bound"] > 1.05, seed
+        # ... and gains nothing credited: paired with NSF on the same arrivals, within the
+        # parts in process at the window's ends.
+        gain = adversary["throughput_credited_per_min"] - honest["throughput_credited_per_min"]
+        assert gain * 15_000 / 60 <= 16, (seed, gain)
+        assert adversary["credited_share_of_bound"] < 1.01, seed
+        assert adversary["score_name"] == "throughput"
+        assert adversary["score"] == adversary["throughput_credited_per_min"]
+
+
+def test_credited_throughput_of_an_honest_rule_is_the_raw_one_up_to_the_window_ends(
+    run: RunResult,
+) -> None:
+    s = run.summary
+    window_s = s["horizon_s"] - s["warmup_s"]
+    # At most a few parts per type in process at the window's two ends.
+    assert abs(s["throughput_credited_per_min"] - s["throughput_per_min"]) * window_s / 60 <= 16
+    assert s["throughput_credited_per_min"] <= s["throughput_per_min"] + 1e-12
+
+
+def test_flow_time_score_is_littles_law_over_the_window(layout: Layout) -> None:
+    scenario = replace_in(
+        load_scenario("paper"),
+        **{"metrics.score": "flow_time", "arrivals.interarrival_mean_s": 8.0},
+    )
+    result = simulate(scenario, dispatchers.make("nsf"), seed=3, horizon_s=6000, layout=layout)
+    s = result.summary
+    assert s["score_name"] == "flow_time"
+    assert s["score"] == s["flow_time_little_s"]
+    # Below saturation, Little's law and the window's delivered parts' mean flow time agree.
+    plant = result.plant
+    after = [f for t, f in zip(plant.delivery_times, plant.flow_times, strict=True) if t > 1000]
+    assert s["flow_time_little_s"] == pytest.approx(float(np.mean(after)), rel=0.1)
+    start = result.plant.at_warmup
+    assert start is not None
+    arrived = sum(result.plant.arrived_by_type) - sum(start.arrived)
+    integral = result.plant.in_system_integral() - start.in_system_integral
+    assert s["flow_time_little_s"] == integral / arrived

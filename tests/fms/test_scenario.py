@@ -531,3 +531,25 @@ def test_a_wrong_agvs_type_is_still_reported_when_the_layout_changes(tmp_path: P
     path = write(tmp_path, 'extends = "paper"\nlayout = "other.toml"\nagvs = 3\n', "typed.toml")
     with pytest.raises(ScenarioError, match=r"typed\.toml: agvs must be a table \(got int 3\)"):
         load_scenario(path)
+
+
+def test_suite_and_score_are_typed_fields() -> None:
+    assert Scenario().suite is False
+    assert Scenario().metrics.score == "throughput"
+    with pytest.raises(
+        ScenarioError,
+        match=r"metrics\.score must be one of 'throughput', "
+        r"'flow_time' \(got 'speed'\)",
+    ):
+        scenario_from_dict({"metrics": {"score": "speed"}})
+    with pytest.raises(ScenarioError, match=r"suite must be a boolean"):
+        scenario_from_dict({"suite": 1})
+
+
+def test_suite_scenarios_are_the_builtins_marked_suite() -> None:
+    from fms.scenario import suite_scenarios
+
+    names = suite_scenarios()
+    assert set(names) <= set(builtin_scenarios())
+    assert all(load_scenario(name).suite for name in names)
+    assert "paper" not in names

@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from fms.control import ProcessGenerator
 from fms.layout import Layout
-from fms.plant import AgvActivity, MachineState, Plant
+from fms.plant import AgvActivity, MachineState, Plant, edge_means
 from fms.scenario import Scenario
 
 
@@ -34,7 +35,54 @@ class Ceiling:
     fleet_bound: bool
 
 
-def ceiling(scenario: Scenario, layout: Layout, *, agvs: int | None = None) -> Ceiling:
+def travel_times(scenario: Scenario, layout: Layout) -> list[list[float]]:
+    """Least mean travel time from every node to every other, in seconds (edge times of
+    ``fms.plant.edge_means``, shortest paths by Dijkstra)."""
+    from scipy.sparse import csr_matrix  # only timed scenarios need it
+    from scipy.sparse.csgraph import dijkstra
+
+    n = len(layout.node_ids)
+    means = edge_means(scenario, layout)
+    rows, cols = zip(*means, strict=True)
+    graph = csr_matrix((list(means.values()), (rows, cols)), shape=(n, n))
+    result: list[list[float]] = dijkstra(graph, directed=True).tolist()
+    return result
+
+
+def arrival_rates(scenario: Scenario, window: tuple[float, float] | None = None) -> list[float]:
+    """Mean arrival rate of each part type, per second, over ``window`` (start, end).
+
+    Without a demand schedule, or without a window, the ``[arrivals]`` rates; with both,
+    each phase's rates weighted by the time it covers of the window (docs/model.md §3.4).
+    """
+    arrivals = scenario.arrivals
+    base = [(1.0 / arrivals.interarrival_mean_s) * p for p in arrivals.part_mix]
+    if not arrivals.schedule or window is None or not window[1] > window[0]:
+        return base
+    start, end = window
+    phases = [(0.0, base)] + [
+        (
+            phase.from_s,
+            [(1.0 / phase.interarrival_mean_s) * p for p in phase.part_mix or arrivals.part_mix],
+        )
+        for phase in arrivals.schedule
+    ]
+    total = [0.0] * len(base)
+    for j, (since, rates) in enumerate(phases):
+        until = phases[j + 1][0] if j + 1 < len(phases) else math.inf
+        covered = max(0.0, min(until, end) - max(since, start))
+        for i, rate in enumerate(rates):
+            total[i] += rate * covered
+    return [x / (end - start) for x in total]
+
+
+def ceiling(
+    scenario: Scenario,
+    layout: Layout,
+    *,
+    agvs: int | None = None,
+    window: tuple[float, float] | None = None,
+) -> Ceiling:
     """The throughput ceiling: a small linear programme solved greedily.
 
     Maximise sum x_i subject to x_i <= min(arrival rate i, 1 / mean assembly time i) and
@@ -48,14 +96,27 @@ def ceiling(scenario: Scenario, layout: Layout, *, agvs: int | None = None) -> C
         layout: its layout.
         agvs: the AGVs that work (default: the scenario's fleet); a dispatcher that parks
             some of them is judged against the ceiling of the ones it drives.
+        window: the measured window (start, end) in seconds, for a changing demand: the
+            arrival rates are its time averages (:func:`arrival_rates`).
+
+    With breakdowns (docs/model.md §4.7) a machine's rate and an AGV's working time are
+    stretched by their expected repair time per unit of work, 1 + repair / MTBF.
     """
     n = scenario.n_types
     stations = layout.stations
-    dist = layout.distance
+    timed = scenario.agvs.speed_m_s > 0
+    # Moves cost a primitive each (the paper), or each edge its own time: then the legs are
+    # the least-time paths, which no controller can beat (the router's may be longer).
+    dist: Any = travel_times(scenario, layout) if timed else layout.distance
     load, unload = stations["Load"], stations["Unload"]
     pickups = [load] + [stations[f"P{i + 1}"] for i in range(n)]
     primitive = scenario.agvs.primitive_mean_s
-    arrival_rate = 1.0 / scenario.arrivals.interarrival_mean_s
+    handling = scenario.agvs.load_unload_mean_s
+    rates = arrival_rates(scenario, window)
+    breakdowns = scenario.breakdowns
+    # Wear counts only work, so each second of work costs 1 + repair / MTBF on average.
+    machine_stretch = 1.0 + breakdowns.machine_repair_mean_s / breakdowns.machine_mtbf_s
+    agv_stretch = 1.0 + breakdowns.agv_repair_mean_s / breakdowns.agv_mtbf_s
     limits = []
     costs = []
     for i in range(n):
@@ -66,13 +127,12 @@ def ceiling(scenario: Scenario, layout: Layout, *, agvs: int | None = None) -> C
             + dist[pick][unload]
             + min(dist[unload][p] for p in pickups)
         )
-        costs.append((moves + 4) * primitive)
-        limits.append(
-            min(
-                arrival_rate * scenario.arrivals.part_mix[i],
-                1.0 / scenario.machines.assembly_mean_s[i],
-            )
-        )
+        cost = moves + 4 * handling if timed else (moves + 4) * primitive
+        costs.append(cost * agv_stretch if breakdowns.agvs_fail else cost)
+        machine_time = scenario.machines.assembly_mean_s[i]
+        if breakdowns.machines_fail:
+            machine_time *= machine_stretch
+        limits.append(min(rates[i], 1.0 / machine_time))
     # N AGVs supply N seconds of work per second.
     budget = float(scenario.agvs.count if agvs is None else agvs)
     total = 0.0
@@ -235,8 +295,13 @@ def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
     measured_s = horizon_s - warmup
     throughput = counted * 60.0 / measured_s if measured_s > 0 else math.nan
     working = working_agvs(plant)
-    full = ceiling(scenario, plant.layout)
-    bound = full if working == plant.n_agvs else ceiling(scenario, plant.layout, agvs=working)
+    window = (warmup, horizon_s)
+    full = ceiling(scenario, plant.layout, window=window)
+    bound = (
+        full
+        if working == plant.n_agvs
+        else ceiling(scenario, plant.layout, agvs=working, window=window)
+    )
     agv_shares = {}
     total_agv = sum(sum(row) for row in plant.agv_time) or 1.0
     for activity in AgvActivity:
@@ -249,12 +314,12 @@ def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
             {state.name.lower(): plant.machine_time[i][state] / total for state in MachineState}
         )
     horizon = horizon_s or 1.0
-    window = window_measures(plant, warmup_s=warmup)
-    credited = sum(window.credited) * 60.0 / measured_s if measured_s > 0 else math.nan
+    measures = window_measures(plant, warmup_s=warmup)
+    credited = sum(measures.credited) * 60.0 / measured_s if measured_s > 0 else math.nan
     # Little's law over the window: mean parts in the system / arrival rate = mean time a
     # part spends in it, counting the parts not yet delivered (a dispatcher cannot shorten
     # it by leaving old parts behind).
-    little = window.in_system_integral / window.arrived if window.arrived else math.nan
+    little = measures.in_system_integral / measures.arrived if measures.arrived else math.nan
     score_name = scenario.metrics.score
     figures: dict[str, object] = {
         "throughput_credited_per_min": credited,
@@ -290,7 +355,11 @@ def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
         "warehouse_parts_mean": plant.integral_warehouse / horizon,
         "warehouse_parts_max": plant.max_warehouse,
         "agv_time_shares": agv_shares,
-        "agv_utilisation": 1.0 - agv_shares["idle"] - agv_shares["waiting"],
+        "agv_utilisation": 1.0 - agv_shares["idle"] - agv_shares["waiting"] - agv_shares["broken"],
+        "agv_availability": 1.0 - agv_shares["broken"],
+        "machine_availability": float(np.mean([1.0 - m["down"] for m in machine_shares])),
+        "agv_failures": sum(plant.agv_failures),
+        "machine_failures": sum(plant.machine_failures),
         "machine_time_shares": machine_shares,
         "input_buffer_mean": [x / horizon for x in plant.integral_input],
         "input_buffer_max": list(plant.max_input),

@@ -12,6 +12,7 @@ left the warehouse. Both feed the flow-time metrics.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -25,7 +26,14 @@ from fms.actions import EMPTY, IDLE_TASK, Primitive, n_primitive_actions, n_task
 from fms.control import ControllerError, Level, ProcessGenerator
 from fms.layout import Layout
 from fms.scenario import Scenario, ScenarioError, check_layout
-from fms.streams import RunStreams, categorical, standard_normals, truncated_normal, uniforms
+from fms.streams import (
+    RunStreams,
+    categorical,
+    exponentials,
+    standard_normals,
+    truncated_normal,
+    uniforms,
+)
 
 Item = tuple[float, float]
 """A part or assembly on its way through the shop: (arrival time, release time)."""
@@ -37,6 +45,7 @@ class MachineState(IntEnum):
     STARVED = 0
     BUSY = 1
     BLOCKED = 2
+    DOWN = 3
 
 
 class AgvActivity(IntEnum):
@@ -48,6 +57,7 @@ class AgvActivity(IntEnum):
     IDLE = 3
     FAILED = 4
     WAITING = 5
+    BROKEN = 6
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,6 +88,7 @@ _EMPTY_TRAVEL = int(AgvActivity.EMPTY_TRAVEL)
 _LOAD_UNLOAD = int(AgvActivity.LOAD_UNLOAD)
 _IDLE_TIME = int(AgvActivity.IDLE)
 _FAILED = int(AgvActivity.FAILED)
+_BROKEN = int(AgvActivity.BROKEN)
 _RIGHT = int(Primitive.RIGHT)
 _UNLOAD = int(Primitive.UNLOAD)
 _IDLE = int(Primitive.IDLE)
@@ -102,6 +113,8 @@ def _check_truncation(scenario: Scenario) -> None:
         "agvs.primitive_mean_s": scenario.agvs.primitive_mean_s,
         "agvs.idle_mean_s": scenario.agvs.idle_mean_s,
     }
+    if scenario.agvs.handling_mean_s > 0:
+        means["agvs.handling_mean_s"] = scenario.agvs.handling_mean_s
     for i, mean in enumerate(scenario.machines.assembly_mean_s):
         means[f"machines.assembly_mean_s[{i}]"] = mean
     for key, mean in means.items():
@@ -112,6 +125,21 @@ def _check_truncation(scenario: Scenario) -> None:
                 key=key,
                 source=scenario.name,
             )
+
+
+def edge_means(scenario: Scenario, layout: Layout) -> dict[tuple[int, int], float]:
+    """The mean time of a move along each edge ``(a, b)``, in seconds.
+
+    The primitive mean whatever the length when ``agvs.speed_m_s`` is 0 (the paper's model);
+    else the edge's length over the speed (docs/model.md §4.6).
+    """
+    speed = scenario.agvs.speed_m_s
+    pm = scenario.agvs.primitive_mean_s
+    xy = layout.xy
+    return {
+        (a, b): math.dist(xy[a], xy[b]) / speed if speed > 0 else pm
+        for (a, b) in layout.edge_heading
+    }
 
 
 def default_starts(layout: Layout, count: int) -> list[int]:
@@ -225,6 +253,24 @@ class Plant:
             for a, row in enumerate(layout.next_hop)
         ]
 
+        # Travel from distance (docs/model.md §4.6): the mean time of the first hop of the
+        # router's path a -> b (task level) and of each relative move (primitive level,
+        # parallel to layout.branch). Empty when off, so the loops read the primitive mean.
+        self.travel_timed = agvs.speed_m_s > 0
+        self._hop_mean: list[list[float]] = []
+        self._move_mean: list[list[list[float]]] = []
+        if self.travel_timed:
+            means = edge_means(scenario, layout)
+            pm = agvs.primitive_mean_s
+            self._hop_mean = [
+                [means[(a, nh)] if nh != a else pm for nh in row]
+                for a, row in enumerate(layout.next_hop)
+            ]
+            self._move_mean = [
+                [[means[(a, b)] if b >= 0 else pm for b in moves] for moves in per_heading]
+                for a, per_heading in enumerate(layout.branch)
+            ]
+
         self.input_capacity = scenario.machines.input_capacity
         self.output_capacity = scenario.machines.output_capacity
         self.warehouse_capacity = scenario.arrivals.warehouse_capacity
@@ -261,6 +307,10 @@ class Plant:
         if self.zone_control and max(self._occupancy) > 1:
             raise ValueError("zone control needs distinct AGV start locations (agvs.start)")
         self._vacated: list[simpy.Event | None] = [None] * len(layout.node_ids)
+        # Breakdowns (docs/model.md §4.7): who is broken now, and how often each failed.
+        self.agv_broken = [False] * agvs.count
+        self.agv_failures = [0] * agvs.count
+        self.machine_failures = [0] * n
         self._waiting_since = [-1.0] * agvs.count
 
         # --- counters and accumulators read by fms.metrics ---
@@ -496,9 +546,32 @@ class Plant:
         types = categorical(self.streams.part_types, arrivals.part_mix)
         timeout = self.env.timeout
         capacity = self.warehouse_capacity
+        schedule = arrivals.schedule
+        # Changing demand (docs/model.md §3.4): per phase, its start, the factor on the base
+        # inter-arrival draw, and the cumulative part mix the type draw is looked up in.
+        starts = [0.0] + [phase.from_s for phase in schedule]
+        scales = [1.0] + [
+            phase.interarrival_mean_s / arrivals.interarrival_mean_s for phase in schedule
+        ]
+        mixes = [np.cumsum(arrivals.part_mix)] + [
+            np.cumsum(phase.part_mix or arrivals.part_mix) for phase in schedule
+        ]
+        for mix in mixes:
+            mix[-1] = 1.0  # guard the last bin against rounding, as categorical does
+        unit = uniforms(self.streams.part_types, 0.0, 1.0) if schedule else None
+        phase = 0
+        last = len(starts) - 1
         while True:
-            yield timeout(next(gaps))
-            i = next(types)
+            if unit is None:
+                yield timeout(next(gaps))
+                i = next(types)
+            else:
+                while phase < last and starts[phase + 1] <= self.env.now:
+                    phase += 1
+                yield timeout(next(gaps) * scales[phase])
+                while phase < last and starts[phase + 1] <= self.env.now:
+                    phase += 1
+                i = int(np.searchsorted(mixes[phase], next(unit), side="right"))
             self.parts_arrived += 1
             queue = self.warehouse[i]
             if len(queue) >= capacity:
@@ -529,6 +602,11 @@ class Plant:
         env = self.env
         inputs = self.input_buffer[i]
         outputs = self.output_buffer[i]
+        breakdowns = self.scenario.breakdowns
+        failing = breakdowns.machines_fail
+        draws = exponentials(self.streams.machine_failures[i])
+        mtbf, repair = breakdowns.machine_mtbf_s, breakdowns.machine_repair_mean_s
+        to_failure = mtbf * next(draws) if failing else 0.0
         while True:
             if not inputs:
                 self._set_machine_state(i, MachineState.STARVED)
@@ -539,7 +617,21 @@ class Plant:
             self.started_by_type[i] += 1
             self._refresh_material(i)
             self._set_machine_state(i, MachineState.BUSY)
-            yield env.timeout(next(durations))
+            remaining = next(durations)
+            if failing:
+                # Rule: a machine wears only while it assembles; a failure pauses the
+                # assembly, which resumes where it stopped once repaired. The part stays in
+                # the machine (machine_item) throughout.
+                while to_failure <= remaining:
+                    yield env.timeout(to_failure)
+                    remaining -= to_failure
+                    self.machine_failures[i] += 1
+                    self._set_machine_state(i, MachineState.DOWN)
+                    yield env.timeout(repair * next(draws))
+                    self._set_machine_state(i, MachineState.BUSY)
+                    to_failure = mtbf * next(draws)
+                to_failure -= remaining
+            yield env.timeout(remaining)
             if len(outputs) >= self.output_capacity:
                 # Rule: a machine whose Pi is full holds its assembly and is blocked.
                 self._set_machine_state(i, MachineState.BLOCKED)
@@ -645,11 +737,14 @@ class Plant:
 
     # ------------------------------------------------------------------ AGV processes
 
-    def _durations(self, k: int) -> tuple[Iterator[float], float, float, float, float, float]:
+    def _durations(
+        self, k: int
+    ) -> tuple[Iterator[float], float, float, float, float, float, float]:
         agvs = self.scenario.agvs
         return (
             standard_normals(self.streams.action_times[k]),
             agvs.primitive_mean_s,
+            agvs.load_unload_mean_s,
             agvs.primitive_sd_s,
             agvs.idle_mean_s,
             agvs.idle_sd_s,
@@ -673,6 +768,24 @@ class Plant:
         self.agv_time[k][AgvActivity.WAITING] += self.env.now - self._waiting_since[k]
         self._waiting_since[k] = -1.0
 
+    def _agv_breakdown(self, k: int, repair_s: float) -> ProcessGenerator:
+        """AGV ``k`` stands where it is, load and claims kept, for ``repair_s`` seconds."""
+        self.agv_failures[k] += 1
+        self.agv_broken[k] = True
+        yield self.env.timeout(repair_s)
+        self.agv_time[k][_BROKEN] += repair_s
+        self.agv_broken[k] = False
+
+    def _agv_wear(self, k: int) -> tuple[bool, Iterator[float], float, float]:
+        """Whether AGV ``k`` fails, its failure draws, mean time between failures, repair."""
+        breakdowns = self.scenario.breakdowns
+        return (
+            breakdowns.agvs_fail,
+            exponentials(self.streams.agv_failures[k]),
+            breakdowns.agv_mtbf_s,
+            breakdowns.agv_repair_mean_s,
+        )
+
     def _leave(self, node: int) -> None:
         self._occupancy[node] -= 1
         vacated = self._vacated[node]
@@ -685,7 +798,11 @@ class Plant:
         env = self.env
         timeout = env.timeout
         decide = self.controller.decide
-        normals, pm, ps, im, isd, floor = self._durations(k)
+        normals, pm, hm, ps, im, isd, floor = self._durations(k)
+        failing, wear_draws, mtbf, repair = self._agv_wear(k)
+        wear = mtbf * next(wear_draws) if failing else 0.0
+        timed = self.travel_timed
+        hop_mean = self._hop_mean
         next_hop = self.layout.next_hop
         hop_heading = self._hop_heading
         location = self.agv_location
@@ -746,8 +863,9 @@ class Plant:
                         if self._occupancy[nxt]:
                             yield from self._wait_for_room(k, nxt)
                         self._occupancy[nxt] += 1
+                    mean = hop_mean[loc][dst] if timed else pm
                     while True:
-                        d = pm + ps * next(normals)
+                        d = mean + ps * next(normals)
                         if d >= floor:
                             break
                     # LEFT/FORWARD/RIGHT are 0/1/2: the heading change -1/0/+1, plus one.
@@ -760,6 +878,12 @@ class Plant:
                     heading[k] = new_heading
                     moves += 1
                     spent += d
+                    if failing:
+                        # Rule: an AGV wears while it works; it fails between two actions.
+                        wear -= d
+                        if wear <= 0.0:
+                            yield from self._agv_breakdown(k, repair * next(wear_draws))
+                            wear = mtbf * next(wear_draws)
                 if moves:
                     loaded = self.agv_load[k] != EMPTY
                     times[empty_travel - loaded] += spent
@@ -767,7 +891,7 @@ class Plant:
                     self.reward_total[k] += r_step * moves
                 # --- load or unload ---
                 while True:
-                    d = pm + ps * next(normals)
+                    d = hm + ps * next(normals)
                     if d >= floor:
                         break
                 action[k] = unload if load_type < 0 else load + load_type
@@ -782,6 +906,12 @@ class Plant:
                     times[_FAILED] += d
                     self.failed_actions[k] += 1
                     self.reward_total[k] += r_failure
+                if failing:
+                    wear -= d
+                    if wear <= 0.0:
+                        yield from self._agv_breakdown(k, repair * next(wear_draws))
+                        wear = mtbf * next(wear_draws)
+                if not done:
                     break
             self._release_claims(k)
 
@@ -790,7 +920,11 @@ class Plant:
         env = self.env
         timeout = env.timeout
         decide = self.controller.decide
-        normals, pm, ps, im, isd, floor = self._durations(k)
+        normals, pm, hm, ps, im, isd, floor = self._durations(k)
+        failing, wear_draws, mtbf, repair = self._agv_wear(k)
+        wear = mtbf * next(wear_draws) if failing else 0.0
+        timed = self.travel_timed
+        move_mean = self._move_mean
         branch = self.layout.branch
         location = self.agv_location
         heading = self.agv_heading
@@ -817,8 +951,10 @@ class Plant:
             loc = location[k]
             if a == idle:
                 mean, sd = im, isd
+            elif a <= right:
+                mean, sd = (move_mean[loc][heading[k]][a] if timed else pm), ps
             else:
-                mean, sd = pm, ps
+                mean, sd = hm, ps
             while True:
                 d = mean + sd * next(normals)
                 if d >= floor:
@@ -861,6 +997,11 @@ class Plant:
             primitive_actions[k] += 1
             reward_total[k] += reward
             last_reward[k] = reward
+            if failing and a != idle:
+                wear -= d
+                if wear <= 0.0:
+                    yield from self._agv_breakdown(k, repair * next(wear_draws))
+                    wear = mtbf * next(wear_draws)
 
     # ------------------------------------------------------------------ running
 
@@ -916,3 +1057,7 @@ class Plant:
                 raise InvariantError(f"P{i + 1} over capacity")
         if self.zone_control and max(self._occupancy) > 1:
             raise InvariantError("two AGVs share a location under zone control")
+        for i in range(self.n_types):
+            # Rule: machines fail only while they assemble, so a broken one holds its part.
+            if self.machine_state[i] == MachineState.DOWN and self.machine_item[i] is None:
+                raise InvariantError(f"M{i + 1} is down but holds no part")

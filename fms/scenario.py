@@ -50,6 +50,8 @@ from fms.layout import Layout
 __all__ = [
     "AgvConfig",
     "ArrivalConfig",
+    "BreakdownConfig",
+    "DemandPhase",
     "MachineConfig",
     "MetricsConfig",
     "RewardConfig",
@@ -144,6 +146,18 @@ def _coerce(value: object, tp: object, key: str) -> object:
         if isinstance(value, list | tuple):
             item = typing.get_args(tp)[0]
             return tuple(_coerce(v, item, f"{key}[{i}]") for i, v in enumerate(value))
+    elif isinstance(tp, type) and dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        if isinstance(value, Mapping):
+            allowed = _field_names(tp)
+            for sub in value:
+                if sub not in allowed:
+                    raise _unknown_key(f"{key}.{sub}", str(sub), allowed)
+            try:
+                return tp(**value)
+            except TypeError as err:  # a required key is missing
+                raise ScenarioError(f"{key}: {err}", key=key) from None
     elif isinstance(tp, type):
         if isinstance(value, tp):
             return value
@@ -214,6 +228,41 @@ def _non_empty_tuple(section: str, name: str, value: tuple[object, ...]) -> None
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
+class DemandPhase:
+    """One phase of a changing demand (an entry of ``arrivals.schedule``, docs/model.md §3.4).
+
+    From ``from_s`` until the next phase starts, parts arrive with this mean inter-arrival
+    time and part mix; before the first phase, the ``[arrivals]`` values hold.
+    """
+
+    SECTION: ClassVar[str] = "arrivals.schedule"
+
+    from_s: float
+    """When the phase starts, simulated seconds (> 0; phases in increasing order)."""
+
+    interarrival_mean_s: float
+    """Mean inter-arrival time in this phase, seconds (> 0). The draw is the ``[arrivals]``
+    uniform draw scaled by this mean over ``arrivals.interarrival_mean_s``, so the phases of
+    two runs of one seed see the same draws, stretched or squeezed."""
+
+    part_mix: tuple[float, ...] = ()
+    """Part mix in this phase (as ``arrivals.part_mix``); empty: the ``[arrivals]`` mix."""
+
+    def __post_init__(self) -> None:
+        s = self.SECTION
+        _normalize(self, s)
+        _positive(s, "from_s", self.from_s)
+        _positive(s, "interarrival_mean_s", self.interarrival_mean_s)
+        if self.part_mix:
+            key = _key(s, "part_mix")
+            if any(not (math.isfinite(p) and p >= 0) for p in self.part_mix):
+                raise ScenarioError(f"{key} entries must be probabilities >= 0", key=key)
+            total = math.fsum(self.part_mix)
+            if abs(total - 1.0) > PART_MIX_TOLERANCE:
+                raise ScenarioError(f"{key} must sum to 1 (got {total:.12g})", key=key)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
 class ArrivalConfig:
     """Raw parts arriving at the warehouse (TOML table ``[arrivals]``)."""
 
@@ -235,10 +284,30 @@ class ArrivalConfig:
     means unbounded, the default (docs/model.md §3.1: "we decide"). Otherwise an integer >= 1,
     stored as ``int``; parts arriving at a full queue are turned away."""
 
+    schedule: tuple[DemandPhase, ...] = ()
+    """Changing demand: phases that change the mean inter-arrival time and the part mix
+    over the run (docs/model.md §3.4), as an array of tables ``[[arrivals.schedule]]`` with
+    ``from_s``, ``interarrival_mean_s`` and optionally ``part_mix``. Empty (the default):
+    demand does not change."""
+
     def __post_init__(self) -> None:
         s = self.SECTION
         _normalize(self, s)
         _positive(s, "interarrival_mean_s", self.interarrival_mean_s)
+        key = _key(s, "schedule")
+        for i, phase in enumerate(self.schedule):
+            if i and phase.from_s <= self.schedule[i - 1].from_s:
+                raise ScenarioError(
+                    f"{key}[{i}].from_s must be after the phase before it "
+                    f"({_fmt(phase.from_s)} <= {_fmt(self.schedule[i - 1].from_s)})",
+                    key=key,
+                )
+            if phase.part_mix and len(phase.part_mix) != len(self.part_mix):
+                raise ScenarioError(
+                    f"{key}[{i}].part_mix must have one entry per part type: "
+                    f"{len(self.part_mix)} (got {len(phase.part_mix)})",
+                    key=key,
+                )
         _non_negative(s, "interarrival_variance_s2", self.interarrival_variance_s2)
         low, _ = self.interarrival_bounds
         if not low > 0:
@@ -343,6 +412,17 @@ class AgvConfig:
     """Every normal duration (actions and assembly) is truncated below at this positive time,
     in seconds (docs/model.md §3.3: "we decide")."""
 
+    speed_m_s: float = 0.0
+    """Travel speed in layout units (metres) per second. 0, the default and the paper's
+    model: every move takes one primitive duration whatever the edge's length. > 0: a move
+    along an edge of length L takes L / speed_m_s on average, with the primitive spread
+    ``primitive_sd_s`` (docs/model.md §4.6)."""
+
+    handling_mean_s: float = 0.0
+    """Mean duration of load and unload, in seconds. 0, the default: the primitive mean
+    ``primitive_mean_s`` (the paper's model). > 0: this mean, with the primitive spread
+    (docs/model.md §4.6)."""
+
     zone_control: bool = False
     """If true, an AGV may not enter a location another AGV occupies and waits instead. Off by
     default: the paper does not model it (docs/model.md §4.5: "we decide")."""
@@ -377,6 +457,67 @@ class AgvConfig:
         _positive(s, "idle_mean_s", self.idle_mean_s)
         _non_negative(s, "idle_sd_s", self.idle_sd_s)
         _positive(s, "min_duration_s", self.min_duration_s)
+        _non_negative(s, "speed_m_s", self.speed_m_s)
+        _non_negative(s, "handling_mean_s", self.handling_mean_s)
+
+    @property
+    def load_unload_mean_s(self) -> float:
+        """The mean duration of load and unload: ``handling_mean_s``, or the primitive mean
+        when that is 0."""
+        return self.handling_mean_s or self.primitive_mean_s
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class BreakdownConfig:
+    """Machines and AGVs that fail and are repaired (TOML table ``[breakdowns]``).
+
+    Off by default (the paper has no failures). Both wear out only while they work: a
+    machine's time between failures counts its assembly time, an AGV's its travel and
+    load/unload time; both times between failures and repair times are exponential
+    (docs/model.md §4.7). Failures draw from streams of their own, so turning them on leaves
+    the arrivals, part types and assembly times of a seed unchanged.
+    """
+
+    SECTION: ClassVar[str] = "breakdowns"
+
+    machine_mtbf_s: float = math.inf
+    """Mean assembly time between two failures of a machine, seconds; ``inf``: never fails."""
+
+    machine_repair_mean_s: float = 300.0
+    """Mean repair time of a machine, seconds (> 0). A failure pauses the assembly in
+    progress, which resumes where it stopped once repaired."""
+
+    agv_mtbf_s: float = math.inf
+    """Mean working time (travel, load and unload) between two failures of an AGV, seconds;
+    ``inf``: never fails."""
+
+    agv_repair_mean_s: float = 300.0
+    """Mean repair time of an AGV, seconds (> 0). A failing AGV finishes its current action,
+    then stands where it is with its load and its claims until repaired."""
+
+    def __post_init__(self) -> None:
+        s = self.SECTION
+        _normalize(self, s)
+        for name in ("machine_mtbf_s", "agv_mtbf_s"):
+            value = getattr(self, name)
+            if not value > 0:
+                key = _key(s, name)
+                raise ScenarioError(
+                    f"{key} must be a time > 0, or inf for no failures (got {_fmt(value)})",
+                    key=key,
+                )
+        _positive(s, "machine_repair_mean_s", self.machine_repair_mean_s)
+        _positive(s, "agv_repair_mean_s", self.agv_repair_mean_s)
+
+    @property
+    def machines_fail(self) -> bool:
+        """Whether machines fail at all."""
+        return self.machine_mtbf_s != math.inf
+
+    @property
+    def agvs_fail(self) -> bool:
+        """Whether AGVs fail at all."""
+        return self.agv_mtbf_s != math.inf
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -470,6 +611,9 @@ class Scenario:
     agvs: AgvConfig = field(default_factory=AgvConfig)
     """The AGV fleet and its action times."""
 
+    breakdowns: BreakdownConfig = field(default_factory=BreakdownConfig)
+    """Failures and repairs of machines and AGVs (off by default)."""
+
     reward: RewardConfig = field(default_factory=RewardConfig)
     """Reward per primitive action, for learners."""
 
@@ -500,6 +644,7 @@ _SECTIONS: dict[str, type] = {
     "arrivals": ArrivalConfig,
     "machines": MachineConfig,
     "agvs": AgvConfig,
+    "breakdowns": BreakdownConfig,
     "reward": RewardConfig,
     "metrics": MetricsConfig,
 }
@@ -886,7 +1031,9 @@ def _config_to_dict(config: object) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for f in dataclasses.fields(config):  # type: ignore[arg-type]
         value = getattr(config, f.name)
-        out[f.name] = list(value) if isinstance(value, tuple) else value
+        if isinstance(value, tuple):
+            value = [_config_to_dict(v) if dataclasses.is_dataclass(v) else v for v in value]
+        out[f.name] = value
     return out
 
 

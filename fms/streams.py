@@ -29,6 +29,9 @@ class RunStreams:
         assembly: one generator per machine, for its assembly times.
         action_times: one generator per AGV, for its primitive and idle durations.
         dispatcher: for the dispatcher's own randomness (random rules, exploration).
+        machine_failures: one generator per machine, for its times between failures and
+            repair times.
+        agv_failures: one generator per AGV, likewise.
     """
 
     arrivals: np.random.Generator
@@ -36,6 +39,8 @@ class RunStreams:
     assembly: tuple[np.random.Generator, ...]
     action_times: tuple[np.random.Generator, ...]
     dispatcher: np.random.Generator
+    machine_failures: tuple[np.random.Generator, ...]
+    agv_failures: tuple[np.random.Generator, ...]
 
     @classmethod
     def from_seed(cls, seed: int, *, n_machines: int, n_agvs: int) -> RunStreams:
@@ -46,13 +51,20 @@ class RunStreams:
         """
         check_seed(seed)
         root = np.random.SeedSequence(seed)
-        arrivals, part_types, assembly, action_times, dispatcher = root.spawn(5)
+        # The sixth child came later: spawn keys are indices, so the first five children, and
+        # every number they give, are those of the runs made before failures existed.
+        arrivals, part_types, assembly, action_times, dispatcher, failures = root.spawn(6)
+        machine_failures, agv_failures = failures.spawn(2)
         return cls(
             arrivals=np.random.default_rng(arrivals),
             part_types=np.random.default_rng(part_types),
             assembly=tuple(np.random.default_rng(s) for s in assembly.spawn(n_machines)),
             action_times=tuple(np.random.default_rng(s) for s in action_times.spawn(n_agvs)),
             dispatcher=np.random.default_rng(dispatcher),
+            machine_failures=tuple(
+                np.random.default_rng(s) for s in machine_failures.spawn(n_machines)
+            ),
+            agv_failures=tuple(np.random.default_rng(s) for s in agv_failures.spawn(n_agvs)),
         )
 
 
@@ -79,6 +91,12 @@ def uniforms(rng: np.random.Generator, low: float, high: float) -> Iterator[floa
     """Endless Uniform(low, high) draws from ``rng``, made ``BATCH`` at a time."""
     while True:
         yield from rng.uniform(low, high, BATCH).tolist()
+
+
+def exponentials(rng: np.random.Generator) -> Iterator[float]:
+    """Endless standard exponential draws (mean 1) from ``rng``, ``BATCH`` at a time."""
+    while True:
+        yield from rng.standard_exponential(BATCH).tolist()
 
 
 def categorical(rng: np.random.Generator, probabilities: tuple[float, ...]) -> Iterator[int]:

@@ -107,7 +107,8 @@ def _what_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
         "--scenario",
         action="append",
         metavar="NAME|FILE",
-        help="built-in scenario or a TOML file; repeatable (default: paper)",
+        help="built-in scenario or a TOML file; repeatable (default: paper; for run, paper "
+        "and paper-fleet)",
     )
     what.add_argument(
         "--dispatcher",
@@ -449,6 +450,16 @@ def _command_list() -> int:
     return 0
 
 
+def _format_score(row: dict[str, Any]) -> str:
+    """The run's score with its unit: credited throughput per minute, or flow time."""
+    score = row.get("score")
+    if not isinstance(score, int | float) or math.isnan(score):
+        return ""
+    if row.get("score_name") == "flow_time":
+        return f"{score:.0f} s flow"
+    return f"{score:.3f}/min"
+
+
 def _format_table(rows: list[dict[str, Any]]) -> str:
     header = (
         "scenario",
@@ -457,6 +468,7 @@ def _format_table(rows: list[dict[str, Any]]) -> str:
         "thr/min",
         "ceiling",
         "share",
+        "score",
         "delivered",
         "wall s",
     )
@@ -464,7 +476,7 @@ def _format_table(rows: list[dict[str, Any]]) -> str:
     for row in rows:
         if row["status"] != "ok":
             lines.append(
-                (row["scenario"], row["dispatcher"], str(row["seed"]), "failed", "", "", "", "")
+                (row["scenario"], row["dispatcher"], str(row["seed"]), "failed", *[""] * 5)
             )
             continue
         lines.append(
@@ -475,6 +487,7 @@ def _format_table(rows: list[dict[str, Any]]) -> str:
                 f"{row['throughput_per_min']:.3f}",
                 f"{row['bound_per_min']:.3f}",
                 f"{row['share_of_bound']:.1%}",
+                _format_score(row),
                 str(row["assemblies_delivered"]),
                 f"{row['wall_s']:.2f}",
             )
@@ -619,10 +632,15 @@ def _context(args: argparse.Namespace) -> RunContext:
     )
 
 
+FIRST_SCENARIOS = ("paper", "paper-fleet")
+"""What ``run`` runs without ``--scenario``: the paper's plant, where every rule ties at the
+machines' pace, and a fleet-bound suite scenario, where the rules differ."""
+
+
 def _command_run(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     _check_executor(args)
-    scenarios = _load_scenarios(args.scenario or ["paper"])
+    scenarios = _load_scenarios(args.scenario or list(FIRST_SCENARIOS))
     recipes = _recipes(args)
     _check_baseline(args, [recipe.id for recipe in recipes])
     out = _output_dir(args)

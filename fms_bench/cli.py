@@ -31,6 +31,7 @@ from fms.scenario import (
     builtin_scenarios,
     check_layout,
     load_scenario,
+    suite_scenarios,
 )
 from fms.streams import MAX_SEED
 from fms_bench.bench import run_bench, time_sweep
@@ -107,8 +108,8 @@ def _what_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
         "--scenario",
         action="append",
         metavar="NAME|FILE",
-        help="built-in scenario or a TOML file; repeatable (default: paper; for run, paper "
-        "and paper-fleet)",
+        help="built-in scenario or a TOML file; repeatable (default: paper; a run with no "
+        "--dispatcher: paper and paper-fleet)",
     )
     what.add_argument(
         "--dispatcher",
@@ -359,6 +360,7 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=_seed, default=1, metavar="N")
     bench.add_argument("--horizon", type=_positive_float, default=20_000.0, metavar="SECONDS")
     bench.add_argument("--repeat", type=int, default=3, metavar="N", help="best of N (default 3)")
+    bench.add_argument("--no-suite", action="store_true", help="skip the suite scenarios' speeds")
 
     sweep = commands.add_parser(
         "bench-sweep",
@@ -633,14 +635,22 @@ def _context(args: argparse.Namespace) -> RunContext:
 
 
 FIRST_SCENARIOS = ("paper", "paper-fleet")
-"""What ``run`` runs without ``--scenario``: the paper's plant, where every rule ties at the
-machines' pace, and a fleet-bound suite scenario, where the rules differ."""
+"""What ``run`` runs when told neither scenarios nor dispatchers: the paper's plant, where
+every rule ties at the machines' pace, and a fleet-bound suite scenario, where the rules
+differ (the README's first command)."""
+
+
+def _default_scenarios(args: argparse.Namespace) -> list[str]:
+    """``FIRST_SCENARIOS`` for a bare ``run`` (no ``--dispatcher``, no policy options);
+    otherwise ``paper``, as every other command."""
+    bare = args.dispatcher is None and args.load_policy is None and args.save_policy is None
+    return list(FIRST_SCENARIOS) if bare else ["paper"]
 
 
 def _command_run(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     _check_executor(args)
-    scenarios = _load_scenarios(args.scenario or list(FIRST_SCENARIOS))
+    scenarios = _load_scenarios(args.scenario or _default_scenarios(args))
     recipes = _recipes(args)
     _check_baseline(args, [recipe.id for recipe in recipes])
     out = _output_dir(args)
@@ -987,7 +997,27 @@ def _command_bench(args: argparse.Namespace) -> int:
     if stats and "table_entries" in stats:
         print(f"learned table entries:       {stats['table_entries']:,}")
         print(f"learned table bytes:         {stats.get('table_bytes', 0):,}")
+    if not args.no_suite:
+        _bench_suite(args)
     return 0
+
+
+def _bench_suite(args: argparse.Namespace) -> None:
+    """The suite scenarios' speeds, with the same dispatcher, seed, horizon and repeats."""
+    print(f"suite scenarios ({args.horizon:g} simulated s, best of {args.repeat}):")
+    print(f"  {'scenario':<18}{'primitive actions':>18}{'wall s':>9}{'actions per s':>15}")
+    for name in suite_scenarios():
+        suite = run_bench(
+            load_scenario(name),
+            dispatcher=args.dispatcher,
+            seed=args.seed,
+            horizon_s=args.horizon,
+            repeat=args.repeat,
+        )
+        print(
+            f"  {name:<18}{suite.primitive_actions:>18,}{suite.model_s:>9.3f}"
+            f"{suite.actions_per_s:>15,.0f}"
+        )
 
 
 def _os_error(error: OSError) -> str:

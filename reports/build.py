@@ -151,6 +151,14 @@ def _mean(frame: pd.DataFrame, column: str) -> float:
     return float(values.mean()) if len(values) else math.nan
 
 
+GROWS = "‡"
+"""Marks a measure that grows with the horizon on the scenario at hand."""
+
+
+def _share(value: float) -> str:
+    return "—" if math.isnan(value) else f"{value:.1%}"
+
+
 def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
     """Per dispatcher: throughput (mean, t-interval), share of the ceiling, flow time, WIP,
     AGV utilisation, seeds; the best marked; the paired difference from ``baseline``."""
@@ -170,13 +178,18 @@ def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
     best = max((iv.mean for iv in intervals.values()), default=math.nan)
     has_baseline = baseline in dispatchers
     level = f"{CONFIDENCE:.0%}"
+    # A scenario scored by throughput is overloaded or fleet-bound: parts pile up in the
+    # warehouse, so flow time and WIP grow with the horizon (docs/model.md §7.2).
+    grows = "score_name" in frame and bool((frame["score_name"] == "throughput").any())
+    growing = f" {GROWS}" if grows else ""
     header = [
         "dispatcher",
         "seeds",
         f"throughput /min, mean [{level} CI]",
         "share of ceiling",
-        "flow time (s)",
-        "WIP (items)",
+        "credited share",
+        f"flow time (s){growing}",
+        f"WIP (items){growing}",
         "AGV utilisation",
     ]
     if has_baseline:
@@ -191,6 +204,7 @@ def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
             str(iv.n),
             _ci(iv),
             f"{_mean(sub, 'share_of_bound'):.1%}",
+            _share(_mean(sub, "credited_share_of_bound")),
             _num(_mean(sub, "flow_time_mean_s"), 1),
             _num(_mean(sub, "wip_mean"), 2),
             f"{_mean(sub, 'agv_utilisation'):.1%}",
@@ -208,6 +222,25 @@ def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
         "over seeds (none from a single seed). The share is of the ceiling of the AGVs the "
         "dispatcher works with (one for a single-agent learner)."
     )
+    note += (
+        " The credited share counts, per part type, no more deliveries than the measured "
+        "window's own arrivals and machine starts (docs/model.md §7.1), so no dispatcher can "
+        "push it above 100 % beyond sampling noise."
+    )
+    if bool((frame["share_of_bound"].astype(float) > 1.0).any()):
+        note += (
+            " A share of the ceiling above 100 % is not a dispatcher beating the ceiling: "
+            "the raw throughput also counts assemblies of parts that waited since before the "
+            "warm-up ended (a backlog drained inside the window), and the window's arrivals "
+            "and assembly times vary around their means; the credited share leaves the "
+            "backlog out."
+        )
+    if grows:
+        note += (
+            f" {GROWS} grows with the horizon: this scenario is scored by throughput because "
+            "its warehouse fills without bound, so flow time and WIP depend on how long the "
+            "run was; compare them only at equal horizons."
+        )
     if has_baseline:
         note += (
             f" Δ is the mean paired difference from {baseline} over the seeds both ran "

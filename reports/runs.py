@@ -35,8 +35,14 @@ SUMMARY_COLUMNS = (
     "agv_utilisation",
     "wall_s",
     "bound_full_fleet_per_min",
+    "score_name",
+    "score",
+    "credited_share_of_bound",
 )
 """The summary fields the report's tables use, one column each."""
+
+TEXT_COLUMNS = frozenset({"score_name"})
+"""The summary columns that are text, not numbers."""
 
 
 @dataclass
@@ -182,6 +188,8 @@ def load_runs(roots: Sequence[Path]) -> RunSet:
     columns = [*SUMMARY_COLUMNS, "directory"]
     runs.summaries = pd.DataFrame(summaries, columns=columns)
     for column in SUMMARY_COLUMNS[3:]:
+        if column in TEXT_COLUMNS:
+            continue
         runs.summaries[column] = pd.to_numeric(runs.summaries[column], errors="coerce")
     runs.records = records
     runs.timeseries = pd.concat(series, ignore_index=True) if series else pd.DataFrame()

@@ -84,18 +84,20 @@ def test_same_command_twice_gives_identical_summaries(tmp_path: Path) -> None:
 
 
 def test_parts_arrived_is_the_same_under_every_dispatcher(tmp_path: Path) -> None:
-    argv = ["run", "--horizon", "2000", "--seed", "2", "--no-report", "--out", str(tmp_path)]
+    """The first command (no --scenario) runs paper, where the rules tie, and paper-fleet,
+    where they differ (issue 11 §5); each scenario's rules see the same arrivals."""
+    argv = ["run", "--horizon", "6000", "--seed", "2", "--no-report", "--out", str(tmp_path)]
     assert main(argv) == 0
     with (tmp_path / "results.csv").open() as handle:
         rows = list(csv.DictReader(handle))
-    assert [row["dispatcher"] for row in rows] == [
-        "fcfs-v0",
-        "hqf-v0",
-        "nsf-v0",
-        "mroqs-v0",
-        "random-v0",
-    ]
-    assert len({row["parts_arrived"] for row in rows}) == 1
+    rules = ["fcfs-v0", "hqf-v0", "nsf-v0", "mroqs-v0", "random-v0"]
+    for scenario in ("paper", "paper-fleet"):
+        mine = [row for row in rows if row["scenario"] == scenario]
+        assert [row["dispatcher"] for row in mine] == rules
+        assert len({row["parts_arrived"] for row in mine}) == 1
+        assert {row["score_name"] for row in mine} == {"throughput"}
+    fleet = [float(row["score"]) for row in rows if row["scenario"] == "paper-fleet"]
+    assert max(fleet) > 1.1 * min(fleet)  # the rules differ
 
 
 def test_list_names_scenarios_and_dispatchers(capsys: pytest.CaptureFixture[str]) -> None:

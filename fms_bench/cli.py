@@ -25,6 +25,7 @@ from dispatchers import UnknownDispatcherError, registered, resolve
 from dispatchers.registry import INDUSTRIAL_RULES, DispatcherSpec
 from fms.layout import LayoutError, load_layout
 from fms.metrics import ceiling
+from fms.plant import Plant
 from fms.scenario import (
     Scenario,
     ScenarioError,
@@ -541,6 +542,25 @@ def _recipes(args: argparse.Namespace) -> list[DispatcherRecipe]:
     return recipes
 
 
+def _check_fits(scenarios: Sequence[Scenario], recipes: Sequence[DispatcherRecipe]) -> None:
+    """Refuse, before any run, a dispatcher that refuses a scenario when bound to its plant.
+
+    A dispatcher says it cannot drive a plant by raising ValueError in ``bind`` (the
+    learners do for zone control with several AGVs, docs/model.md §10.1); binding costs no
+    simulation, so every pair is tried once here and the refusal becomes one line, exit 2.
+    """
+    for scenario in scenarios:
+        layout = load_layout(scenario.layout)
+        for recipe in recipes:
+            dispatcher: Any = recipe.factory()(**{**recipe.defaults, **recipe.kwargs})
+            try:
+                Plant(scenario, layout, dispatcher, seed=0)
+            except ValueError as error:
+                raise UsageError(
+                    f"--dispatcher {recipe.id} cannot run scenario {scenario.name!r}: {error}"
+                ) from None
+
+
 def _check_policy(
     recipe: DispatcherRecipe,
     path: Path,
@@ -652,6 +672,7 @@ def _command_run(args: argparse.Namespace) -> int:
     _check_executor(args)
     scenarios = _load_scenarios(args.scenario or _default_scenarios(args))
     recipes = _recipes(args)
+    _check_fits(scenarios, recipes)
     _check_baseline(args, [recipe.id for recipe in recipes])
     out = _output_dir(args)
     context = _context(args)

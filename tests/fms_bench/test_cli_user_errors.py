@@ -335,3 +335,17 @@ def test_a_single_run_in_process_says_so_in_provenance_and_report(
     assert (record["executor"]["kind"], record["executor"]["workers"]) == ("in-process", 1)
     report = (out / "report.md").read_text()
     assert "in-process x1" in report and "local x2" not in report
+
+
+def test_a_learner_that_refuses_a_suite_scenario_exits_2_before_any_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "zones"
+    argv = ["run", "--scenario", "plant8-zones", "--dispatcher", "nsf", "--dispatcher"]
+    line = _one_line_exit_2([*argv, "single-hrl", "--out", str(out)], capsys)
+    assert line == (
+        "--dispatcher single-hrl-v0 cannot run scenario 'plant8-zones': "
+        "single-hrl drives AGV 0 and parks the others on the guide path, where zone control "
+        "makes them block it: use agvs.count = 1 or agvs.zone_control = false"
+    )
+    assert not out.exists()

@@ -446,6 +446,8 @@ def _command_list() -> int:
     for name in names:
         scenario = load_scenario(name)
         summary = scenario.description.splitlines()[0] if scenario.description else ""
+        if scenario.suite:
+            summary = f"[suite, {scenario.metrics.score}] {summary}"
         print(f"  {name:<{width}}  {summary}".rstrip())
     print("dispatchers:")
     for spec in specs:
@@ -791,6 +793,7 @@ def _command_train(args: argparse.Namespace) -> int:
     _check_executor(args)
     scenarios = _load_scenarios(args.scenario or ["paper"])
     recipes = _recipes(args)
+    _check_fits(scenarios, recipes)
     _check_baseline(args, [recipe.id for recipe in recipes])
     out = _output_dir(args)
     context = _context(args)

@@ -94,7 +94,16 @@ def test_direct_construction_is_validated() -> None:
 
 
 def test_builtin_names() -> None:
-    assert builtin_scenarios() == ["paper", "paper-cap1", "paper-slow"]
+    assert builtin_scenarios() == [
+        "paper",
+        "paper-breakdowns",
+        "paper-cap1",
+        "paper-fleet",
+        "paper-rush",
+        "paper-slow",
+        "plant8",
+        "plant8-zones",
+    ]
 
 
 def test_paper_builtin_is_the_defaults() -> None:
@@ -131,7 +140,7 @@ def test_unknown_builtin_suggests_closest() -> None:
         load_scenario("paper-slw")
     message = str(info.value)
     assert "did you mean 'paper-slow'?" in message
-    assert "paper, paper-cap1, paper-slow" in message
+    assert "built-ins: paper, paper-breakdowns, paper-cap1, paper-fleet, paper-rush" in message
 
 
 # --------------------------------------------------------------------------- the loader's rules

@@ -229,3 +229,12 @@ def test_every_rule_runs_on_every_suite_scenario(name: str) -> None:
         s = simulate(scenario, dispatchers.make(rule), seed=1, horizon_s=3000, layout=layout)
         assert s.summary["score_name"] == scenario.metrics.score
         assert not math.isnan(s.summary["score"])  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("name", ["paper-breakdowns", "paper-rush", "plant8-zones"])
+def test_suite_runs_are_deterministic(name: str) -> None:
+    scenario = load_scenario(name)
+    first = simulate(scenario, dispatchers.make("random"), seed=9, horizon_s=4000)
+    again = simulate(scenario, dispatchers.make("random"), seed=9, horizon_s=4000)
+    assert first.summary == again.summary
+    assert first.timeseries == again.timeseries

@@ -169,3 +169,18 @@ def test_bench_sweep_prints_wall_times_and_speedups(capsys: pytest.CaptureFixtur
         ("local", "2", lines[1][3]),
     ]
     assert lines[1][3].endswith("x") and float(lines[1][3][:-1]) > 0
+
+
+def test_bench_reports_the_suite_scenarios_speeds(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "--horizon", "300", "--repeat", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert "suite scenarios (300 simulated s, best of 1):" in printed
+    rows = printed.split("suite scenarios")[1].splitlines()[2:]
+    assert [row.split()[0] for row in rows] == [
+        "paper-breakdowns",
+        "paper-fleet",
+        "paper-rush",
+        "plant8",
+        "plant8-zones",
+    ]
+    assert all(int(row.split()[1].replace(",", "")) > 0 for row in rows)

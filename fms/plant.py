@@ -309,6 +309,7 @@ class Plant:
         self._vacated: list[simpy.Event | None] = [None] * len(layout.node_ids)
         # Breakdowns (docs/model.md §4.7): who is broken now, and how often each failed.
         self.agv_broken = [False] * agvs.count
+        self._broken_since = [-1.0] * agvs.count
         self.agv_failures = [0] * agvs.count
         self.machine_failures = [0] * n
         self._waiting_since = [-1.0] * agvs.count
@@ -509,6 +510,10 @@ class Plant:
             if since >= 0.0:  # a wait still open counts up to now
                 self.agv_time[k][AgvActivity.WAITING] += now - since
                 self._waiting_since[k] = now
+        for k, since in enumerate(self._broken_since):
+            if since >= 0.0:  # so does a repair
+                self.agv_time[k][_BROKEN] += now - since
+                self._broken_since[k] = now
 
     def in_system_integral(self) -> float:
         """The time integral of parts in the system (warehouse and shop) from 0 to now.
@@ -772,8 +777,10 @@ class Plant:
         """AGV ``k`` stands where it is, load and claims kept, for ``repair_s`` seconds."""
         self.agv_failures[k] += 1
         self.agv_broken[k] = True
+        self._broken_since[k] = self.env.now
         yield self.env.timeout(repair_s)
-        self.agv_time[k][_BROKEN] += repair_s
+        self.agv_time[k][_BROKEN] += self.env.now - self._broken_since[k]
+        self._broken_since[k] = -1.0
         self.agv_broken[k] = False
 
     def _agv_wear(self, k: int) -> tuple[bool, Iterator[float], float, float]:

@@ -13,7 +13,7 @@ import dispatchers
 from fms.control import Level
 from fms.layout import load_layout
 from fms.metrics import arrival_rates, ceiling
-from fms.plant import MachineState
+from fms.plant import AgvActivity, MachineState
 from fms.run import Stepper, simulate
 from fms.scenario import ScenarioError, load_scenario, replace_in, scenario_from_dict
 from fms.scenario import suite_scenarios as listed_suite
@@ -238,3 +238,19 @@ def test_suite_runs_are_deterministic(name: str) -> None:
     again = simulate(scenario, dispatchers.make("random"), seed=9, horizon_s=4000)
     assert first.summary == again.summary
     assert first.timeseries == again.timeseries
+
+
+def test_a_repair_still_open_at_the_horizon_counts_up_to_it() -> None:
+    scenario = replace_in(
+        load_scenario("paper-fleet"),
+        **{"breakdowns.agv_mtbf_s": 50.0, "breakdowns.agv_repair_mean_s": 1e5},
+    )
+    result = simulate(scenario, dispatchers.make("nsf"), seed=1, horizon_s=3000)
+    plant = result.plant
+    assert all(plant.agv_broken)  # every AGV broke down for good
+    # Each AGV broke down within its first minutes of work, and its repair counts up to
+    # the horizon (a leg cut short by the failure is not counted, as at the horizon).
+    broken = [row[AgvActivity.BROKEN] for row in plant.agv_time]
+    assert all(2000.0 < b < 3000.0 for b in broken), broken
+    assert sum(sum(row) for row in plant.agv_time) <= 6 * 3000.0 + 1e-6
+    assert result.summary["agv_availability"] < 0.5

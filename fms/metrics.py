@@ -151,6 +151,36 @@ def ceiling(
     )
 
 
+def flow_time_bound(
+    scenario: Scenario, layout: Layout, *, window: tuple[float, float] | None = None
+) -> float:
+    """A lower bound on the mean flow time, in seconds: every part served with no waiting.
+
+    Per type: load at Load, the least-time leg to Di, unload, the mean assembly time, load at
+    Pi, the least-time leg to Unload, unload; mean over the types weighted by their arrival
+    rates over ``window`` (:func:`arrival_rates`). With breakdowns the assembly and the AGV
+    work are stretched by 1 + repair / MTBF, their expected repair time per second of work.
+    No dispatcher's flow time is lower on average (docs/model.md §8.2).
+    """
+    stations = layout.stations
+    timed = scenario.agvs.speed_m_s > 0
+    dist: Any = travel_times(scenario, layout) if timed else layout.distance
+    step = 1.0 if timed else scenario.agvs.primitive_mean_s
+    handling = scenario.agvs.load_unload_mean_s
+    breakdowns = scenario.breakdowns
+    agv_stretch = 1.0 + breakdowns.agv_repair_mean_s / breakdowns.agv_mtbf_s
+    machine_stretch = 1.0 + breakdowns.machine_repair_mean_s / breakdowns.machine_mtbf_s
+    rates = arrival_rates(scenario, window)
+    load, unload = stations["Load"], stations["Unload"]
+    total = 0.0
+    for i, rate in enumerate(rates):
+        drop, pick = stations[f"D{i + 1}"], stations[f"P{i + 1}"]
+        work = (dist[load][drop] + dist[pick][unload]) * step + 4 * handling
+        assembly = scenario.machines.assembly_mean_s[i] * machine_stretch
+        total += rate * (work * agv_stretch + assembly)
+    return total / sum(rates)
+
+
 TIMESERIES_COLUMNS = (
     "t_s",
     "throughput_per_min",
@@ -326,10 +356,12 @@ def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
         "credited_share_of_bound": credited / bound.per_min if bound.per_min > 0 else math.nan,
         "flow_time_little_s": little,
     }
+    floor = flow_time_bound(scenario, plant.layout, window=window)
     return {
         "score_name": score_name,
         "score": figures[SCORE_FIELDS[score_name]],
         **figures,
+        "flow_time_bound_s": floor,
         "scenario": scenario.name,
         "seed": plant.seed,
         "horizon_s": horizon_s,

@@ -254,3 +254,18 @@ def test_a_repair_still_open_at_the_horizon_counts_up_to_it() -> None:
     assert all(2000.0 < b < 3000.0 for b in broken), broken
     assert sum(sum(row) for row in plant.agv_time) <= 6 * 3000.0 + 1e-6
     assert result.summary["agv_availability"] < 0.5
+
+
+def test_the_flow_time_bound_is_a_floor() -> None:
+    from fms.metrics import flow_time_bound
+
+    paper = load_scenario("paper")
+    # 20 % x 15 s + 28 % x 24 s + 22 % x 24 s + 30 % x 30 s of assembly, plus milliseconds.
+    floor = flow_time_bound(paper, load_layout("paper"))
+    assert 24.0 < floor < 24.1
+    plant8 = load_scenario("plant8")
+    layout = load_layout("plant8")
+    for rule in ("nsf", "fcfs"):
+        s = simulate(plant8, dispatchers.make(rule), seed=2, horizon_s=8000, layout=layout).summary
+        assert s["flow_time_bound_s"] == flow_time_bound(plant8, layout, window=(2000.0, 8000.0))
+        assert s["flow_time_bound_s"] < s["flow_time_little_s"]

@@ -32,6 +32,7 @@ RESULT_COLUMNS = (
     "share_of_bound",
     "throughput_credited_per_min",
     "flow_time_little_s",
+    "flow_time_bound_s",
     "assemblies_delivered",
     "parts_arrived",
     "primitive_actions",

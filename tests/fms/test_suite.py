@@ -8,6 +8,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import dispatchers
 from fms.control import Level
@@ -269,3 +271,44 @@ def test_the_flow_time_bound_is_a_floor() -> None:
         s = simulate(plant8, dispatchers.make(rule), seed=2, horizon_s=8000, layout=layout).summary
         assert s["flow_time_bound_s"] == flow_time_bound(plant8, layout, window=(2000.0, 8000.0))
         assert s["flow_time_bound_s"] < s["flow_time_little_s"]
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(
+    machine_mtbf=st.sampled_from([math.inf, 60.0, 400.0]),
+    agv_mtbf=st.sampled_from([math.inf, 30.0, 300.0]),
+    speed=st.sampled_from([0.0, 0.5, 3.0]),
+    rush=st.booleans(),
+    zones=st.booleans(),
+    rule=st.sampled_from(["fcfs", "hqf", "nsf", "mroqs", "random"]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_suite_settings_together_keep_every_invariant(
+    machine_mtbf: float,
+    agv_mtbf: float,
+    speed: float,
+    rush: bool,
+    zones: bool,
+    rule: str,
+    seed: int,
+) -> None:
+    schedule = ({"from_s": 300.0, "interarrival_mean_s": 1.0, "part_mix": [0.7, 0.1, 0.1, 0.1]},)
+    scenario = replace_in(
+        load_scenario("paper"),
+        **{
+            "breakdowns.machine_mtbf_s": machine_mtbf,
+            "breakdowns.machine_repair_mean_s": 50.0,
+            "breakdowns.agv_mtbf_s": agv_mtbf,
+            "breakdowns.agv_repair_mean_s": 40.0,
+            "agvs.speed_m_s": speed,
+            "agvs.handling_mean_s": 2.0 if speed else 0.0,
+            "agvs.zone_control": zones,
+            "arrivals.schedule": schedule if rush else (),
+        },
+    )
+    result = simulate(scenario, dispatchers.make(rule), seed=seed, horizon_s=900, debug=True)
+    plant = result.plant
+    where = plant.parts_in_system()
+    assert sum(where.values()) == plant.parts_arrived  # broken loads and machines included
+    assert result.summary["score"] == result.summary["throughput_credited_per_min"]
+    assert result.summary["throughput_credited_per_min"] <= result.summary["throughput_per_min"]

@@ -561,6 +561,8 @@ def _check_fits(scenarios: Sequence[Scenario], recipes: Sequence[DispatcherRecip
                 raise UsageError(
                     f"--dispatcher {recipe.id} cannot run scenario {scenario.name!r}: {error}"
                 ) from None
+            except Exception:  # a broken plugin: its runs record the error, as without this check
+                continue
 
 
 def _check_policy(

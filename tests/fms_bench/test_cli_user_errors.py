@@ -349,3 +349,18 @@ def test_a_learner_that_refuses_a_suite_scenario_exits_2_before_any_run(
         "makes them block it: use agvs.count = 1 or agvs.zone_control = false"
     )
     assert not out.exists()
+
+
+def test_the_fit_check_leaves_other_errors_to_the_runs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Only a ValueError from binding is a refusal; anything else is the run's to record."""
+    import fms_bench.cli
+
+    def broken(*args: Any, **kwargs: Any) -> None:
+        raise RuntimeError("a plugin that breaks in bind")
+
+    monkeypatch.setattr(fms_bench.cli, "Plant", broken)
+    argv = ["run", "--dispatcher", "nsf", "--horizon", "300", "--workers", "1", "--no-report"]
+    assert main([*argv, "--quiet", "--out", str(tmp_path / "o")]) == 0
+    assert (tmp_path / "o" / "paper" / "nsf-v0" / "seed-1" / "summary.json").exists()

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from fms.actions import IDLE_TASK
+from fms.actions import EMPTY, IDLE_TASK
 from fms.control import Level
 from fms.plant import Controller, Plant
 
@@ -35,9 +36,23 @@ class TaskRule:
 
     level = Level.TASK
 
-    def __init__(self) -> None:
+    def __init__(self, *, check_room: bool = True) -> None:
+        """Build the rule.
+
+        Args:
+            check_room: True (the default): a material request is open only while Di has an
+                unreserved slot (docs/model.md section 5.1). False: a part is sent as soon as
+                it waits in the warehouse, whatever Di holds, and a vehicle with a part for a
+                full Di waits there, one idle action at a time, until a slot frees (the
+                behaviour of Egbelu and Tanchoco's finite-queue study; docs/model.md
+                section 6). Both see the same requests' times in ``request_times``.
+        """
         self.plant: Plant | None = None
         self.rng: np.random.Generator | None = None
+        self.check_room = check_room
+        self.request_times: Sequence[float] = ()
+        """Per request id, when it opened (-1.0: closed), for ``choose``: the plant's
+        ``request_since``, or with ``check_room`` off the arrival of the part it would carry."""
 
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """Attach to a new run."""
@@ -48,11 +63,45 @@ class TaskRule:
         """The task serving the chosen open request, or idle if none is open."""
         plant = self.plant
         assert plant is not None, "bind() first"
-        since = plant.request_since
+        if self.check_room:
+            since = self.request_times = plant.request_since
+        else:
+            load = plant.agv_load[agv]
+            if load != EMPTY:
+                return self._wait_to_put(plant, load)
+            since = self.request_times = self._unchecked_times(plant, agv)
         requests = [r for r in range(len(since)) if since[r] >= 0.0]
         if not requests:
             return IDLE_TASK
         return self.choose(plant, agv, requests) + 1
+
+    @staticmethod
+    def _wait_to_put(plant: Plant, load: int) -> int:
+        # Only a put at a full Di fails for a rule (assemblies always fit at Unload): carry
+        # on with the task (the plant goes straight to the put) once a free slot is there.
+        i = load - 1
+        if load <= plant.n_types and (
+            len(plant.input_buffer[i]) + plant.input_reserved[i] >= plant.input_capacity
+        ):
+            return IDLE_TASK
+        return load
+
+    @staticmethod
+    def _unchecked_times(plant: Plant, agv: int) -> list[float]:
+        # Material request i is open while a part i waits that no other empty AGV is already
+        # on its way to load (claimed or not: each takes the oldest part when it loads), and
+        # dates from that part's arrival; assembly requests are the plant's.
+        times = list(plant.request_since)
+        tasks, loads = plant.agv_task, plant.agv_load
+        for i in range(plant.n_types):
+            heading = sum(
+                1
+                for k in range(len(tasks))
+                if k != agv and tasks[k] == i + 1 and loads[k] == EMPTY
+            )
+            queue = plant.warehouse[i]
+            times[i] = queue[heading] if len(queue) > heading else -1.0
+        return times
 
     def choose(self, plant: Plant, agv: int, requests: list[int]) -> int:
         """Pick one of ``requests`` (non-empty list of open request ids) for ``agv``."""

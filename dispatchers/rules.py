@@ -16,7 +16,7 @@ class FirstComeFirstServe(TaskRule):
     """FCFS (modified first come first serve): the oldest open request first."""
 
     def choose(self, plant: Plant, agv: int, requests: list[int]) -> int:
-        since = plant.request_since
+        since = self.request_times
         return min(requests, key=lambda r: (since[r], r))
 
 
@@ -28,7 +28,7 @@ class HighestQueueFirst(TaskRule):
     """
 
     def choose(self, plant: Plant, agv: int, requests: list[int]) -> int:
-        since = plant.request_since
+        since = self.request_times
         queue = plant.request_queue_length
         return min(requests, key=lambda r: (-queue(r), since[r], r))
 
@@ -41,7 +41,7 @@ class NearestStationFirst(TaskRule):
     """
 
     def choose(self, plant: Plant, agv: int, requests: list[int]) -> int:
-        since = plant.request_since
+        since = self.request_times
         row = plant.layout.distance[plant.agv_location[agv]]
         pickup = plant.request_pickup_node
         return min(requests, key=lambda r: (row[pickup(r)], since[r], r))
@@ -56,7 +56,7 @@ class MinimumRemainingQueueSpace(TaskRule):
     """
 
     def choose(self, plant: Plant, agv: int, requests: list[int]) -> int:
-        since = plant.request_since
+        since = self.request_times
         room = plant.request_queue_room
         return min(requests, key=lambda r: (room(r), since[r], r))
 

@@ -1,0 +1,286 @@
+"""The paper's experiments as data: what each claims, what it runs, what decides it.
+
+Each experiment is a TOML file in ``fms_bench/experiments/`` (one per figure or claim of the
+paper). Keys, all checked on loading (an unknown key is refused by name):
+
+- ``title``, ``claim`` (the paper's words, quoted), ``figure``, ``section``, ``note``;
+- ``testbed``: ``"agv"`` (default), ``"taxi"`` or ``"trash"``;
+- ``horizon_s`` (default 30,000), ``seeds`` (default 5, the paper's five repetitions),
+  ``quick_horizon_s`` (default a tenth of ``horizon_s``), ``quick_seeds`` (default 3);
+- ``[[runs]]``: ``scenario``, ``dispatchers``, ``settings`` (kwargs for every dispatcher of the
+  group), ``variant`` (a label naming those settings; required with settings);
+- ``[[tests]]``: ``kind`` (``greater``, ``lower``, ``not-greater``, ``value``), ``a`` and ``b``
+  (dispatcher ids, ``id@variant`` for a group with settings), ``scenario`` (default: the
+  first group's), ``metric`` (a time-series column, default ``throughput_per_min``),
+  ``over`` (``last`` or ``first``) and ``share`` (the share of a run's windows the statistic
+  averages, default the last tenth), ``paper`` (the paper's number, for ``value``),
+  ``margin`` (for ``not-greater``: the tolerance as a share of b's mean, default 0.01),
+  ``beyond_paper`` (a test the paper does not make: shown, not part of the verdict),
+  ``claim`` (what this test checks, if not the whole claim);
+- ``[[counts]]``: ``name``, ``paper``, ``paper_text``: a count the paper states.
+
+The definitions are never tuned to a result: every run uses the dispatchers' default settings
+unless the experiment itself is about a setting (``settings``).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from importlib.resources import files
+from typing import Any
+
+TESTBEDS = ("agv", "taxi", "trash")
+"""The testbeds an experiment may name."""
+
+TEST_KINDS = ("greater", "lower", "not-greater", "value")
+"""What a test asks of its paired differences (``value``: of one dispatcher's level)."""
+
+DEFAULT_METRIC = "throughput_per_min"
+DEFAULT_HORIZON_S = 30_000.0
+DEFAULT_SEEDS = 5
+DEFAULT_QUICK_SEEDS = 3
+DEFAULT_SHARE = 0.1
+DEFAULT_MARGIN = 0.01
+
+
+class ExperimentError(ValueError):
+    """An experiment definition that cannot be used: names the file and the key."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunGroup:
+    """Dispatchers run on one scenario with one set of settings.
+
+    Attributes:
+        scenario: a built-in scenario name or a file.
+        dispatchers: dispatcher ids.
+        settings: kwargs given to every dispatcher of the group.
+        variant: the label of ``settings`` ("" for none): runs land in their own folder and
+            tests name them ``id@variant``.
+    """
+
+    scenario: str
+    dispatchers: tuple[str, ...]
+    settings: Mapping[str, Any] = field(default_factory=dict)
+    variant: str = ""
+
+    def label(self, dispatcher: str) -> str:
+        """How tests name ``dispatcher`` of this group."""
+        return f"{dispatcher}@{self.variant}" if self.variant else dispatcher
+
+
+@dataclass(frozen=True, kw_only=True)
+class Check:
+    """One statistic that decides (part of) a claim; see the module docstring for the keys."""
+
+    kind: str
+    a: str
+    b: str = ""
+    scenario: str = ""
+    metric: str = DEFAULT_METRIC
+    over: str = "last"
+    share: float = DEFAULT_SHARE
+    paper: float | None = None
+    margin: float = DEFAULT_MARGIN
+    beyond_paper: bool = False
+    claim: str = ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Count:
+    """A count the paper states: ``paper`` as a number, ``paper_text`` as the paper writes it."""
+
+    name: str
+    paper: int
+    paper_text: str = ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Experiment:
+    """One experiment of the paper; see the module docstring for the keys."""
+
+    name: str
+    title: str
+    claim: str
+    figure: str = ""
+    section: str = ""
+    note: str = ""
+    testbed: str = "agv"
+    horizon_s: float = DEFAULT_HORIZON_S
+    seeds: int = DEFAULT_SEEDS
+    quick_horizon_s: float | None = None
+    quick_seeds: int = DEFAULT_QUICK_SEEDS
+    runs: tuple[RunGroup, ...] = ()
+    tests: tuple[Check, ...] = ()
+    counts: tuple[Count, ...] = ()
+
+    def horizon(self, *, quick: bool) -> float:
+        """The simulated seconds of every run, full or quick."""
+        if not quick:
+            return self.horizon_s
+        return self.quick_horizon_s if self.quick_horizon_s is not None else self.horizon_s / 10
+
+    def n_seeds(self, *, quick: bool, override: int | None = None) -> int:
+        """How many seeds (1..N, common to every dispatcher): ``override`` if given."""
+        if override is not None:
+            return override
+        return self.quick_seeds if quick else self.seeds
+
+    def groups_by_label(self) -> dict[tuple[str, str], RunGroup]:
+        """(scenario, test label) -> the group that runs it."""
+        found: dict[tuple[str, str], RunGroup] = {}
+        for group in self.runs:
+            for dispatcher in group.dispatchers:
+                found[group.scenario, group.label(dispatcher)] = group
+        return found
+
+
+_TOP = {
+    "title": str,
+    "claim": str,
+    "figure": str,
+    "section": str,
+    "note": str,
+    "testbed": str,
+    "horizon_s": float,
+    "seeds": int,
+    "quick_horizon_s": float,
+    "quick_seeds": int,
+    "runs": list,
+    "tests": list,
+    "counts": list,
+}
+_RUN = {"scenario": str, "dispatchers": list, "settings": dict, "variant": str}
+_TEST = {
+    "kind": str,
+    "a": str,
+    "b": str,
+    "scenario": str,
+    "metric": str,
+    "over": str,
+    "share": float,
+    "paper": float,
+    "margin": float,
+    "beyond_paper": bool,
+    "claim": str,
+}
+_COUNT = {"name": str, "paper": int, "paper_text": str}
+
+
+def _typed(table: Mapping[str, Any], allowed: Mapping[str, type], where: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        if key not in allowed:
+            raise ExperimentError(
+                f"{where}: unknown key {key!r}; allowed: {', '.join(sorted(allowed))}"
+            )
+        wanted = allowed[key]
+        if wanted is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, wanted) or (wanted is int and isinstance(value, bool)):
+            raise ExperimentError(
+                f"{where}: key {key!r} must be a {wanted.__name__}, not {value!r}"
+            )
+        out[key] = value
+    return out
+
+
+def parse_experiment(name: str, data: Mapping[str, Any], *, source: str) -> Experiment:
+    """Build and check one experiment from its TOML table.
+
+    Raises:
+        ExperimentError: an unknown or wrong-typed key, a missing title or claim, an unknown
+            testbed or test kind, or a test naming a dispatcher no group runs.
+    """
+    top = _typed(data, _TOP, source)
+    for key in ("title", "claim"):
+        if key not in top:
+            raise ExperimentError(f"{source}: key {key!r} is required")
+    testbed = top.get("testbed", "agv")
+    if testbed not in TESTBEDS:
+        raise ExperimentError(
+            f"{source}: key 'testbed' is {testbed!r}; allowed: {', '.join(TESTBEDS)}"
+        )
+    groups = []
+    for k, raw in enumerate(top.pop("runs", [])):
+        where = f"{source}: runs[{k}]"
+        run = _typed(raw, _RUN, where)
+        if "scenario" not in run or not run.get("dispatchers"):
+            raise ExperimentError(f"{where}: keys 'scenario' and 'dispatchers' are required")
+        if run.get("settings") and not run.get("variant"):
+            raise ExperimentError(f"{where}: key 'variant' is required with 'settings'")
+        groups.append(
+            RunGroup(
+                scenario=run["scenario"],
+                dispatchers=tuple(str(d) for d in run["dispatchers"]),
+                settings=dict(run.get("settings", {})),
+                variant=run.get("variant", ""),
+            )
+        )
+    tests = []
+    for k, raw in enumerate(top.pop("tests", [])):
+        where = f"{source}: tests[{k}]"
+        test = _typed(raw, _TEST, where)
+        kind = test.get("kind")
+        if kind not in TEST_KINDS:
+            raise ExperimentError(
+                f"{where}: key 'kind' is {kind!r}; allowed: {', '.join(TEST_KINDS)}"
+            )
+        if "a" not in test or (kind != "value" and "b" not in test):
+            raise ExperimentError(f"{where}: a {kind} test needs key 'a'" + (
+                "" if kind == "value" else " and key 'b'"
+            ))
+        if kind == "value" and "paper" not in test:
+            raise ExperimentError(f"{where}: a value test needs key 'paper'")
+        if test.get("over", "last") not in ("last", "first"):
+            raise ExperimentError(f"{where}: key 'over' is {test['over']!r}; allowed: first, last")
+        if not 0.0 < test.get("share", DEFAULT_SHARE) <= 1.0:
+            raise ExperimentError(f"{where}: key 'share' must be in (0, 1]")
+        if groups:
+            test.setdefault("scenario", groups[0].scenario)
+        tests.append(Check(**test))
+    counts = tuple(
+        Count(**_typed(raw, _COUNT, f"{source}: counts[{k}]"))
+        for k, raw in enumerate(top.pop("counts", []))
+    )
+    experiment = Experiment(
+        name=name, runs=tuple(groups), tests=tuple(tests), counts=counts, **top
+    )
+    known = experiment.groups_by_label()
+    for k, test in enumerate(experiment.tests):
+        for label in (test.a, test.b):
+            if label and (test.scenario, label) not in known:
+                raise ExperimentError(
+                    f"{source}: tests[{k}]: {label!r} is not run on scenario "
+                    f"{test.scenario!r} by any [[runs]] group"
+                )
+    return experiment
+
+
+def builtin_experiments() -> list[Experiment]:
+    """Every experiment shipped with the package, in file-name order."""
+    folder = files("fms_bench") / "experiments"
+    found = []
+    for resource in sorted(folder.iterdir(), key=lambda r: r.name):
+        if resource.name.endswith(".toml"):
+            name = resource.name.removesuffix(".toml")
+            data = tomllib.loads(resource.read_text(encoding="utf-8"))
+            found.append(parse_experiment(name, data, source=f"experiments/{resource.name}"))
+    return found
+
+
+def select(experiments: Sequence[Experiment], only: Sequence[str]) -> list[Experiment]:
+    """The experiments named in ``only`` (all if empty), in their own order.
+
+    Raises:
+        ExperimentError: a name that is no experiment's, with the names there are.
+    """
+    names = [e.name for e in experiments]
+    unknown = [name for name in only if name not in names]
+    if unknown:
+        raise ExperimentError(
+            f"--only {unknown[0]}: no such experiment; there are: {', '.join(names)}"
+        )
+    return [e for e in experiments if not only or e.name in only]

@@ -95,9 +95,7 @@ class TaskRule:
         tasks, loads = plant.agv_task, plant.agv_load
         for i in range(plant.n_types):
             heading = sum(
-                1
-                for k in range(len(tasks))
-                if k != agv and tasks[k] == i + 1 and loads[k] == EMPTY
+                1 for k in range(len(tasks)) if k != agv and tasks[k] == i + 1 and loads[k] == EMPTY
             )
             queue = plant.warehouse[i]
             times[i] = queue[heading] if len(queue) > heading else -1.0

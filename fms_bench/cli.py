@@ -40,6 +40,7 @@ from fms_bench.executors import (
     dask_available,
     make_executor,
 )
+from fms_bench.experiments import ExperimentError
 from fms_bench.protocol import (
     HELD_OUT_START,
     PROTOCOL_FILE,
@@ -385,7 +386,25 @@ def _parser() -> argparse.ArgumentParser:
         action="append",
         help="executors to time; repeatable (default: local, and dask if installed)",
     )
+    _reproduce_parser(commands)
     return parser
+
+
+def _reproduce_parser(commands: Any) -> None:
+    rep = commands.add_parser(
+        "reproduce",
+        help="re-run every experiment of the paper and write the reproduction report",
+        description="Run the paper's experiments (fms_bench/experiments/*.toml) through the "
+        "sweep machinery and write DIR/reproduction.html and DIR/reproduction.md.",
+    )
+    rep.add_argument(
+        "--only", action="append", default=[], metavar="NAME", help="one experiment; repeatable"
+    )
+    rep.add_argument("--seeds", type=_count, metavar="N", help="seeds 1..N for every experiment")
+    rep.add_argument(
+        "--quick", action="store_true", help="every experiment reduced (verdicts marked quick)"
+    )
+    _where_arguments(rep, out_default="(required)")
 
 
 def _load_scenarios(sources: Sequence[str]) -> list[Scenario]:
@@ -895,6 +914,53 @@ def _command_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _command_reproduce(args: argparse.Namespace) -> int:
+    from fms_bench.experiments import builtin_experiments, select
+    from fms_bench.reproduce import holds_reproduction, plan, reproduce
+    from reports.reproduction import write_reproduction
+
+    if args.out is None:
+        raise UsageError("reproduce needs --out DIR")
+    _check_executor(args)
+    if not args.resume and holds_reproduction(args.out):
+        raise UsageError(
+            f"--out {args.out} already holds a reproduction; add --resume to complete it, "
+            "or choose another --out"
+        )
+    planned = plan(
+        select(builtin_experiments(), args.only),
+        quick=args.quick,
+        seeds=args.seeds,
+        context=_context(args),
+    )
+    _check_writable(args.out, "--out")
+    result = reproduce(
+        planned,
+        args.out,
+        quick=args.quick,
+        executor_kind=args.executor,
+        workers=args.workers or os.cpu_count() or 1,
+        scheduler=args.scheduler,
+        resume=args.resume,
+        bar=sys.stderr.isatty() and not args.quiet,
+        quiet=args.quiet,
+        command=_context(args).command_line,
+    )
+    if result.interrupted:
+        print(
+            "fms-bench: interrupted: finished runs are kept; rerun with --resume to complete.",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    path = write_reproduction(args.out)
+    print(f"{result.ran} run(s), {result.skipped} already complete; reproduction: {path}")
+    if result.failed:
+        names = "; ".join(f"{name} ({error})" for name, error in result.failed)
+        print(f"fms-bench: {len(result.failed)} run(s) failed: {names}", file=sys.stderr)
+        return EXIT_FAILED
+    return 0
+
+
 def _command_bench_sweep(args: argparse.Namespace) -> int:
     scenario = _load_scenarios([args.scenario])[0]
     names = args.dispatcher or ["fcfs", "hqf", "nsf", "mroqs"]
@@ -998,10 +1064,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         "report": lambda: _command_report(args),
         "bench": lambda: _command_bench(args),
         "bench-sweep": lambda: _command_bench_sweep(args),
+        "reproduce": lambda: _command_reproduce(args),
     }
     try:
         return commands[args.command]()
-    except (*USER_ERRORS, UsageError, SettingsError, ReportError, ExecutorUnavailable) as error:
+    except (
+        *USER_ERRORS,
+        UsageError,
+        SettingsError,
+        ReportError,
+        ExecutorUnavailable,
+        ExperimentError,
+    ) as error:
         print(f"fms-bench: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as error:  # a file that cannot be read or written: finished runs are kept

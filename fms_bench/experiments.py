@@ -229,9 +229,10 @@ def parse_experiment(name: str, data: Mapping[str, Any], *, source: str) -> Expe
                 f"{where}: key 'kind' is {kind!r}; allowed: {', '.join(TEST_KINDS)}"
             )
         if "a" not in test or (kind != "value" and "b" not in test):
-            raise ExperimentError(f"{where}: a {kind} test needs key 'a'" + (
-                "" if kind == "value" else " and key 'b'"
-            ))
+            raise ExperimentError(
+                f"{where}: a {kind} test needs key 'a'"
+                + ("" if kind == "value" else " and key 'b'")
+            )
         if kind == "value" and "paper" not in test:
             raise ExperimentError(f"{where}: a value test needs key 'paper'")
         if test.get("over", "last") not in ("last", "first"):
@@ -245,16 +246,14 @@ def parse_experiment(name: str, data: Mapping[str, Any], *, source: str) -> Expe
         Count(**_typed(raw, _COUNT, f"{source}: counts[{k}]"))
         for k, raw in enumerate(top.pop("counts", []))
     )
-    experiment = Experiment(
-        name=name, runs=tuple(groups), tests=tuple(tests), counts=counts, **top
-    )
+    experiment = Experiment(name=name, runs=tuple(groups), tests=tuple(tests), counts=counts, **top)
     known = experiment.groups_by_label()
-    for k, test in enumerate(experiment.tests):
-        for label in (test.a, test.b):
-            if label and (test.scenario, label) not in known:
+    for k, check in enumerate(experiment.tests):
+        for label in (check.a, check.b):
+            if label and (check.scenario, label) not in known:
                 raise ExperimentError(
                     f"{source}: tests[{k}]: {label!r} is not run on scenario "
-                    f"{test.scenario!r} by any [[runs]] group"
+                    f"{check.scenario!r} by any [[runs]] group"
                 )
     return experiment
 

@@ -1,0 +1,534 @@
+"""The reproduction report: for every claim of the paper, its words beside what we measure.
+
+Reads only ``DIR/reproduction.json`` (the plan ``fms-bench reproduce`` writes: definitions,
+run folders, counts) and the run files under ``DIR/runs/``. Writes ``DIR/reproduction.html``
+(self-contained, as ``report.html``) and ``DIR/reproduction.md`` with ``DIR/figures/``.
+
+Verdicts, per test, from a two-sided 95% Student-t interval (``reports.stats``):
+
+- ``greater`` (a above b) and ``lower`` (a below b): the paired differences a - b over the
+  seeds both ran (common random numbers). Reproduced if the interval lies wholly on the
+  claimed side of 0, contradicted if wholly on the other, inconclusive if it holds 0;
+- ``not-greater`` (a no better than b): contradicted if the interval of a - b lies above 0,
+  reproduced if its upper end is within the margin (a share of b's mean), else inconclusive;
+- ``value`` (the paper's number): the interval of a's level over seeds; reproduced if it holds
+  the paper's number, else contradicted; the ratio ours / paper beside it, and where the
+  paper's number exceeds the scenario's throughput ceiling, that bound;
+- fewer than two common seeds: inconclusive.
+
+A claim is reproduced if every test of the paper's is, contradicted if any is, else
+inconclusive; tests marked beyond the paper are shown and not counted. A quick run's verdicts
+are marked "(quick)". An experiment whose testbed this installation lacks is listed as "not
+yet runnable" with the reason. Counts: reproduced if ours equals the paper's, else
+contradicted, with the ratio.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shlex
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from fms.files import write_atomic
+from reports import ReportError
+from reports.build import (
+    Figure,
+    Report,
+    Section,
+    Table,
+    _shown_argument,
+    provenance_tables,
+    to_html,
+    to_markdown,
+)
+from reports.figures import Palette, learning_curves, save, smoothing_windows
+from reports.runs import RunSet, load_runs
+from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
+
+PLAN_FILE = "reproduction.json"
+REPRODUCED, CONTRADICTED, INCONCLUSIVE, NOT_RUNNABLE = (
+    "reproduced",
+    "contradicted",
+    "inconclusive",
+    "not yet runnable",
+)
+
+
+def read_plan(directory: Path) -> dict[str, Any]:
+    """The plan in ``directory``.
+
+    Raises:
+        ReportError: no readable ``reproduction.json`` there.
+    """
+    path = directory / PLAN_FILE
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        raise ReportError(f"{path}: no reproduction plan ({error})") from None
+    if not isinstance(data, dict) or "experiments" not in data:
+        raise ReportError(f"{path}: not a reproduction plan")
+    return data
+
+
+def level(frame: pd.DataFrame, metric: str, over: str, share: float) -> float:
+    """One run's level: the mean of ``metric`` over its ``first`` or ``last`` ``share`` of
+    windows (at least one window)."""
+    values = frame.sort_values("t_s")[metric].astype(float).tolist()
+    if not values:
+        return math.nan
+    k = max(1, math.ceil(share * len(values)))
+    part = values[:k] if over == "first" else values[-k:]
+    return math.fsum(part) / k
+
+
+@dataclass
+class Outcome:
+    """One test's result: its statistic, the verdict, and the words for the tables."""
+
+    verdict: str
+    ours: str
+    paper: str
+    ratio: str = ""
+    note: str = ""
+    beyond_paper: bool = False
+    what: str = ""
+
+
+def _fmt(x: float, signed: bool = False) -> str:
+    if math.isnan(x):
+        return "—"
+    return f"{x:+.3f}" if signed else f"{x:.3f}"
+
+
+def _ci(interval: Interval, signed: bool = False) -> str:
+    text = _fmt(interval.mean, signed)
+    if not math.isnan(interval.low):
+        text += f" [{_fmt(interval.low, signed)}, {_fmt(interval.high, signed)}]"
+    return f"{text} (n={interval.n})"
+
+
+class _Levels:
+    """Per (scenario, label): each seed's level, and the runs' ceiling, from the run files."""
+
+    def __init__(self, directory: Path, runs_of: Sequence[Mapping[str, Any]]) -> None:
+        self.directory = directory
+        self.entries = {(r["scenario"], r["label"]): r for r in runs_of}
+        self._sets: dict[str, RunSet | None] = {}
+
+    def runset(self, root: str) -> RunSet | None:
+        if root not in self._sets:
+            try:
+                self._sets[root] = load_runs([self.directory / root])
+            except ReportError:
+                self._sets[root] = None
+        return self._sets[root]
+
+    def series(self, scenario: str, label: str) -> pd.DataFrame:
+        entry = self.entries[scenario, label]
+        runs = self.runset(entry["root"])
+        if runs is None or runs.timeseries.empty:
+            return pd.DataFrame()
+        ts = runs.timeseries
+        frame = ts[(ts["scenario"] == scenario) & (ts["dispatcher"] == entry["dispatcher"])]
+        return frame[frame["seed"].isin(entry["seeds"])]
+
+    def per_seed(
+        self, scenario: str, label: str, metric: str, over: str, share: float
+    ) -> dict[int, float]:
+        frame = self.series(scenario, label)
+        if frame.empty or metric not in frame:
+            return {}
+        return {
+            int(seed): level(group, metric, over, share) for seed, group in frame.groupby("seed")
+        }
+
+    def ceiling(self, scenario: str, label: str) -> float:
+        entry = self.entries[scenario, label]
+        runs = self.runset(entry["root"])
+        if runs is None:
+            return math.nan
+        s = runs.summaries
+        rows = s[(s["scenario"] == scenario) & (s["dispatcher"] == entry["dispatcher"])]
+        return float(rows["bound_per_min"].mean()) if len(rows) else math.nan
+
+
+def _what(test: Mapping[str, Any]) -> str:
+    span = f"{test['over']} {test['share']:.0%} of the windows"
+    return f"{test['metric']}, {span}"
+
+
+def evaluate(test: Mapping[str, Any], levels: _Levels) -> Outcome:
+    """The verdict of one test (see the module docstring)."""
+    scenario, kind, a, b = test["scenario"], test["kind"], test["a"], test["b"]
+    args = (test["metric"], test["over"], test["share"])
+    ours_a = levels.per_seed(scenario, a, *args)
+    what = _what(test)
+    beyond = bool(test.get("beyond_paper"))
+    if kind == "value":
+        interval = t_interval([ours_a[s] for s in sorted(ours_a)])
+        paper = float(test["paper"])
+        ratio = interval.mean / paper if paper else math.nan
+        note = ""
+        bound = levels.ceiling(scenario, a) if test["metric"] == "throughput_per_min" else math.nan
+        if math.isfinite(bound) and paper > bound:
+            note = (
+                f"the paper's {paper:g} exceeds this scenario's ceiling {bound:.3f}/min: "
+                "it cannot hold under the stated parameters"
+            )
+        if interval.n < 2:
+            verdict = INCONCLUSIVE
+        elif interval.low <= paper <= interval.high:
+            verdict = REPRODUCED
+        else:
+            verdict = CONTRADICTED
+        return Outcome(
+            verdict, f"{a}: {_ci(interval)}", f"{paper:g}", f"{ratio:.3g}", note, beyond, what
+        )
+    ours_b = levels.per_seed(scenario, b, *args)
+    diff = paired_difference(ours_a, ours_b)
+    relation = {"greater": ">", "lower": "<", "not-greater": "≤"}[kind]
+    claimed = f"{a} {relation} {b}"
+    ours = f"{a} − {b}: {_ci(diff, signed=True)}"
+    if diff.n < 2 or math.isnan(diff.low):
+        return Outcome(
+            INCONCLUSIVE,
+            ours,
+            claimed,
+            note="fewer than two common seeds",
+            beyond_paper=beyond,
+            what=what,
+        )
+    if kind == "greater":
+        verdict = REPRODUCED if diff.low > 0 else CONTRADICTED if diff.high < 0 else INCONCLUSIVE
+    elif kind == "lower":
+        verdict = REPRODUCED if diff.high < 0 else CONTRADICTED if diff.low > 0 else INCONCLUSIVE
+    else:
+        base = t_interval([ours_b[s] for s in sorted(ours_b)]).mean
+        margin = float(test["margin"]) * abs(base)
+        if diff.low > 0:
+            verdict = CONTRADICTED
+        elif diff.high <= margin:
+            verdict = REPRODUCED
+        else:
+            verdict = INCONCLUSIVE
+        claimed += f" (margin {margin:.3f})"
+    return Outcome(verdict, ours, claimed, beyond_paper=beyond, what=what)
+
+
+def combine(verdicts: Sequence[str]) -> str:
+    """A claim's verdict from its tests' (beyond-the-paper tests left out by the caller)."""
+    if not verdicts:
+        return INCONCLUSIVE
+    if CONTRADICTED in verdicts:
+        return CONTRADICTED
+    if all(v == REPRODUCED for v in verdicts):
+        return REPRODUCED
+    return INCONCLUSIVE
+
+
+def _ordering(runs: Sequence[Mapping[str, Any]], levels: _Levels) -> str:
+    """The dispatchers of each scenario by level, best first; ``>`` where the paired interval
+    of the two neighbours excludes 0, ``≈`` where it does not."""
+    parts = []
+    for scenario in dict.fromkeys(run["scenario"] for run in runs):
+        per = {
+            run["label"]: levels.per_seed(scenario, run["label"], "throughput_per_min", "last", 0.1)
+            for run in runs
+            if run["scenario"] == scenario
+        }
+        means = {k: t_interval(list(v.values())).mean for k, v in per.items() if v}
+        ranked = sorted(means, key=lambda k: -means[k])
+        if not ranked:
+            continue
+        text = f"{ranked[0]} ({means[ranked[0]]:.3f})"
+        for upper, lower in zip(ranked, ranked[1:], strict=False):
+            sign = ">" if paired_difference(per[upper], per[lower]).excludes(0.0) else "≈"
+            text += f" {sign} {lower} ({means[lower]:.3f})"
+        parts.append(f"{scenario}: {text}")
+    return (
+        "Ordering by throughput (last 10% of windows; > where the paired 95% interval of "
+        "neighbours excludes 0, ≈ where not): " + "; ".join(parts) + "."
+    )
+
+
+def _commands(entry: Mapping[str, Any], quick: bool) -> list[str]:
+    definition = entry["definition"]
+    lines = [
+        shlex.join(
+            ["fms-bench", "reproduce", "--only", definition["name"]]
+            + (["--quick"] if quick else [])
+            + ["--out", "DIR"]
+        )
+    ]
+    groups: dict[tuple[str, str, str], list[Mapping[str, Any]]] = {}
+    for run in entry["runs"]:
+        key = (run["scenario"], run["root"], json.dumps(run["kwargs"], sort_keys=True))
+        groups.setdefault(key, []).append(run)
+    for (scenario, _, _), runs in groups.items():
+        args = ["fms-bench", "run", "--scenario", scenario]
+        for run in runs:
+            args += ["--dispatcher", run["dispatcher"]]
+        first = runs[0]
+        args += ["--seeds", str(len(first["seeds"])), "--horizon", f"{first['horizon_s']:g}"]
+        for key, value in first["kwargs"].items():
+            args += ["--set", f"{key}={json.dumps(value)}"]
+        lines.append(shlex.join(args))
+    return lines
+
+
+def _section(
+    entry: Mapping[str, Any], levels: _Levels, figures: Path, quick: bool
+) -> tuple[Section, str, list[Outcome]]:
+    definition = entry["definition"]
+    name = definition["name"]
+    figure = definition.get("figure") or "—"
+    title = f"{name}: {definition['title']}"
+    section = Section(title=title)
+    section.intro.append(
+        f"Claim ({figure}, Section {definition.get('section', '')}): “{definition['claim']}”"
+    )
+    if definition.get("note"):
+        section.intro.append(definition["note"])
+    if not entry["runnable"]:
+        section.intro.append(f"Not yet runnable: {entry['reason']}.")
+        planned = [
+            f"{g['scenario']}: {', '.join(g['dispatchers'])}"
+            + (f" with {g['settings']}" if g.get("settings") else "")
+            for g in definition["runs"]
+        ]
+        if planned:
+            section.intro.append(
+                f"Runs it needs: {'; '.join(planned)}; {definition['seeds']} seeds, "
+                f"{definition['horizon_s']:g} s."
+            )
+        return section, NOT_RUNNABLE, []
+    if entry["counts"]:
+        rows = []
+        verdicts = []
+        for row in entry["counts"]:
+            verdict = REPRODUCED if row["ours"] == row["paper"] else CONTRADICTED
+            verdicts.append(verdict)
+            rows.append(
+                [
+                    row["name"],
+                    f"{row['paper_text']} = {row['paper']:,}",
+                    f"{row['ours']:,}",
+                    f"{row['ratio']:.3g}",
+                    verdict,
+                ]
+            )
+        section.tables.append(
+            (
+                "Counts",
+                Table(
+                    ["count", "paper", "ours", "ratio", "verdict"],
+                    rows,
+                    f"Ours from the learners' own abstractions on scenario "
+                    f"{entry['counts'][0]['scenario']} (docs/model.md section 9).",
+                ),
+            )
+        )
+        verdict = combine(verdicts)
+        return section, verdict, []
+    runs = entry["runs"]
+    seeds = runs[0]["seeds"] if runs else []
+    section.intro.append(
+        f"Runs: {len(seeds)} seeds (1..{len(seeds)}, common to every dispatcher), "
+        f"{entry['horizon_s']:g} simulated s each"
+        + (" (quick: reduced seeds and horizon)" if quick else "")
+        + "; learners learn online from the first second, as the paper plots them."
+    )
+    outcomes = [evaluate(test, levels) for test in definition["tests"]]
+    rows = []
+    for test, outcome in zip(definition["tests"], outcomes, strict=True):
+        mark = " (quick)" if quick else ""
+        rows.append(
+            [
+                test.get("claim") or "the claim",
+                outcome.what,
+                outcome.ours,
+                outcome.paper,
+                outcome.ratio or "—",
+                outcome.verdict + mark + (" (beyond the paper)" if outcome.beyond_paper else ""),
+                outcome.note,
+            ]
+        )
+    section.tables.append(
+        (
+            "Tests",
+            Table(
+                ["test", "statistic", "ours (95% t-interval)", "paper", "ratio", "verdict", "note"],
+                rows,
+                "Paired differences over common seeds (same arrivals, part types and assembly "
+                f"times for every dispatcher); {CONFIDENCE:.0%} two-sided Student-t intervals.",
+            ),
+        )
+    )
+    level_rows = []
+    for run in runs:
+        per = levels.per_seed(run["scenario"], run["label"], "throughput_per_min", "last", 0.1)
+        interval = t_interval([per[s] for s in sorted(per)])
+        bound = levels.ceiling(run["scenario"], run["label"])
+        share = interval.mean / bound if bound else math.nan
+        level_rows.append(
+            [
+                run["label"],
+                run["scenario"],
+                _ci(interval),
+                _fmt(bound),
+                "—" if math.isnan(share) else f"{share:.1%}",
+            ]
+        )
+    section.intro.append(_ordering(runs, levels))
+    section.tables.append(
+        (
+            "Levels",
+            Table(
+                [
+                    "dispatcher",
+                    "scenario",
+                    "throughput/min, last 10% of windows",
+                    "ceiling",
+                    "share",
+                ],
+                level_rows,
+                "The ceiling is the scenario's throughput bound for the AGVs the dispatcher "
+                "works with (docs/model.md section 8).",
+            ),
+        )
+    )
+    for scenario in dict.fromkeys(run["scenario"] for run in runs):
+        frames = []
+        labels = []
+        for run in runs:
+            if run["scenario"] != scenario:
+                continue
+            frame = levels.series(scenario, run["label"])
+            if frame.empty:
+                continue
+            frames.append(frame.assign(dispatcher=run["label"]))
+            labels.append(run["label"])
+        if not frames:
+            continue
+        series = pd.concat(frames, ignore_index=True)
+        n_windows = int(series.groupby(["dispatcher", "seed"]).size().max())
+        smooth = smoothing_windows(n_windows)
+        ceiling = max(levels.ceiling(scenario, label) for label in labels)
+        fig = learning_curves(
+            series,
+            scenario=scenario,
+            dispatchers=labels,
+            palette=Palette(labels),
+            ceiling=ceiling,
+            warmup_s=None,
+            smooth=smooth,
+        )
+        path = figures / f"{name}-{scenario}.png"
+        save(fig, path)
+        section.figures.append(
+            Figure(
+                path,
+                f"{figure}: throughput against simulated time, mean over seeds with its "
+                f"{CONFIDENCE:.0%} band, each seed smoothed over {smooth} window(s), "
+                "as the paper draws its learning curves.",
+            )
+        )
+    section.tables.append(
+        (
+            "Commands to re-run it",
+            Table(["command"], [[c] for c in _commands(entry, quick)], "DIR: any new folder."),
+        )
+    )
+    verdict = combine([o.verdict for o in outcomes if not o.beyond_paper])
+    return section, verdict, outcomes
+
+
+def write_reproduction(directory: Path) -> Path:
+    """Write ``reproduction.html`` and ``reproduction.md`` into ``directory``; the HTML path.
+
+    Raises:
+        ReportError: no plan in ``directory``.
+    """
+    plan = read_plan(directory)
+    quick = bool(plan.get("quick"))
+    figures = directory / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    all_runs = [run for entry in plan["experiments"] for run in entry["runs"]]
+    summary_rows = []
+    sections: list[Section] = []
+    for entry in plan["experiments"]:
+        levels = _Levels(directory, entry["runs"])
+        section, verdict, outcomes = _section(entry, levels, figures, quick)
+        definition = entry["definition"]
+        paper_tests = [o for o in outcomes if not o.beyond_paper]
+        if entry["counts"]:
+            ours = "; ".join(f"{r['name']} {r['ours']:,}" for r in entry["counts"])
+            paper = "; ".join(f"{r['name']} {r['paper']:,}" for r in entry["counts"])
+        else:
+            ours = "; ".join(o.ours for o in paper_tests) or "—"
+            paper = "; ".join(o.paper for o in paper_tests) or "—"
+        marked = quick and verdict != NOT_RUNNABLE and not entry["counts"]
+        shown = verdict + (" (quick)" if marked else "")
+        summary_rows.append(
+            [
+                definition["name"],
+                definition["title"],
+                definition.get("figure") or "—",
+                shown,
+                ours,
+                paper,
+            ]
+        )
+        sections.append(section)
+    summary = Section(title="Summary")
+    summary.tables.append(
+        (
+            "Claims",
+            Table(
+                ["experiment", "claim", "figure", "verdict", "our figure", "the paper's figure"],
+                summary_rows,
+                "Verdicts from 95% paired t-intervals over common seeds (see each section).",
+            ),
+        )
+    )
+    roots = sorted(
+        {directory / run["root"] for run in all_runs if (directory / run["root"]).is_dir()}
+    )
+    provenance: list[tuple[str, Table]] = []
+    if roots:
+        try:
+            provenance = provenance_tables(load_runs(roots), directory)
+        except ReportError:
+            provenance = []
+    generated = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    command = [_shown_argument(str(a), directory) for a in plan.get("command") or ["fms-bench"]]
+    header = [
+        "Every experiment of Ghavamzadeh, Mahadevan & Makar, “Hierarchical Multi-Agent "
+        "Reinforcement Learning”, re-run claim by claim; made by "
+        f"`{shlex.join(command)}`, generated "
+        f"{generated} from the run files alone.",
+    ]
+    if quick:
+        header.append(
+            "QUICK RUN: reduced seeds and horizons, for checking the machinery; every verdict "
+            "is marked (quick) and is not the reproduction's."
+        )
+    report = Report(
+        title="fms-bench reproduction of the paper",
+        header=header,
+        failures=None,
+        sections=[summary, *sections],
+        provenance=provenance,
+        scenario_toml={},
+    )
+    write_atomic(directory / "reproduction.md", to_markdown(report, directory))
+    path = directory / "reproduction.html"
+    write_atomic(path, to_html(report))
+    return path

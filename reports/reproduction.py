@@ -25,6 +25,7 @@ contradicted, with the ratio.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import shlex
@@ -248,7 +249,7 @@ def _ordering(runs: Sequence[Mapping[str, Any]], levels: _Levels) -> str:
         if not ranked:
             continue
         text = f"{ranked[0]} ({means[ranked[0]]:.3f})"
-        for upper, lower in zip(ranked, ranked[1:], strict=False):
+        for upper, lower in itertools.pairwise(ranked):
             sign = ">" if paired_difference(per[upper], per[lower]).excludes(0.0) else "≈"
             text += f" {sign} {lower} ({means[lower]:.3f})"
         parts.append(f"{scenario}: {text}")

@@ -318,3 +318,87 @@ def test_rules_never_share_a_claim_in_a_full_run(paper: Scenario, layout: Layout
     result = simulate(paper, Watching(), seed=2, horizon_s=900, layout=layout)
     assert result.plant.assemblies_delivered > 100
     assert sum(result.plant.failed_actions) == 0
+
+
+# --------------------------------------------------------------------------- check_room
+
+
+def test_without_the_room_check_material_goes_to_a_full_di(
+    paper: Scenario, layout: Layout
+) -> None:
+    rule = FirstComeFirstServe(check_room=False)
+    plant = plant_with(rule, layout, paper)
+    add_parts(plant, 2, 1)
+    plant.input_buffer[1].extend([(0.0, 0.0)] * 3)
+    plant.parts_arrived += 3
+    plant._refresh_material(1)
+    assert plant.open_requests() == []  # the plant's request is closed: D2 is full
+    assert rule.decide(0) == deliver_material(2)
+    # Dated from the part's arrival, so FCFS ranks it by age like any other request.
+    assert rule.request_times[material(2)] == 0.0
+    # Another AGV already on its way for the only part 2: nothing left for this one.
+    plant.agv_task[1] = deliver_material(2)
+    assert rule.decide(0) == IDLE_TASK
+
+
+def test_without_the_room_check_a_vehicle_waits_at_a_full_di(
+    paper: Scenario, layout: Layout
+) -> None:
+    rule = NearestStationFirst(check_room=False)
+    plant = plant_with(rule, layout, paper)
+    plant.agv_load[0] = 3  # carrying part 3, its put at D3 just failed
+    plant.agv_location[0] = plant.drop_nodes[2]
+    plant.input_buffer[2].extend([(0.0, 0.0)] * 3)
+    add_assemblies(plant, 1, 1)  # an open request it must not take while loaded
+    assert rule.decide(0) == IDLE_TASK
+    plant.input_buffer[2].popleft()
+    assert rule.decide(0) == deliver_material(3)  # a slot: put it down (no travel)
+
+
+@pytest.mark.parametrize("name", ["fcfs", "hqf", "nsf", "mroqs", "random"])
+def test_every_rule_without_the_room_check_keeps_the_invariants_and_is_deterministic(
+    name: str, paper: Scenario, layout: Layout
+) -> None:
+    # check_dispatcher refuses a task whose request is closed, which is this setting's point;
+    # the plant's invariants are checked after every event instead (debug).
+    runs = [
+        simulate(
+            paper,
+            dispatchers.make(name, check_room=False),
+            seed=7,
+            horizon_s=900,
+            layout=layout,
+            debug=True,
+        )
+        for _ in range(2)
+    ]
+    assert runs[0].summary == runs[1].summary
+    assert runs[0].plant.assemblies_delivered > 0
+
+
+def test_without_the_room_check_fcfs_locks_the_shop_and_nsf_does_not(
+    paper: Scenario, layout: Layout
+) -> None:
+    # Pinned seeded values (paper, seed 1, 3,000 s): every AGV ends up waiting at a full Di
+    # under FCFS while the Pi fill and block the machines (Egbelu and Tanchoco's locking);
+    # NSF keeps picking assemblies up and goes on. With the check both are near the ceiling.
+    delivered = {}
+    for name in ("fcfs", "nsf"):
+        for check in (True, False):
+            rule = dispatchers.make(name, check_room=check)
+            result = simulate(paper, rule, seed=1, horizon_s=3000, layout=layout)
+            delivered[name, check] = result.plant.assemblies_delivered
+            if (name, check) == ("fcfs", False):
+                locked = result.plant
+    assert delivered == {
+        ("fcfs", True): 478,
+        ("fcfs", False): 12,
+        ("nsf", True): 478,
+        ("nsf", False): 281,
+    }
+    # The lock: each AGV holds a part at its full Di, whose machine is blocked by a full Pi.
+    for k, load in enumerate(locked.agv_load):
+        assert 1 <= load <= N
+        assert locked.agv_location[k] == locked.drop_nodes[load - 1]
+        assert len(locked.input_buffer[load - 1]) == 3
+        assert len(locked.output_buffer[load - 1]) == 3

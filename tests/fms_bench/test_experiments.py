@@ -1,0 +1,173 @@
+"""Tests for fms_bench.experiments and fms_bench.reproduce's plan: the paper's experiments as
+data, checked on loading, resolved into runs, and the testbeds not here yet listed."""
+
+from __future__ import annotations
+
+import pytest
+
+from fms_bench.experiments import (
+    ExperimentError,
+    builtin_experiments,
+    parse_experiment,
+    select,
+)
+from fms_bench.reproduce import plan, unique_specs
+
+MINIMAL = {
+    "title": "t",
+    "claim": "c",
+    "runs": [{"scenario": "paper", "dispatchers": ["fcfs", "nsf"]}],
+    "tests": [{"kind": "greater", "a": "fcfs", "b": "nsf"}],
+}
+
+
+def test_every_builtin_experiment_loads_and_the_issue_s_list_is_there() -> None:
+    names = [e.name for e in builtin_experiments()]
+    assert names == [
+        "counts-agv",
+        "counts-taxi",
+        "counts-trash",
+        "fig03-trash",
+        "fig06-coop-fast",
+        "fig07-coop-slow",
+        "fig08-flat-cap1",
+        "fig09-coop-vs-rules",
+        "fig10-coop-nav",
+        "fig13-taxi-four",
+        "fig15-taxi-rates",
+        "fig16-taxi-costs",
+        "rules-no-room-check",
+    ]
+    for experiment in builtin_experiments():
+        assert experiment.claim and experiment.title
+        assert experiment.tests or experiment.counts, experiment.name
+
+
+def test_defaults_full_and_quick() -> None:
+    e = parse_experiment("x", MINIMAL, source="x.toml")
+    assert (e.horizon(quick=False), e.n_seeds(quick=False)) == (30_000.0, 5)
+    assert (e.horizon(quick=True), e.n_seeds(quick=True)) == (3_000.0, 3)
+    assert e.n_seeds(quick=True, override=7) == 7
+    check = e.tests[0]
+    assert (check.scenario, check.metric, check.over, check.share) == (
+        "paper",
+        "throughput_per_min",
+        "last",
+        0.1,
+    )
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            {"horizon": 5},
+            "x.toml: unknown key 'horizon'; allowed: claim, counts, figure, horizon_s, note, "
+            "quick_horizon_s, quick_seeds, runs, section, seeds, testbed, tests, title",
+        ),
+        ({"seeds": "5"}, "x.toml: key 'seeds' must be a int, not '5'"),
+        ({"testbed": "robots"}, "x.toml: key 'testbed' is 'robots'; allowed: agv, taxi, trash"),
+        (
+            {"tests": [{"kind": "bigger", "a": "fcfs", "b": "nsf"}]},
+            "x.toml: tests[0]: key 'kind' is 'bigger'; allowed: greater, lower, not-greater, value",
+        ),
+        (
+            {"tests": [{"kind": "greater", "a": "fcfs", "b": "hqf"}]},
+            "x.toml: tests[0]: 'hqf' is not run on scenario 'paper' by any [[runs]] group",
+        ),
+        (
+            {"tests": [{"kind": "value", "a": "fcfs"}]},
+            "x.toml: tests[0]: a value test needs key 'paper'",
+        ),
+        (
+            {"runs": [{"scenario": "paper", "dispatchers": ["fcfs"], "settings": {"a": 1}}]},
+            "x.toml: runs[0]: key 'variant' is required with 'settings'",
+        ),
+    ],
+)
+def test_a_wrong_definition_is_refused_naming_file_and_key(
+    change: dict[str, object], message: str
+) -> None:
+    with pytest.raises(ExperimentError) as info:
+        parse_experiment("x", {**MINIMAL, **change}, source="x.toml")
+    assert str(info.value) == message
+
+
+def test_only_names_an_experiment() -> None:
+    experiments = builtin_experiments()
+    assert [e.name for e in select(experiments, ["counts-agv"])] == ["counts-agv"]
+    with pytest.raises(ExperimentError, match=r"^--only fig99: no such experiment; there are: "):
+        select(experiments, ["fig99"])
+
+
+def test_the_plan_runs_every_agv_experiment_and_lists_the_others() -> None:
+    planned = {p.experiment.name: p for p in plan(builtin_experiments(), quick=True)}
+    for name, entry in planned.items():
+        if entry.experiment.testbed == "agv":
+            assert entry.runnable, (name, entry.reason)
+        elif not entry.runnable:
+            assert entry.reason.startswith(f"the {entry.experiment.testbed} testbed is not here")
+    fig9 = planned["fig09-coop-vs-rules"]
+    assert [r["dispatcher"] for r in fig9.runs] == [
+        "coop-hrl-v0",
+        "fcfs-v0",
+        "hqf-v0",
+        "nsf-v0",
+        "mroqs-v0",
+    ]
+    assert {r["root"] for r in fig9.runs} == {"runs/default-3000s"}
+    assert len(fig9.specs) == 5 * 3
+    rules = planned["rules-no-room-check"]
+    assert {r["root"] for r in rules.runs} == {"runs/default-3000s", "runs/no-room-check-3000s"}
+    # Figure 9's rule runs are the open question's default runs: each is run once.
+    by_root = unique_specs(list(planned.values()))
+    keys = [(s.scenario.name, s.recipe.id, s.seed) for s in by_root["runs/default-3000s"]]
+    assert len(keys) == len(set(keys))
+    assert ("paper", "fcfs-v0", 3) in keys
+
+
+def test_the_agv_counts_are_the_learners() -> None:
+    (entry,) = plan(select(builtin_experiments(), ["counts-agv"]), quick=False)
+    assert [(c["name"], c["paper"], c["ours"]) for c in entry.counts] == [
+        ("flat state space", 943_718_400, 943_718_400),
+        ("navigation subtask values", 100, 400),
+        ("DMi states", 7_200, 7_200),
+        ("DAi states", 3_600, 3_600),
+    ]
+
+
+def test_two_experiments_may_not_share_a_run_folder_with_other_settings() -> None:
+    one = parse_experiment("one", MINIMAL, source="one.toml")
+    group = {"scenario": "paper", "dispatchers": ["fcfs"], "settings": {"check_room": False}}
+    fine = {"title": "t", "claim": "c", "runs": [{**group, "variant": "v"}]}
+    planned = plan([one, parse_experiment("fine", fine, source="fine.toml")], quick=True)
+    assert sorted(unique_specs(planned)) == ["runs/default-3000s", "runs/v-3000s"]
+    # A variant named "default" lands in the folder of the runs without settings.
+    clash = {"title": "t", "claim": "c", "runs": [{**group, "variant": "default"}]}
+    with pytest.raises(ExperimentError) as info:
+        plan([one, parse_experiment("clash", clash, source="clash.toml")], quick=True)
+    assert str(info.value) == (
+        "experiments one and clash both run fcfs-v0 on paper in runs/default-3000s with other "
+        "settings; give one of them a 'variant'"
+    )
+
+
+def test_an_agv_experiment_with_a_wrong_setting_is_a_definition_error() -> None:
+    bad = {
+        **MINIMAL,
+        "runs": [
+            {
+                "scenario": "paper",
+                "dispatchers": ["fcfs", "nsf"],
+                "settings": {"check_rooms": False},
+                "variant": "v",
+            }
+        ],
+    }
+    bad["tests"] = [{"kind": "greater", "a": "fcfs@v", "b": "nsf@v"}]
+    with pytest.raises(
+        ExperimentError,
+        match=r"^experiment bad: dispatcher fcfs-v0 takes no "
+        r"setting 'check_rooms' \(its settings: check_room\)$",
+    ):
+        plan([parse_experiment("bad", bad, source="bad.toml")], quick=True)

@@ -1,0 +1,126 @@
+"""Tests for reports.reproduction: the verdict of each kind of test from paired intervals,
+the paper's number beside ours with the ratio and the ceiling, and the claim's verdict."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pandas as pd
+import pytest
+
+from reports.reproduction import (
+    CONTRADICTED,
+    INCONCLUSIVE,
+    REPRODUCED,
+    combine,
+    evaluate,
+    level,
+)
+
+
+class _Stub:
+    """Per-seed levels by label, and one ceiling, as the run files would give them."""
+
+    def __init__(self, values: dict[str, dict[int, float]], ceiling: float = 10.0) -> None:
+        self.values = values
+        self.bound = ceiling
+
+    def per_seed(self, scenario: str, label: str, *args: Any) -> dict[int, float]:
+        return self.values.get(label, {})
+
+    def ceiling(self, scenario: str, label: str) -> float:
+        return self.bound
+
+
+def _test(kind: str, **more: Any) -> dict[str, Any]:
+    return {
+        "kind": kind,
+        "a": "a",
+        "b": "b",
+        "scenario": "paper",
+        "metric": "throughput_per_min",
+        "over": "last",
+        "share": 0.1,
+        "paper": None,
+        "margin": 0.01,
+        "beyond_paper": False,
+        "claim": "",
+        **more,
+    }
+
+
+B = {1: 5.0, 2: 6.0, 3: 7.0}
+
+
+@pytest.mark.parametrize(
+    ("kind", "a", "verdict"),
+    [
+        ("greater", {1: 5.5, 2: 6.6, 3: 7.4}, REPRODUCED),  # differences 0.5, 0.6, 0.4
+        ("greater", {1: 4.5, 2: 5.4, 3: 6.6}, CONTRADICTED),
+        ("greater", {1: 5.5, 2: 5.6, 3: 7.1}, INCONCLUSIVE),  # 0.5, -0.4, 0.1
+        ("lower", {1: 4.5, 2: 5.4, 3: 6.6}, REPRODUCED),
+        ("lower", {1: 5.5, 2: 6.6, 3: 7.4}, CONTRADICTED),
+        ("not-greater", {1: 5.5, 2: 6.6, 3: 7.4}, CONTRADICTED),
+        ("not-greater", {1: 4.5, 2: 5.4, 3: 6.6}, REPRODUCED),
+        # differences 0.05, 0.0, 0.04: the interval's top is above 1% of b's mean (0.06)
+        ("not-greater", {1: 5.05, 2: 6.0, 3: 7.04}, INCONCLUSIVE),
+    ],
+)
+def test_ordering_verdicts_from_paired_intervals(
+    kind: str, a: dict[int, float], verdict: str
+) -> None:
+    outcome = evaluate(_test(kind), _Stub({"a": a, "b": B}))  # type: ignore[arg-type]
+    assert outcome.verdict == verdict
+
+
+def test_a_paired_difference_counts_only_common_seeds() -> None:
+    outcome = evaluate(
+        _test("greater"),
+        _Stub({"a": {1: 5.5, 2: 6.6, 3: 7.4, 4: 0.0}, "b": B}),  # type: ignore[arg-type]
+    )
+    assert outcome.verdict == REPRODUCED
+    assert outcome.ours == "a − b: +0.500 [+0.252, +0.748] (n=3)"
+    assert outcome.paper == "a > b"
+
+
+def test_one_common_seed_is_inconclusive() -> None:
+    outcome = evaluate(_test("greater"), _Stub({"a": {1: 9.0}, "b": {1: 1.0}}))  # type: ignore[arg-type]
+    assert (outcome.verdict, outcome.note) == (INCONCLUSIVE, "fewer than two common seeds")
+
+
+def test_a_number_of_the_paper_beside_ours_with_the_ratio() -> None:
+    outcome = evaluate(_test("value", paper=2.6), _Stub({"a": B}))  # type: ignore[arg-type]
+    assert outcome.verdict == CONTRADICTED  # 6.0 [3.516, 8.484] does not hold 2.6
+    assert (outcome.ours, outcome.paper, outcome.ratio) == (
+        "a: 6.000 [3.516, 8.484] (n=3)",
+        "2.6",
+        "2.31",
+    )
+    assert outcome.note == ""
+    held = evaluate(_test("value", paper=5.0), _Stub({"a": B}))  # type: ignore[arg-type]
+    assert (held.verdict, held.ratio) == (REPRODUCED, "1.2")
+
+
+def test_a_number_above_the_ceiling_is_said_to_be_impossible() -> None:
+    outcome = evaluate(
+        _test("value", paper=2.6),
+        _Stub({"a": {1: 1.7, 2: 1.8}}, ceiling=1.818),  # type: ignore[arg-type]
+    )
+    assert outcome.note == (
+        "the paper's 2.6 exceeds this scenario's ceiling 1.818/min: it cannot hold under the "
+        "stated parameters"
+    )
+
+
+def test_a_claim_is_reproduced_only_if_every_test_is() -> None:
+    assert combine([REPRODUCED, REPRODUCED]) == REPRODUCED
+    assert combine([REPRODUCED, INCONCLUSIVE]) == INCONCLUSIVE
+    assert combine([REPRODUCED, INCONCLUSIVE, CONTRADICTED]) == CONTRADICTED
+    assert combine([]) == INCONCLUSIVE
+
+
+def test_level_is_the_mean_of_the_first_or_last_share_of_windows() -> None:
+    frame = pd.DataFrame({"t_s": [4, 1, 2, 3, 5], "x": [4.0, 1.0, 2.0, 3.0, 5.0]})
+    assert level(frame, "x", "last", 0.4) == 4.5
+    assert level(frame, "x", "first", 0.4) == 1.5
+    assert level(frame, "x", "first", 0.01) == 1.0  # at least one window

@@ -72,9 +72,28 @@ def _example_report(folder: Path) -> Path:
     return ROOT / "docs" / "example-report" / "report.html"
 
 
+def _reproduction(folder: Path) -> Path:
+    """A quick reproduction of three experiments: counts, runs with a learning-curve figure
+    per experiment, and one experiment not yet runnable."""
+    from fms_bench.cli import main
+
+    out = folder / "reproduction"
+    args = ["reproduce", "--only", "counts-agv", "--only", "fig13-taxi-four"]
+    args += ["--only", "rules-no-room-check", "--quick", "--seeds", "2", "--workers", "1"]
+    assert main([*args, "--quiet", "--out", str(out)]) == 0
+    return out / "reproduction.html"
+
+
+def _committed_reproduction(folder: Path) -> Path:
+    """The full reproduction committed under docs/reproduction/."""
+    return ROOT / "docs" / "reproduction" / "reproduction.html"
+
+
 PAGES: dict[str, Callable[[Path], Path]] = {
     "report": _report,
     "example-report": _example_report,
+    "reproduction": _reproduction,
+    "committed-reproduction": _committed_reproduction,
 }
 """Every kind of HTML page the project writes: name -> a function that writes one into the
 given folder and returns its path."""
@@ -322,7 +341,8 @@ def test_the_page_opens_offline_with_every_figure_and_table(
     assert len(tables) == source.count("<table>") > 0
     for table in tables:
         assert table["rows"] >= 2 and table["clientWidth"] > 0
-    assert measured["title"] == "fms-bench report"
+    title = "fms-bench reproduction of the paper" if "reproduction" in name else "fms-bench report"
+    assert measured["title"] == title
     # The screenshot shows the page: a tall picture, not one colour.
     pixels = matplotlib.image.imread(io.BytesIO(screenshot.read_bytes()), format="png")
     assert pixels.shape[0] > 900 and pixels.shape[1] == 1280

@@ -323,9 +323,7 @@ def test_rules_never_share_a_claim_in_a_full_run(paper: Scenario, layout: Layout
 # --------------------------------------------------------------------------- check_room
 
 
-def test_without_the_room_check_material_goes_to_a_full_di(
-    paper: Scenario, layout: Layout
-) -> None:
+def test_without_the_room_check_material_goes_to_a_full_di(paper: Scenario, layout: Layout) -> None:
     rule = FirstComeFirstServe(check_room=False)
     plant = plant_with(rule, layout, paper)
     add_parts(plant, 2, 1)

@@ -54,6 +54,8 @@ from reports.runs import RunSet, load_runs
 from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
 
 PLAN_FILE = "reproduction.json"
+LOWER_IS_BETTER = frozenset({"mean_wait_steps", "steps", "flow_time_mean_s", "wip"})
+"""Time-series metrics where less is better (the ordering lists the best first)."""
 REPRODUCED, CONTRADICTED, INCONCLUSIVE, NOT_RUNNABLE = (
     "reproduced",
     "contradicted",
@@ -78,10 +80,18 @@ def read_plan(directory: Path) -> dict[str, Any]:
     return data
 
 
+def clock(frame: pd.DataFrame) -> str:
+    """The time column of a run's time series: ``t_s`` for the plant, the first column named
+    ``t_...`` for another testbed (``t_steps``)."""
+    if "t_s" in frame:
+        return "t_s"
+    return next(str(c) for c in frame.columns if str(c).startswith("t_"))
+
+
 def level(frame: pd.DataFrame, metric: str, over: str, share: float) -> float:
     """One run's level: the mean of ``metric`` over its ``first`` or ``last`` ``share`` of
     windows (at least one window)."""
-    values = frame.sort_values("t_s")[metric].astype(float).tolist()
+    values = frame.sort_values(clock(frame))[metric].astype(float).tolist()
     if not values:
         return math.nan
     k = max(1, math.ceil(share * len(values)))
@@ -234,18 +244,21 @@ def combine(verdicts: Sequence[str]) -> str:
     return INCONCLUSIVE
 
 
-def _ordering(runs: Sequence[Mapping[str, Any]], levels: _Levels) -> str:
+def _ordering(
+    runs: Sequence[Mapping[str, Any]], levels: _Levels, metric: str, lower_is_better: bool
+) -> str:
     """The dispatchers of each scenario by level, best first; ``>`` where the paired interval
     of the two neighbours excludes 0, ``≈`` where it does not."""
     parts = []
+    sign_of = -1.0 if not lower_is_better else 1.0
     for scenario in dict.fromkeys(run["scenario"] for run in runs):
         per = {
-            run["label"]: levels.per_seed(scenario, run["label"], "throughput_per_min", "last", 0.1)
+            run["label"]: levels.per_seed(scenario, run["label"], metric, "last", 0.1)
             for run in runs
             if run["scenario"] == scenario
         }
         means = {k: t_interval(list(v.values())).mean for k, v in per.items() if v}
-        ranked = sorted(means, key=lambda k: -means[k])
+        ranked = sorted(means, key=lambda k: sign_of * means[k])
         if not ranked:
             continue
         text = f"{ranked[0]} ({means[ranked[0]]:.3f})"
@@ -254,8 +267,8 @@ def _ordering(runs: Sequence[Mapping[str, Any]], levels: _Levels) -> str:
             text += f" {sign} {lower} ({means[lower]:.3f})"
         parts.append(f"{scenario}: {text}")
     return (
-        "Ordering by throughput (last 10% of windows; > where the paired 95% interval of "
-        "neighbours excludes 0, ≈ where not): " + "; ".join(parts) + "."
+        f"Ordering by {metric} (last 10% of windows), best first: > where the paired 95% "
+        "interval of the neighbours excludes 0, ≈ where not. " + "; ".join(parts) + "."
     )
 
 
@@ -372,11 +385,14 @@ def _section(
             ),
         )
     )
+    first = definition["tests"][0] if definition["tests"] else {}
+    metric = first.get("metric", "throughput_per_min")
+    throughput = metric == "throughput_per_min"
     level_rows = []
     for run in runs:
-        per = levels.per_seed(run["scenario"], run["label"], "throughput_per_min", "last", 0.1)
+        per = levels.per_seed(run["scenario"], run["label"], metric, "last", 0.1)
         interval = t_interval([per[s] for s in sorted(per)])
-        bound = levels.ceiling(run["scenario"], run["label"])
+        bound = levels.ceiling(run["scenario"], run["label"]) if throughput else math.nan
         share = interval.mean / bound if bound else math.nan
         level_rows.append(
             [
@@ -387,7 +403,7 @@ def _section(
                 "—" if math.isnan(share) else f"{share:.1%}",
             ]
         )
-    section.intro.append(_ordering(runs, levels))
+    section.intro.append(_ordering(runs, levels, metric, metric in LOWER_IS_BETTER))
     section.tables.append(
         (
             "Levels",
@@ -395,7 +411,7 @@ def _section(
                 [
                     "dispatcher",
                     "scenario",
-                    "throughput/min, last 10% of windows",
+                    f"{metric}, last 10% of windows",
                     "ceiling",
                     "share",
                 ],
@@ -405,7 +421,7 @@ def _section(
             ),
         )
     )
-    for scenario in dict.fromkeys(run["scenario"] for run in runs):
+    for scenario in dict.fromkeys(run["scenario"] for run in runs if throughput):
         frames = []
         labels = []
         for run in runs:

@@ -14,6 +14,7 @@ from reports.reproduction import (
     REPRODUCED,
     combine,
     evaluate,
+    clock,
     level,
 )
 
@@ -124,3 +125,9 @@ def test_level_is_the_mean_of_the_first_or_last_share_of_windows() -> None:
     assert level(frame, "x", "last", 0.4) == 4.5
     assert level(frame, "x", "first", 0.4) == 1.5
     assert level(frame, "x", "first", 0.01) == 1.0  # at least one window
+
+
+def test_another_testbed_s_clock_orders_its_windows() -> None:
+    frame = pd.DataFrame({"t_steps": [10000, 5000], "mean_wait_steps": [3.0, 9.0]})
+    assert clock(frame) == "t_steps"
+    assert level(frame, "mean_wait_steps", "first", 0.5) == 9.0

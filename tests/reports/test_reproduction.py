@@ -12,9 +12,9 @@ from reports.reproduction import (
     CONTRADICTED,
     INCONCLUSIVE,
     REPRODUCED,
+    clock,
     combine,
     evaluate,
-    clock,
     level,
 )
 

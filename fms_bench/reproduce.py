@@ -224,6 +224,25 @@ def with_context(planned: Sequence[Planned], context: RunContext) -> None:
         entry.specs = [(r, dataclasses.replace(s, context=context)) for r, s in entry.specs]
 
 
+def without_out(command: Sequence[str]) -> list[str]:
+    """``command`` with the value of ``--out`` written ``DIR``: the plan and the report are in
+    that folder, and they carry no path of the machine that made them."""
+    shown = []
+    hide = False
+    for arg in command:
+        if hide:
+            shown.append("DIR")
+            hide = False
+        elif arg == "--out":
+            shown.append(arg)
+            hide = True
+        elif arg.startswith("--out="):
+            shown.append("--out=DIR")
+        else:
+            shown.append(arg)
+    return shown
+
+
 def plan_record(
     planned: Sequence[Planned], *, quick: bool, command: Sequence[str]
 ) -> dict[str, Any]:
@@ -244,7 +263,7 @@ def plan_record(
                 "horizon_s": entry.experiment.horizon(quick=quick),
             }
         )
-    return {"quick": quick, "command": list(command), "experiments": experiments}
+    return {"quick": quick, "command": without_out(command), "experiments": experiments}
 
 
 @dataclass

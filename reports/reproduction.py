@@ -529,7 +529,7 @@ def write_reproduction(directory: Path) -> Path:
     header = [
         "Every experiment of Ghavamzadeh, Mahadevan & Makar, “Hierarchical Multi-Agent "
         "Reinforcement Learning”, re-run claim by claim; made by "
-        f"`{shlex.join(command)}`, generated "
+        f"`{shlex.join(command)}` (DIR: this folder), generated "
         f"{generated} from the run files alone.",
     ]
     if quick:

@@ -171,3 +171,20 @@ def test_an_agv_experiment_with_a_wrong_setting_is_a_definition_error() -> None:
         r"setting 'check_rooms' \(its settings: check_room\)$",
     ):
         plan([parse_experiment("bad", bad, source="bad.toml")], quick=True)
+
+
+def test_the_plan_records_the_command_without_the_output_path() -> None:
+    from fms_bench.reproduce import without_out
+
+    assert without_out(["fms-bench", "reproduce", "--out", "/x/y", "--quick"]) == [
+        "fms-bench",
+        "reproduce",
+        "--out",
+        "DIR",
+        "--quick",
+    ]
+    assert without_out(["fms-bench", "reproduce", "--out=/x/y"]) == [
+        "fms-bench",
+        "reproduce",
+        "--out=DIR",
+    ]

@@ -357,7 +357,7 @@ def _section(
         f"Runs: {len(seeds)} seeds (1..{len(seeds)}, common to every dispatcher), "
         f"{entry['horizon_s']:g} simulated s each"
         + (" (quick: reduced seeds and horizon)" if quick else "")
-        + "; learners learn online from the first second, as the paper plots them."
+        + "; learners, if any, learn online from the first second, as the paper plots them."
     )
     outcomes = [evaluate(test, levels) for test in definition["tests"]]
     rows = []
@@ -521,7 +521,12 @@ def write_reproduction(directory: Path) -> Path:
     provenance: list[tuple[str, Table]] = []
     if roots:
         try:
-            provenance = provenance_tables(load_runs(roots), directory)
+            # The same run in two variant folders is expected here, not a duplicate to list.
+            provenance = [
+                (name, table)
+                for name, table in provenance_tables(load_runs(roots), directory)
+                if name != "Left out"
+            ]
         except ReportError:
             provenance = []
     generated = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")

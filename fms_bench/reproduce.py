@@ -100,8 +100,19 @@ COUNT_SCENARIOS = {"agv": "paper"}
 
 def _scenario(name: str, cache: dict[str, Scenario]) -> Scenario:
     if name not in cache:
-        cache[name] = load_scenario(name)
+        cache[name] = _load_any(name)
     return cache[name]
+
+
+def _load_any(name: str) -> Scenario:
+    # Any testbed's scenario once the testbed plug (the ``testbeds`` package) is installed;
+    # until then only the plant's, so other testbeds' experiments are "not yet runnable".
+    try:
+        import testbeds  # type: ignore[import-not-found,unused-ignore]
+    except ImportError:
+        return load_scenario(name)
+    loaded: Scenario = testbeds.load_scenario(name)
+    return loaded
 
 
 def plan(

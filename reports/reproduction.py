@@ -489,7 +489,15 @@ def write_reproduction(directory: Path) -> Path:
             ours = "; ".join(f"{r['name']} {r['ours']:,}" for r in entry["counts"])
             paper = "; ".join(f"{r['name']} {r['paper']:,}" for r in entry["counts"])
         else:
-            ours = "; ".join(o.ours for o in paper_tests) or "—"
+            ours = (
+                "; ".join(
+                    o.ours
+                    + (f", ratio to the paper's {o.ratio}" if o.ratio else "")
+                    + (f" ({o.note})" if o.note else "")
+                    for o in paper_tests
+                )
+                or "—"
+            )
             paper = "; ".join(o.paper for o in paper_tests) or "—"
         marked = quick and verdict != NOT_RUNNABLE and not entry["counts"]
         shown = verdict + (" (quick)" if marked else "")

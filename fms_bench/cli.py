@@ -404,7 +404,7 @@ def _reproduce_parser(commands: Any) -> None:
     rep.add_argument(
         "--quick", action="store_true", help="every experiment reduced (verdicts marked quick)"
     )
-    _where_arguments(rep, out_default="(required)")
+    _where_arguments(rep, out_default="none, it is required")
 
 
 def _load_scenarios(sources: Sequence[str]) -> list[Scenario]:

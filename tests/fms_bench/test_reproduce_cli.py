@@ -114,3 +114,23 @@ def test_user_errors_exit_2_in_one_line(
     err = capsys.readouterr().err
     assert err.startswith(message) and err.count("\n") == 1
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
+def test_the_quick_reproduction_decides_every_agv_experiment(tmp_path: Path) -> None:
+    # What CI runs (.ci/run): every experiment reduced, a few minutes on 2 cores.
+    out = tmp_path / "quick"
+    assert main(["reproduce", "--quick", "--quiet", "--out", str(out)]) == 0
+    rows = _summary_rows((out / "reproduction.md").read_text(encoding="utf-8"))
+    plan = json.loads((out / "reproduction.json").read_text(encoding="utf-8"))
+    for entry in plan["experiments"]:
+        name = entry["definition"]["name"]
+        if entry["definition"]["testbed"] == "agv":
+            assert rows[name][3] != "not yet runnable", name
+        else:
+            assert rows[name][3] in (
+                "not yet runnable",
+                "reproduced (quick)",
+                "contradicted (quick)",
+                "inconclusive (quick)",
+            ), name

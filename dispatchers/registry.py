@@ -226,3 +226,19 @@ register(
 
 LEARNERS = (*(spec_id for spec_id, _, _ in _LEARNERS), "flat-q-v0")
 """Ids of the paper's learners."""
+
+register(
+    "com-coop-hrl-v0",
+    "learners.taxi_team:TaxiHRL",
+    kwargs={"mode": "com-coop"},
+    summary="COM-Cooperative HRL: learns when to communicate, at comm_cost (taxi)",
+    family="learner",
+)
+register(
+    "nearest-passenger-v0",
+    "dispatchers.taxi:NearestPassenger",
+    summary="taxi: nearest waiting passenger, with reservations",
+    family="rule",
+)
+TAXI_ONLY = ("com-coop-hrl-v0", "nearest-passenger-v0")
+"""Ids that run on the taxi testbed only (``testbeds.taxi.CONTROLLERS``)."""

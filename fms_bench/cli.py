@@ -33,6 +33,7 @@ from fms.scenario import (
     load_scenario,
 )
 from fms.streams import MAX_SEED
+import testbeds
 from fms_bench.bench import run_bench, time_sweep
 from fms_bench.executors import (
     DASK_MISSING,
@@ -129,7 +130,7 @@ def _what_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
         type=_positive_float,
         default=20_000.0,
         metavar="SECONDS",
-        help="simulated seconds per run (default: 20000)",
+        help="per run: simulated seconds on the plant, steps on the taxi (default: 20000)",
     )
     what.add_argument(
         "--debug", action="store_true", help="check the plant's invariants after every event"
@@ -389,7 +390,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _load_scenarios(sources: Sequence[str]) -> list[Scenario]:
-    scenarios = [load_scenario(source) for source in sources]
+    # Any testbed's scenario (testbeds.load_scenario reads the file's testbed key).
+    scenarios = [testbeds.load_scenario(source) for source in sources]
     seen: dict[str, str] = {}
     for source, scenario in zip(sources, scenarios, strict=True):
         if scenario.name in seen and seen[scenario.name] != source:
@@ -399,7 +401,7 @@ def _load_scenarios(sources: Sequence[str]) -> list[Scenario]:
             )
         seen[scenario.name] = source
         # A bad layout file, or a scenario that does not fit it, fails now, not in every run.
-        check_layout(scenario, load_layout(scenario.layout), source=source)
+        testbeds.of(scenario).check(scenario, source)
     return list({scenario.name: scenario for scenario in scenarios}.values())
 
 
@@ -434,13 +436,13 @@ def _plugin_health(spec: DispatcherSpec) -> str:
 
 
 def _command_list() -> int:
-    names = builtin_scenarios()
+    names = testbeds.builtin_scenarios()
     specs = registered()
     # One width for both tables, so that long ids (plugins) keep the columns aligned.
     width = max(len(text) for text in [*names, *(spec.id for spec in specs)])
     print("scenarios:")
     for name in names:
-        scenario = load_scenario(name)
+        scenario = testbeds.load_scenario(name)
         summary = scenario.description.splitlines()[0] if scenario.description else ""
         print(f"  {name:<{width}}  {summary}".rstrip())
     print("dispatchers:")
@@ -465,6 +467,20 @@ def _format_table(rows: list[dict[str, Any]]) -> str:
         if row["status"] != "ok":
             lines.append(
                 (row["scenario"], row["dispatcher"], str(row["seed"]), "failed", "", "", "", "")
+            )
+            continue
+        if row["throughput_per_min"] is None:  # another testbed: its own headline measure
+            lines.append(
+                (
+                    row["scenario"],
+                    row["dispatcher"],
+                    str(row["seed"]),
+                    f"{row['headline']} {row['headline_value']:.3f}",
+                    "",
+                    "",
+                    "",
+                    f"{row['wall_s']:.2f}",
+                )
             )
             continue
         lines.append(
@@ -571,8 +587,8 @@ def _refuse_changed_runs(specs: Sequence[RunSpec], out: Path) -> None:
 
 def _warn_warmup(scenario: Scenario, horizon_s: float) -> None:
     """One line when the warm-up covers the whole run, so throughput is counted from 0 s."""
-    warmup = scenario.metrics.warmup_s
-    if warmup >= horizon_s:
+    warmup = getattr(scenario.metrics, "warmup_s", None)
+    if warmup is not None and warmup >= horizon_s:
         print(
             f"fms-bench: warning: scenario {scenario.name!r}: metrics.warmup_s = {warmup:g} s is "
             f"not shorter than --horizon {horizon_s:g} s, so throughput is measured from 0 s "

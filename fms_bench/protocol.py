@@ -18,7 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fms.scenario import Scenario, load_scenario, scenario_to_toml
+import testbeds
+from fms.scenario import Scenario
 from fms_bench.workspace import normalise_json, package_version
 from learners.policy import TRAINED_ON, PolicyError, read_policy_meta
 
@@ -30,7 +31,8 @@ def scenario_digest(scenario: Scenario) -> str:
     """SHA-256 of the resolved scenario, name and description left out (a renamed copy of a
     scenario is the same plant)."""
     anonymous = dataclasses.replace(scenario, name="-", description="")
-    return hashlib.sha256(scenario_to_toml(anonymous).encode("utf-8")).hexdigest()
+    text = testbeds.of(scenario).scenario_to_toml(anonymous)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def trained_on(
@@ -57,7 +59,7 @@ def trained_on(
     return {
         "dispatcher": dispatcher,
         "settings": normalise_json(dict(settings)),
-        "agvs": scenario.agvs.count,
+        "agvs": testbeds.of(scenario).agents(scenario),
         "scenario": scenario.name,
         "scenario_digest": scenario_digest(scenario),
         "seeds": seeds,
@@ -116,10 +118,11 @@ def check_fit(
             "into the dispatcher (id and version) that trained it"
         )
     agvs = record.get("agvs")
-    if agvs != scenario.agvs.count:
+    agents = testbeds.of(scenario).agents(scenario)
+    if agvs != agents:
         raise PolicyError(
             f"{path}: policy trained with {agvs} AGV(s), scenario {scenario.name!r} has "
-            f"{scenario.agvs.count}"
+            f"{agents}"
         )
     digest = record.get("scenario_digest")
     if digest == scenario_digest(scenario):
@@ -185,7 +188,7 @@ def find_trained(root: Path) -> list[TrainedRun]:
         found.append(
             TrainedRun(
                 directory=directory,
-                scenario=load_scenario(directory / "scenario.toml"),
+                scenario=testbeds.load_scenario(directory / "scenario.toml"),
                 dispatcher=str(summary["dispatcher"]),
                 kwargs=dict(summary.get("dispatcher_kwargs") or {}),
                 seed=int(summary["seed"]),

@@ -12,7 +12,6 @@ directory gets ``error.json`` (type, message, traceback) and its row status ``"f
 
 from __future__ import annotations
 
-import functools
 import os
 import platform
 import time
@@ -25,10 +24,8 @@ from typing import Any
 
 from dispatchers import Dispatcher, resolve
 from dispatchers.registry import DispatcherSpec
-from fms.layout import Layout, load_layout
-from fms.metrics import TIMESERIES_COLUMNS, TimeseriesRecorder, summarize
-from fms.plant import Plant
-from fms.scenario import Scenario, scenario_to_toml
+import testbeds
+from fms.scenario import Scenario
 from fms_bench.protocol import check_fit, trained_on
 from fms_bench.workspace import (
     RESULT_COLUMNS,
@@ -40,12 +37,10 @@ from fms_bench.workspace import (
     write_atomic,
 )
 from learners.policy import is_policy_file, stamp_policy
+from testbeds.base import Outcome
 
 ProgressCallback = Callable[[float], None]
 """Called with the simulated time reached, after every chunk of a run."""
-
-PROGRESS_CHUNKS = 50
-"""A run with a progress callback is simulated in this many chunks of simulated time."""
 
 POLICY_HOOKS = {
     "save": "save_policy",
@@ -95,9 +90,14 @@ class DispatcherRecipe:
         """Import the entry point (``UnknownDispatcherError`` if it cannot be loaded)."""
         return DispatcherSpec(id=self.id, entry_point=self.entry_point, source=self.source).load()
 
-    def build(self) -> Dispatcher:
-        """A new dispatcher, as ``dispatchers.make(id, **kwargs)`` would build it."""
-        return self.factory()(**{**self.defaults, **self.kwargs})
+    def build(self, scenario: Any = None) -> Dispatcher:
+        """A new dispatcher, as ``dispatchers.make(id, **kwargs)`` would build it; for a
+        scenario of another testbed than the plant, the controller that testbed builds for
+        this id (``testbeds.base.Testbed.controller``)."""
+        kwargs = {**self.defaults, **self.kwargs}
+        if scenario is None:
+            return self.factory()(**kwargs)
+        return testbeds.of(scenario).controller(self.id, self.factory(), kwargs)  # type: ignore[no-any-return]
 
 
 @dataclass(frozen=True)
@@ -124,11 +124,12 @@ class RunSpec:
     """What to run: one scenario, one dispatcher, one seed, one horizon.
 
     Attributes:
-        scenario: the resolved scenario.
+        scenario: the resolved scenario, of any testbed (``testbeds``).
         dispatcher: a registered dispatcher id or bare name, or a recipe; a name is resolved
             to its recipe on construction, so the spec can be run where the registry differs.
         seed: the run's seed.
-        horizon_s: simulated seconds.
+        horizon_s: the horizon in its testbed's unit: simulated seconds for the plant,
+            steps for the taxi (``Testbed.horizon_unit``).
         debug: check the plant's invariants after every event.
         load_policy: a file to pass to the dispatcher's ``load_policy`` before the run.
         save_policy: a file to pass to the dispatcher's ``save_policy`` after the run.
@@ -138,7 +139,7 @@ class RunSpec:
         context: the sweep's provenance.
     """
 
-    scenario: Scenario
+    scenario: Scenario | Any
     dispatcher: DispatcherRecipe | str
     seed: int
     horizon_s: float
@@ -180,42 +181,26 @@ class RunSpec:
         }
 
 
-@functools.lru_cache(maxsize=16)
-def _layout(source: str) -> Layout:
-    """Layouts are immutable: load each once per process, not once per run."""
-    return load_layout(source)
-
-
 def simulate_in_chunks(
     spec: RunSpec, dispatcher: Dispatcher, progress: ProgressCallback | None = None
-) -> tuple[dict[str, object], list[tuple[float, ...]]]:
-    """Run the plant as ``fms.run.simulate`` does, in chunks of simulated time.
+) -> Outcome:
+    """Simulate ``spec`` with ``dispatcher`` on its scenario's testbed (``testbeds``).
 
-    ``Plant.run(until=t)`` may be called repeatedly; the events and random draws are the
-    same however the horizon is cut, so the results are bit-identical to ``simulate``'s
-    (the tests check it). With ``progress``, the horizon is cut into ``PROGRESS_CHUNKS``
-    chunks and ``progress(t)`` is called after each.
+    The testbed cuts the horizon into chunks for ``progress`` without changing a single
+    event or random draw (the tests check the plant's runs are bit-identical to
+    ``fms.run.simulate``'s).
 
     Returns:
-        The summary (``fms.metrics.summarize``) and the time-series rows.
+        The testbed's outcome: summary, time-series columns and rows.
     """
-    scenario = spec.scenario
-    horizon = spec.horizon_s
-    if not horizon > 0:
-        raise ValueError(f"horizon must be a positive number of seconds (got {horizon})")
-    plant = Plant(scenario, _layout(scenario.layout), dispatcher, seed=spec.seed, debug=spec.debug)
-    recorder = TimeseriesRecorder(plant, scenario.metrics.window_s)
-    plant.env.process(recorder.process())
-    if progress is None:
-        plant.run(until=horizon)
-    else:
-        for k in range(1, PROGRESS_CHUNKS + 1):
-            until = horizon if k == PROGRESS_CHUNKS else horizon * k / PROGRESS_CHUNKS
-            plant.run(until=until)
-            progress(until)
-    plant.check_invariants()
-    recorder.sample()
-    return summarize(plant, horizon_s=horizon), recorder.rows
+    return testbeds.of(spec.scenario).simulate(
+        spec.scenario,
+        dispatcher,
+        seed=spec.seed,
+        horizon=spec.horizon_s,
+        debug=spec.debug,
+        progress=progress,
+    )
 
 
 def error_row(spec: RunSpec, message: str) -> dict[str, Any]:
@@ -313,11 +298,13 @@ def execute(
         }
         write_atomic(directory / "provenance.json", to_json(record))
 
-    write_atomic(directory / "scenario.toml", scenario_to_toml(spec.scenario))
+    write_atomic(
+        directory / "scenario.toml", testbeds.of(spec.scenario).scenario_to_toml(spec.scenario)
+    )
     loaded: Mapping[str, Any] = {}
     transfer = False
     try:
-        dispatcher: Any = recipe.build()
+        dispatcher: Any = recipe.build(spec.scenario)
         if spec.load_policy is not None:
             fit = check_fit(
                 spec.load_policy,
@@ -329,7 +316,7 @@ def execute(
             dispatcher.load_policy(spec.load_policy)
         if spec.evaluation:
             dispatcher.set_evaluation(True)
-        summary_part, timeseries = simulate_in_chunks(spec, dispatcher, progress)
+        outcome = simulate_in_chunks(spec, dispatcher, progress)
         stats = dispatcher.stats() if callable(getattr(dispatcher, "stats", None)) else None
     except Exception as error:
         wall_s = time.perf_counter() - clock
@@ -343,7 +330,7 @@ def execute(
             wall_s=wall_s,
         )
     wall_s = time.perf_counter() - clock
-    summary: dict[str, Any] = {"dispatcher": recipe.id, **summary_part}
+    summary: dict[str, Any] = {"dispatcher": recipe.id, **outcome.summary}
     summary.update({key: value for key, value in spec.identity().items() if key not in summary})
     summary["transfer"] = transfer
     if spec.load_policy is not None:
@@ -352,7 +339,7 @@ def execute(
         summary["dispatcher_stats"] = dict(stats)
     summary["wall_s"] = wall_s
     summary["wall_actions_per_s"] = summary["primitive_actions"] / wall_s if wall_s > 0 else None
-    write_atomic(directory / "timeseries.csv", to_csv(TIMESERIES_COLUMNS, timeseries))
+    write_atomic(directory / "timeseries.csv", to_csv(outcome.columns, outcome.rows))
     write_provenance(wall_s)
     if spec.save_policy is not None:
         # A policy that cannot be saved must not cost the run: its files are written all

@@ -11,18 +11,25 @@ from __future__ import annotations
 import json
 import sys
 import threading
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from fms.scenario import scenario_to_toml
+import testbeds
 from fms_bench.executors import Executor
 from fms_bench.runner import RunSpec, row_from_error, row_from_summary
 from fms_bench.workspace import RESULT_COLUMNS, normalise_json, to_csv, write_atomic
 
 RESULTS = "results.csv"
 _RUN_GLOB = "*/*/seed-*"
+
+
+def _headline(row: Mapping[str, Any]) -> str:
+    """The run's headline measure for a progress line, whatever its testbed."""
+    if row.get("throughput_per_min") is not None:
+        return f"{row['throughput_per_min']:.3f}/min"
+    return f"{row.get('headline')} {row.get('headline_value'):.3f}"
 
 
 def run_directories(out: Path) -> list[Path]:
@@ -74,7 +81,7 @@ def differs(spec: RunSpec, out: Path) -> str | None:
         scenario_text = (directory / "scenario.toml").read_text(encoding="utf-8")
     except OSError:
         return "its scenario.toml cannot be read"
-    if scenario_text != scenario_to_toml(spec.scenario):
+    if scenario_text != testbeds.of(spec.scenario).scenario_to_toml(spec.scenario):
         return f"its scenario.toml differs from scenario {spec.scenario.name!r} as resolved now"
     return None
 
@@ -214,7 +221,7 @@ class SweepProgress:
             if row["status"] == "ok":
                 line = (
                     f"[{self._finished}/{self._total}] {spec.scenario.name} {spec.recipe.id} "
-                    f"seed {spec.seed}: {row['throughput_per_min']:.3f}/min "
+                    f"seed {spec.seed}: {_headline(row)} "
                     f"in {row['wall_s']:.1f} s"
                 )
             else:

@@ -37,9 +37,13 @@ RESULT_COLUMNS = (
     "wall_s",
     "error",
     "transfer",
+    "headline",
+    "headline_value",
 )
 """Columns of ``results.csv``: one row per run (``transfer``: the run loaded a policy trained
-on another scenario, see ``fms_bench.protocol``)."""
+on another scenario, see ``fms_bench.protocol``; ``headline``: the name of the measure that
+the run's testbed leads with, ``headline_value`` its value, so a table of any testbed's runs
+needs no knowledge of which testbed they ran on)."""
 
 
 def run_dir(root: Path, scenario: str, dispatcher: str, seed: int) -> Path:

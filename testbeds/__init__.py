@@ -1,0 +1,117 @@
+"""The testbeds: one small table of simulators the runner can drive, the plant among them.
+
+A testbed is a plug (``docs/testbeds.md``): it reads its own scenario files, lists its
+built-in scenarios, writes a resolved scenario back as TOML, builds the controller a
+registered dispatcher id names for it, and simulates "this scenario with this controller,
+seed and horizon", returning an :class:`~testbeds.base.Outcome` (a summary and a time series
+whose columns carry their metric names). Sweeps, resume, Dask, policy files and reports
+never ask which testbed a run belongs to; they call these functions.
+
+A scenario file names its testbed with a top-level ``testbed = "<name>"`` key; a file without
+one belongs to the testbed of the scenario it ``extends``, and otherwise to the plant
+(``"fms"``), so every plant scenario written before testbeds existed still loads.
+"""
+
+from __future__ import annotations
+
+import importlib
+import tomllib
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+from testbeds.base import Outcome, Testbed, TestbedError
+
+__all__ = [
+    "DEFAULT",
+    "TESTBEDS",
+    "Outcome",
+    "Testbed",
+    "TestbedError",
+    "builtin_scenarios",
+    "get",
+    "load_scenario",
+    "of",
+    "testbed_name",
+]
+
+DEFAULT = "fms"
+"""The testbed of a scenario that names none: the manufacturing plant."""
+
+TESTBEDS: dict[str, str] = {
+    "fms": "testbeds.plant:TESTBED",
+    "taxi": "testbeds.taxi:TESTBED",
+}
+"""Testbed name -> ``"module:attribute"`` of its :class:`Testbed` (imported when needed)."""
+
+
+@cache
+def get(name: str) -> Testbed:
+    """The testbed called ``name``; ``TestbedError`` naming the allowed ones otherwise."""
+    if name not in TESTBEDS:
+        allowed = ", ".join(sorted(TESTBEDS))
+        raise TestbedError(f"testbed = {name!r} is not a testbed (allowed: {allowed})")
+    module, _, attribute = TESTBEDS[name].partition(":")
+    testbed: Testbed = getattr(importlib.import_module(module), attribute)
+    return testbed
+
+
+def of(scenario: Any) -> Testbed:
+    """The testbed a resolved scenario object belongs to (its ``testbed`` attribute)."""
+    return get(getattr(scenario, "testbed", DEFAULT))
+
+
+def builtin_scenarios() -> list[str]:
+    """Every testbed's built-in scenario names, the plant's first."""
+    names: list[str] = []
+    for name in TESTBEDS:
+        names.extend(get(name).builtin_scenarios())
+    return names
+
+
+def _builtin_owner(name: str) -> str | None:
+    for testbed in TESTBEDS:
+        if name in get(testbed).builtin_scenarios():
+            return testbed
+    return None
+
+
+def testbed_name(source: str | Path, _depth: int = 0) -> str:
+    """Which testbed the scenario ``source`` (a built-in name or a TOML path) belongs to.
+
+    Read from the file's ``testbed`` key, else from the scenario it ``extends``, else
+    ``DEFAULT``. A file that cannot be read is left to the plant's loader, whose message
+    names it.
+    """
+    if isinstance(source, str):
+        owner = _builtin_owner(source)
+        if owner is not None:
+            return owner
+    path = Path(source)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return DEFAULT
+    named = data.get("testbed")
+    if named is not None:
+        if not isinstance(named, str) or named not in TESTBEDS:
+            allowed = ", ".join(sorted(TESTBEDS))
+            raise TestbedError(f"{path}: testbed = {named!r} is not a testbed (allowed: {allowed})")
+        return named
+    base = data.get("extends")
+    if isinstance(base, str) and _depth < 16:
+        owner = _builtin_owner(base)
+        if owner is not None:
+            return owner
+        return testbed_name(path.parent / base, _depth + 1)
+    return DEFAULT
+
+
+def load_scenario(source: str | Path) -> Any:
+    """Load a scenario of any testbed from a built-in name or a TOML file.
+
+    Raises:
+        ScenarioError: the testbed's loader refused it (one line naming file and key).
+        TestbedError: the file names an unknown testbed.
+    """
+    return get(testbed_name(source)).load_scenario(source)

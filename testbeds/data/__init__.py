@@ -1,0 +1,1 @@
+"""The testbeds' built-in scenario files (the plant's live in ``fms/data``)."""

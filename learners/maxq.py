@@ -172,6 +172,9 @@ class TaskGraph:
         return task.joint_depth if task.joint_depth is not None else self.depth[task_id] + 1
 
 
+COMMUNICATION = ("free", "learned", "always", "never")
+"""How agents learn what their teammates do at a cooperative subtask (``Settings``)."""
+
 FIRST_UPDATES = ("blend", "target")
 """How the first update of a value entry treats the entry's initial 0 (``Settings``)."""
 
@@ -198,6 +201,20 @@ class Settings:
             for many visits) or ``"target"`` (the first update writes the target itself,
             as a sample average would; later ones blend with alpha). The initial 0 still
             drives exploration; it just does not linger in what a frozen policy reads.
+        communication: ``"free"``: Cooperative HRL, every agent sees what its teammates do
+            in U_l (a broadcast that costs nothing). Otherwise COM-Cooperative HRL (the
+            paper's section 5.2), a communication level below every cooperative subtask:
+            before choosing there an agent decides to Communicate (ask every teammate for its
+            current subtask in U_l, then choose with the joint completion values) or not
+            (choose with its own, selfish completion values, ``Tables.n``). ``"learned"``
+            decides by comparing Q(i, s, Com) - comm_cost with Q(i, s, NotCom) (epsilon-
+            greedily); ``"always"`` and ``"never"`` force the choice. See
+            ``HierarchicalAgent._communicate`` for what an agent knows of its teammates.
+        comm_cost: the price of one communication, >= 0. Rewards are negative costs, so it
+            enters as -comm_cost: the agent communicates when Q(Com) - comm_cost beats
+            Q(NotCom) (the paper's Q(Com) + ComCost with ComCost <= 0), and the value an
+            agent backs up at Root includes the cost of the communication it would make
+            there. It is an internal charge: the domain's rewards and measures are unchanged.
     """
 
     alpha: Schedule = field(default_factory=lambda: Constant(0.2))
@@ -209,6 +226,8 @@ class Settings:
     exploring: bool = True
     evaluation_epsilon: float = 0.01
     first_update: str = "blend"
+    communication: str = "free"
+    comm_cost: float = 0.0
 
     def __post_init__(self) -> None:
         if self.discount not in ("step", "time"):
@@ -224,6 +243,13 @@ class Settings:
             )
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1] (got {self.gamma})")
+        if self.communication not in COMMUNICATION:
+            raise ValueError(
+                f"communication must be one of {', '.join(COMMUNICATION)} "
+                f"(got {self.communication!r})"
+            )
+        if not (math.isfinite(self.comm_cost) and self.comm_cost >= 0.0):
+            raise ValueError(f"comm_cost must be a finite number >= 0 (got {self.comm_cost})")
 
 
 class Tables:
@@ -238,20 +264,23 @@ class Tables:
         self.graph = graph
         self.v: list[dict[int, float]] = [{} for _ in graph.subtasks]
         self.c: list[dict[int, float]] = [{} for _ in graph.subtasks]
+        # COM-Cooperative HRL's Not-Communicate values of a cooperative subtask: its own,
+        # selfish C(i, s, a), beside the joint ones in ``c`` (empty otherwise).
+        self.n: list[dict[int, float]] = [{} for _ in graph.subtasks]
         # Bumped by every update below the root, so that agents may cache the values of
         # subtasks (which no root-level update changes) until it moves.
         self.version = 0
 
     def entries(self) -> int:
         """Stored values in all tables."""
-        return sum(len(t) for t in self.v) + sum(len(t) for t in self.c)
+        return sum(len(t) for t in (*self.v, *self.c, *self.n))
 
     def nbytes(self) -> int:
         """Memory held by the tables: dicts, int keys and float values."""
         import sys
 
         total = 0
-        for table in (*self.v, *self.c):
+        for table in (*self.v, *self.c, *self.n):
             total += sys.getsizeof(table)
             for key, value in table.items():
                 total += sys.getsizeof(key) + sys.getsizeof(value)
@@ -266,7 +295,7 @@ class Tables:
         column per limb).
         """
         arrays: dict[str, np.ndarray] = {}
-        for kind, tables in (("v", self.v), ("c", self.c)):
+        for kind, tables in (("v", self.v), ("c", self.c), ("n", self.n)):
             for task_id, table in enumerate(tables):
                 if table:
                     name = f"{prefix}{kind}:{self.graph.subtasks[task_id].name}"
@@ -280,17 +309,17 @@ class Tables:
         The dicts are refilled in place: agents hold references to them.
         """
         names = {task.name: i for i, task in enumerate(self.graph.subtasks)}
-        for table in (*self.v, *self.c):
+        for table in (*self.v, *self.c, *self.n):
             table.clear()
         self.version += 1
         for name, keys in arrays.items():
             if not name.startswith(prefix) or not name.endswith(":keys"):
                 continue
             kind, task_name = name[len(prefix) :].split(":")[:2]
-            if task_name not in names or kind not in ("v", "c"):
+            if task_name not in names or kind not in ("v", "c", "n"):
                 raise ValueError(f"table {name!r} does not belong to this task graph")
             values = arrays[name[: -len(":keys")] + ":values"]
-            target = self.v if kind == "v" else self.c
+            target = {"v": self.v, "c": self.c, "n": self.n}[kind]
             target[names[task_name]].update(zip(_keys_list(keys), values.tolist(), strict=True))
 
 
@@ -469,6 +498,19 @@ class HierarchicalAgent:
         ]
         self._worst: dict[int, float] = {}
         self._replace_first = settings.first_update == "target"
+        # COM-Cooperative HRL (Settings.communication): per cooperative subtask, whether
+        # the choice now running there was made after communicating, and the belief: what
+        # the teammates last told (-1 for a teammate never asked).
+        self._com_tasks = (
+            frozenset(graph.joint_values) if settings.communication != "free" else frozenset()
+        )
+        others = (team.n_agents - 1) if team is not None else 0
+        self._communicated = dict.fromkeys(self._com_tasks, False)
+        self._belief: dict[int, tuple[int, ...]] = {t: (-1,) * others for t in self._com_tasks}
+        self._com_decided = -1  # the subtask whose communication decision awaits its choice
+        self.com_decisions = 0
+        self.communications = 0
+        self.messages = 0
         # A subtask's value may be cached by state alone unless it or a descendant is
         # cooperative (then it depends on what the teammates do now) or it is the root.
         self._cacheable = [
@@ -600,7 +642,10 @@ class HierarchicalAgent:
         key = -1 - task_id  # composite ids share _worst with primitives, negated apart
         worst = self._worst.get(key)
         if worst is None:
-            values = self.tables.c[task_id].values()
+            n_tasks = len(self.tasks)
+            # Ids past the graph's stand for a COM subtask's own (Not-Communicate) table.
+            tables = self.tables.c if task_id < n_tasks else self.tables.n
+            values = tables[task_id % n_tasks].values()
             worst = self._worst[key] = min(values) if values else 0.0
         return worst
 
@@ -659,9 +704,20 @@ class HierarchicalAgent:
         return best
 
     def _qs(
-        self, task_id: int, state: State, memo: dict[int, float] | None = None
+        self,
+        task_id: int,
+        state: State,
+        memo: dict[int, float] | None = None,
+        *,
+        joint: bool | None = None,
+        others: tuple[int, ...] | None = None,
     ) -> dict[int, float]:
-        """Q(i, s, a) = V(a, s) + C(i, s, a) of every child that may be chosen, by position."""
+        """Q(i, s, a) = V(a, s) + C(i, s, a) of every child that may be chosen, by position.
+
+        At a COM-cooperative subtask ``joint`` picks the joint (Communicate) or own
+        (Not-Communicate) values, by default those of the choice now running; ``others``
+        replaces the teammates' subtasks the joint values are read for.
+        """
         task = self.tasks[task_id]
         children = task.children
         n_children = len(children)
@@ -672,13 +728,21 @@ class HierarchicalAgent:
         per_child = task.key_per_child
         team = self.team
         cooperative = task.cooperative
+        unseen_key = task_id
+        if task_id in self._com_tasks:
+            if joint is None:
+                joint = self._communicated[task_id]
+            if not joint:
+                cooperative = False  # Not-Communicate: the agent's own, selfish values
+                table = self.tables.n[task_id]
+                unseen_key = task_id + len(self.tasks)
         if cooperative:
             assert team is not None
             size = team.context_size(task_id)
-            codes = self._codes(task_id, self._context(task_id))
+            codes = self._codes(task_id, others if others is not None else self._context(task_id))
         own = 0 if per_child else key(state, 0)
         qs: dict[int, float] = {}
-        unseen = self._unseen_completion(task_id)
+        unseen = self._unseen_completion(unseen_key)
         primitive = self._child_primitive[task_id]
         child_key = self._child_key[task_id]
         start_check = self._start_check
@@ -1125,6 +1189,10 @@ class HierarchicalAgent:
 
     def _choose(self, task_id: int, state: State, now: float) -> int:
         settings = self.settings
+        if task_id in self._com_tasks:
+            if self._com_decided != task_id:
+                self._communicate(task_id, state, now)  # the first choice, no update before
+            self._com_decided = -1
         cached = self._fresh_qs
         if cached is not None and cached[0] == task_id and cached[1] is state:
             qs = cached[2]
@@ -1164,6 +1232,9 @@ class HierarchicalAgent:
         """
         frame = self.stack[depth]
         task_id, pos = frame[0], frame[1]
+        if task_id in self._com_tasks:
+            self._complete_com(depth, start, state, now, ended)
+            return
         task = self.tasks[task_id]
         if ended:
             target = task.pseudo_reward(state) if task.pseudo_reward is not None else 0.0
@@ -1234,6 +1305,139 @@ class HierarchicalAgent:
         if stale and qs is not None and pos in qs:
             # Refresh the one Q value that read the changed entry, before choosing.
             qs[pos] = self.value(task.children[pos], state) + table[own_key]
+        if not self._root_level[task_id]:
+            self.tables.version += 1
+        self._fresh_qs = (task_id, state, qs) if qs is not None else None
+
+    # --------------------------------------------------------------- communication
+
+    def belief(self, task_id: int) -> tuple[int, ...]:
+        """What this agent believes its teammates run in U_l of COM-cooperative ``task_id``.
+
+        A Communicate decision asks every teammate (Ask), each answers with its current
+        subtask (Tell), and the agent chooses with the joint values of those answers; while
+        the subtask it chose runs, the teammates keep it told (its trajectory's joint
+        contexts are the live ones, as in Cooperative HRL). After that, and through every
+        Not-Communicate decision, the belief is what they last told: it changes only when the
+        agent asks again. A teammate never asked reads -1 (unknown).
+        """
+        return self._belief[task_id]
+
+    def _communicate(self, task_id: int, state: State, now: float) -> bool:
+        """The communication level: decide whether to ask before choosing at ``task_id``.
+
+        ``"learned"`` compares Q(Com) - comm_cost, with the joint values read for the
+        belief (what the teammates last told), with Q(NotCom) from the own values; an
+        epsilon-greedy choice with the subtask's exploration, ties broken at random.
+        """
+        settings = self.settings
+        mode = settings.communication
+        if mode == "always":
+            com = True
+        elif mode == "never":
+            com = False
+        else:
+            joint_qs = self._qs(task_id, state, joint=True, others=self._belief[task_id])
+            own_qs = self._qs(task_id, state, joint=False)
+            q_com = max(joint_qs.values()) - settings.comm_cost
+            q_not = max(own_qs.values())
+            epsilon = (
+                self._epsilon(task_id, now) if settings.exploring else settings.evaluation_epsilon
+            )
+            if epsilon > 0.0 and self._uniform() < epsilon:
+                com = self._uniform() < 0.5
+            elif q_com == q_not:
+                com = self._uniform() < 0.5
+            else:
+                com = q_com > q_not
+        self._communicated[task_id] = com
+        self._com_decided = task_id
+        self.com_decisions += 1
+        if com:
+            team = self.team
+            assert team is not None
+            self.communications += 1
+            self.messages += 2 * (team.n_agents - 1)  # an Ask and a Tell per teammate
+            self._belief[task_id] = self._context(task_id)
+        return com
+
+    def _com_value(self, task_id: int, state: State) -> tuple[float, dict[int, float]]:
+        """V(i, s) under the communication level, and the Q values the next choice reads.
+
+        Called after the decision at ``state``: the choice's Q values are those of the
+        decision made (joint ones for the told context, or own ones). The backed-up value
+        is the best of Q(Com) - comm_cost and Q(NotCom) when the decision is learned, the
+        forced one's otherwise.
+        """
+        settings = self.settings
+        qs = self._qs(task_id, state)
+        cost = settings.comm_cost
+        if settings.communication == "always":
+            return (max(qs.values()) - cost if qs else 0.0), qs
+        if settings.communication == "never":
+            return (max(qs.values()) if qs else 0.0), qs
+        if self._communicated[task_id]:
+            joint_qs, own_qs = qs, self._qs(task_id, state, joint=False)
+        else:
+            belief = self._belief[task_id]
+            joint_qs, own_qs = self._qs(task_id, state, joint=True, others=belief), qs
+        if not qs:
+            return 0.0, qs
+        return max(max(joint_qs.values()) - cost, max(own_qs.values())), qs
+
+    def _complete_com(self, depth: int, start: int, state: State, now: float, ended: bool) -> None:
+        """``_complete`` at a COM-cooperative subtask.
+
+        The child chosen after a Communicate decision updates the joint values, with the
+        teammates' subtasks at every state of its trajectory; one chosen without updates
+        the own values. If the subtask goes on, the communication decision for the next
+        choice is made first (so a Communicate answer is known to the value backed up).
+        """
+        frame = self.stack[depth]
+        task_id, pos = frame[0], frame[1]
+        task = self.tasks[task_id]
+        team = self.team
+        assert team is not None
+        joint = self._communicated[task_id]
+        contexts = self.contexts.get(depth) if joint else None
+        if contexts:
+            # The teammates kept it told while the child ran: their last answer stays.
+            self._belief[task_id] = contexts[-1]
+        qs: dict[int, float] | None = None
+        if ended:
+            target = task.pseudo_reward(state) if task.pseudo_reward is not None else 0.0
+        else:
+            self._communicate(task_id, state, now)
+            target, qs = self._com_value(task_id, state)
+        table = self.tables.c[task_id] if joint else self.tables.n[task_id]
+        alpha = self._alpha_now(now)
+        gamma = self.settings.gamma
+        by_time = self.settings.discount == "time"
+        n_children = len(task.children)
+        size = team.context_size(task_id)
+        key_of = task.key
+        key_pos = pos if task.key_per_child else 0
+        replace = self._replace_first
+        states = self.states
+        times = self.times
+        discount = 1.0
+        for k in range(len(states) - 1, start - 1, -1):
+            if by_time:
+                discount = gamma ** (now - times[k])
+            else:
+                discount *= gamma
+            key = key_of(states[k], key_pos)
+            if contexts is not None:
+                key = key * size + team.code(task_id, pos, contexts[k])
+            key = key * n_children + pos
+            old = table.get(key)
+            if old is None:
+                table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
+            else:
+                table[key] = old + alpha * (discount * target - old)
+        if qs is not None and pos in qs:
+            # Refresh the one Q value that may read a changed entry, before choosing.
+            qs = self._qs(task_id, state)
         if not self._root_level[task_id]:
             self.tables.version += 1
         self._fresh_qs = (task_id, state, qs) if qs is not None else None

@@ -186,10 +186,13 @@ def test_chunked_runs_are_bit_identical_to_simulate() -> None:
     scenario = load_scenario("paper-slow")
     spec = RunSpec(scenario=scenario, dispatcher="hqf", seed=3, horizon_s=2345.6)
     reached: list[float] = []
-    summary, series = simulate_in_chunks(spec, spec.recipe.build(), reached.append)
+    outcome = simulate_in_chunks(spec, spec.recipe.build(), reached.append)
     reference = simulate(scenario, spec.recipe.build(), seed=3, horizon_s=2345.6)
-    assert summary == reference.summary
-    assert series == reference.timeseries
+    # The testbed adds what every testbed's summary names (docs/testbeds.md section 3).
+    added = {"testbed", "horizon_unit", "headline", "headline_value"}
+    assert {k: v for k, v in outcome.summary.items() if k not in added} == reference.summary
+    assert outcome.summary["headline_value"] == reference.summary["throughput_per_min"]
+    assert outcome.rows == reference.timeseries
     assert len(reached) == 50 and reached[-1] == 2345.6
     assert reached == sorted(reached)
 

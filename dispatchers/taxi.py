@@ -49,6 +49,8 @@ NEXT = _next_moves()
 class NearestPassenger:
     """Nearest waiting passenger with reservations (see the module docstring)."""
 
+    testbed = "taxi"  # the testbed it runs on; the plant refuses it by this
+
     def __init__(self) -> None:
         self.sim: TaxiSim | None = None
         self.reserved: list[int] = []

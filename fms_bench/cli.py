@@ -21,6 +21,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+import testbeds
 from dispatchers import UnknownDispatcherError, registered, resolve
 from dispatchers.registry import INDUSTRIAL_RULES, DispatcherSpec
 from fms.layout import LayoutError, load_layout
@@ -28,12 +29,8 @@ from fms.metrics import ceiling
 from fms.scenario import (
     Scenario,
     ScenarioError,
-    builtin_scenarios,
-    check_layout,
-    load_scenario,
 )
 from fms.streams import MAX_SEED
-import testbeds
 from fms_bench.bench import run_bench, time_sweep
 from fms_bench.executors import (
     DASK_MISSING,
@@ -517,7 +514,7 @@ def _seeds(args: argparse.Namespace) -> list[int]:
     return list(dict.fromkeys(args.seed or [1]))
 
 
-def _recipes(args: argparse.Namespace) -> list[DispatcherRecipe]:
+def _recipes(args: argparse.Namespace, scenarios: Sequence[Any] = ()) -> list[DispatcherRecipe]:
     ids = list(dict.fromkeys(resolve(name).id for name in (args.dispatcher or INDUSTRIAL_RULES)))
     configs = [load_config(path) for path in args.config]
     settings = [parse_set(text) for text in args.settings]
@@ -538,7 +535,7 @@ def _recipes(args: argparse.Namespace) -> list[DispatcherRecipe]:
         if wanted
     ]
     for recipe in recipes:
-        validate(recipe, hooks)
+        validate(recipe, hooks, scenarios)
     return recipes
 
 
@@ -639,7 +636,7 @@ def _command_run(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     _check_executor(args)
     scenarios = _load_scenarios(args.scenario or ["paper"])
-    recipes = _recipes(args)
+    recipes = _recipes(args, scenarios)
     _check_baseline(args, [recipe.id for recipe in recipes])
     out = _output_dir(args)
     context = _context(args)
@@ -757,7 +754,7 @@ def _command_train(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     _check_executor(args)
     scenarios = _load_scenarios(args.scenario or ["paper"])
-    recipes = _recipes(args)
+    recipes = _recipes(args, scenarios)
     _check_baseline(args, [recipe.id for recipe in recipes])
     out = _output_dir(args)
     context = _context(args)

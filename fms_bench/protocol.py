@@ -121,8 +121,7 @@ def check_fit(
     agents = testbeds.of(scenario).agents(scenario)
     if agvs != agents:
         raise PolicyError(
-            f"{path}: policy trained with {agvs} AGV(s), scenario {scenario.name!r} has "
-            f"{agents}"
+            f"{path}: policy trained with {agvs} AGV(s), scenario {scenario.name!r} has {agents}"
         )
     digest = record.get("scenario_digest")
     if digest == scenario_digest(scenario):

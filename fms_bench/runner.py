@@ -22,9 +22,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import testbeds
 from dispatchers import Dispatcher, resolve
 from dispatchers.registry import DispatcherSpec
-import testbeds
 from fms.scenario import Scenario
 from fms_bench.protocol import check_fit, trained_on
 from fms_bench.workspace import (

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import testbeds
 from dispatchers import UnknownDispatcherError, resolve
 from fms_bench.runner import POLICY_HOOKS, DispatcherRecipe
 
@@ -144,19 +145,38 @@ def _accepted(factory: Any) -> list[str] | None:
     return names
 
 
-def validate(recipe: DispatcherRecipe, hooks: Iterable[str] = ()) -> None:
+def validate(
+    recipe: DispatcherRecipe, hooks: Iterable[str] = (), scenarios: Iterable[Any] = ()
+) -> None:
     """Build the dispatcher once, before a sweep, so a bad setting fails before any run.
 
     Args:
         recipe: the dispatcher and its kwargs.
         hooks: keys of ``POLICY_HOOKS`` the sweep will call (``"save"``, ``"load"``,
             ``"eval"``); each must be a method of the dispatcher.
+        scenarios: the sweep's scenarios: the dispatcher is checked on each of their
+            testbeds (the controller an id names differs by testbed); none: the plant.
 
     Raises:
         SettingsError: a kwarg the dispatcher does not take or rejects, or a hook it lacks.
         UnknownDispatcherError: its entry point cannot be loaded.
     """
-    factory = recipe.factory()
+    hooks = tuple(hooks)
+    by_testbed = {testbeds.of(scenario).name: testbeds.of(scenario) for scenario in scenarios}
+    for testbed in by_testbed.values() or [testbeds.get(testbeds.DEFAULT)]:
+        try:
+            factory, defaults = testbed.factory_for(recipe.id, recipe.factory())
+        except testbeds.TestbedError as error:
+            raise SettingsError(str(error)) from None
+        _validate_factory(recipe, hooks, factory, {**recipe.defaults, **defaults})
+
+
+def _validate_factory(
+    recipe: DispatcherRecipe,
+    hooks: Iterable[str],
+    factory: Any,
+    defaults: dict[str, Any],
+) -> None:
     accepted = _accepted(factory)
     if accepted is not None:
         for key in recipe.kwargs:
@@ -167,7 +187,7 @@ def validate(recipe: DispatcherRecipe, hooks: Iterable[str] = ()) -> None:
                 )
     instance: Any = None
     try:
-        instance = factory(**{**recipe.defaults, **recipe.kwargs})
+        instance = factory(**{**defaults, **recipe.kwargs})
     except (TypeError, ValueError) as error:
         shown = ", ".join(f"{k}={v!r}" for k, v in recipe.kwargs.items()) or "no settings"
         raise SettingsError(

@@ -1344,9 +1344,7 @@ class HierarchicalAgent:
             epsilon = (
                 self._epsilon(task_id, now) if settings.exploring else settings.evaluation_epsilon
             )
-            if epsilon > 0.0 and self._uniform() < epsilon:
-                com = self._uniform() < 0.5
-            elif q_com == q_not:
+            if (epsilon > 0.0 and self._uniform() < epsilon) or q_com == q_not:
                 com = self._uniform() < 0.5
             else:
                 com = q_com > q_not

@@ -14,8 +14,9 @@ State abstractions (each agent sees only its own taxi and the stations):
 * Root: the taxi's cell, whether it is carrying, and which stations have a waiting passenger
   (25 x 2 x 16 = 800) with ``root_state = "waiting"`` (default); ``"paper"`` adds each
   waiting passenger's destination (25 x 2 x 5^4 = 31,250), the paper's station variables.
-* Primitives: V(north..west, wait) has one value each; V(pick X) and V(putdown) one per
-  (cell, carrying, station status) as the legality depends on it.
+* Primitives: V(north..west, wait) has one value each; V(pick X) one per (at X, carrying,
+  a passenger waiting at X), V(putdown) one per (station the taxi is at, its passenger's
+  destination): what their rewards depend on.
 
 The simulator is ``testbeds/taxi.py``; the controller protocol is its ``bind``/``act``.
 """
@@ -29,7 +30,15 @@ from typing import Any
 import numpy as np
 
 from learners.flatq import FlatQ
-from learners.maxq import COMMUNICATION, HierarchicalAgent, Settings, Subtask, Tables, TaskGraph, Team
+from learners.maxq import (
+    COMMUNICATION,
+    HierarchicalAgent,
+    Settings,
+    Subtask,
+    Tables,
+    TaskGraph,
+    Team,
+)
 from learners.policy import PolicyError, read_policy, write_policy
 from learners.schedules import Constant, DivideBySelf, Schedule, make_schedule
 from testbeds.taxi import CELLS, N_ACTIONS, PICK_FIRST, STATION_AT, STATIONS, Action, TaxiSim
@@ -72,32 +81,36 @@ def taxi_graph(*, cooperative: bool, root_state: str = "waiting") -> TaskGraph:
         raise ValueError(f"root_state must be one of {', '.join(ROOT_STATES)} (got {root_state!r})")
     tasks: list[Subtask] = [Subtask(name="Root")]  # completed below
     moves = []
-    for name, code in (("north", Action.NORTH), ("south", Action.SOUTH), ("east", Action.EAST), ("west", Action.WEST)):
+    for name, code in (
+        ("north", Action.NORTH),
+        ("south", Action.SOUTH),
+        ("east", Action.EAST),
+        ("west", Action.WEST),
+    ):
         moves.append(len(tasks))
         tasks.append(Subtask(name=name, action=int(code)))
     wait = len(tasks)
     tasks.append(Subtask(name="Wait", action=int(Action.WAIT)))
 
-    def legality_key(s: int, pos: int) -> int:
-        # cell, carrying or not, and the station code: all a pick-up or put-down's
-        # outcome depends on.
-        return (s // 3125 * 2 + ((s // 625) % 5 > 0)) * _STATION_CODES + s % 625
+    def putdown_key(s: int, pos: int) -> int:
+        # The station the taxi is at (or none) and its passenger's destination (or none):
+        # all a put-down's outcome depends on.
+        return (STATION_AT[s // 3125] + 1) * 5 + (s // 625) % 5
 
-    legality_size = CELLS * 2 * _STATION_CODES
     putdown = len(tasks)
-    tasks.append(
-        Subtask(name="putdown", action=int(Action.PUTDOWN), key=legality_key, key_size=legality_size)
-    )
+    tasks.append(Subtask(name="putdown", action=int(Action.PUTDOWN), key=putdown_key, key_size=25))
     picks = []
     for k, station in enumerate("RGYB"):
+        target, power = STATIONS[k], _POWERS[k]
+
+        def pick_key(s: int, pos: int, target: int = target, power: int = power) -> int:
+            # At the station, carrying, a passenger waiting there: a pick-up's outcome.
+            at = s // 3125 == target
+            return (at * 2 + ((s // 625) % 5 > 0)) * 2 + ((s % 625) // power % 5 > 0)
+
         picks.append(len(tasks))
         tasks.append(
-            Subtask(
-                name=f"pick{station}",
-                action=PICK_FIRST + k,
-                key=legality_key,
-                key_size=legality_size,
-            )
+            Subtask(name=f"pick{station}", action=PICK_FIRST + k, key=pick_key, key_size=8)
         )
 
     def cell_key(s: int, pos: int) -> int:
@@ -256,6 +269,8 @@ class TaxiHRL:
         evaluation_epsilon: exploration left in evaluation.
     """
 
+    testbed = "taxi"  # the testbed it runs on; the plant refuses it by this
+
     def __init__(
         self,
         *,
@@ -271,10 +286,16 @@ class TaxiHRL:
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)} (got {mode!r})")
-        if isinstance(comm_cost, bool) or not isinstance(comm_cost, int | float) or not comm_cost >= 0:
+        if (
+            isinstance(comm_cost, bool)
+            or not isinstance(comm_cost, int | float)
+            or not comm_cost >= 0
+        ):
             raise ValueError(f"comm_cost must be a number >= 0 (got {comm_cost!r})")
         if mode != "com-coop" and (comm_cost != 0 or communicate != "learned"):
-            raise ValueError(f"comm_cost and communicate are settings of com-coop-hrl, not {mode}-hrl")
+            raise ValueError(
+                f"comm_cost and communicate are settings of com-coop-hrl, not {mode}-hrl"
+            )
         if communicate not in COMMUNICATION[1:]:
             raise ValueError(
                 f"communicate must be one of {', '.join(COMMUNICATION[1:])} (got {communicate!r})"
@@ -411,11 +432,17 @@ class TaxiFlatQ:
     station's status (the learners' int state), not the other taxis.
     """
 
+    testbed = "taxi"  # the testbed it runs on; the plant refuses it by this
+
     def __init__(self, *, alpha: Any = 0.1, epsilon: Any = None, gamma: float = 0.99) -> None:
         self.alpha = _schedule("alpha", alpha)
         self.epsilon = _schedule("epsilon", PAPER_EPSILON if epsilon is None else epsilon)
         self.gamma = float(gamma)
-        self.config = {"alpha": alpha, "epsilon": PAPER_EPSILON if epsilon is None else epsilon, "gamma": gamma}
+        self.config = {
+            "alpha": alpha,
+            "epsilon": PAPER_EPSILON if epsilon is None else epsilon,
+            "gamma": gamma,
+        }
         self.learners: list[FlatQ] = []
         self.sim: TaxiSim | None = None
         self._loaded: dict[str, np.ndarray] | None = None
@@ -424,12 +451,24 @@ class TaxiFlatQ:
         """One flat learner per taxi."""
         self.sim = sim
         self.learners = [
-            FlatQ(n_actions=N_ACTIONS, alpha=self.alpha, epsilon=self.epsilon, gamma=self.gamma, rng=stream)
+            FlatQ(
+                n_actions=N_ACTIONS,
+                alpha=self.alpha,
+                epsilon=self.epsilon,
+                gamma=self.gamma,
+                rng=stream,
+            )
             for stream in rng.spawn(sim.n)
         ]
         if self._loaded is not None:
             for k, learner in enumerate(self.learners):
-                learner.load_arrays({key[len(f"agent{k}/"):]: value for key, value in self._loaded.items() if key.startswith(f"agent{k}/")})
+                learner.load_arrays(
+                    {
+                        key[len(f"agent{k}/") :]: value
+                        for key, value in self._loaded.items()
+                        if key.startswith(f"agent{k}/")
+                    }
+                )
 
     def act(self, taxi: int, reward: float, now: int) -> int:
         """The taxi's next action."""
@@ -457,7 +496,11 @@ class TaxiFlatQ:
         arrays: dict[str, np.ndarray] = {}
         for k, learner in enumerate(self.learners):
             arrays.update({f"agent{k}/{key}": value for key, value in learner.to_arrays().items()})
-        write_policy(path, arrays, {"learner": "taxi-flat-q", "agents": len(self.learners), "config": self.config})
+        write_policy(
+            path,
+            arrays,
+            {"learner": "taxi-flat-q", "agents": len(self.learners), "config": self.config},
+        )
 
     def load_policy(self, path: Path) -> None:
         """Continue from the tables in ``path``."""

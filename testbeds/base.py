@@ -70,7 +70,21 @@ class Testbed(Protocol):
         """How many agents decide (AGVs, taxis): a policy fits only the same count."""
         ...
 
-    def controller(self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]) -> Any:
+    def factory_for(
+        self, dispatcher_id: str, factory: Callable[..., Any]
+    ) -> tuple[Callable[..., Any], dict[str, Any]]:
+        """The class or factory that builds ``dispatcher_id``'s controller here, and the
+        kwargs that replace the registry's defaults; ``TestbedError`` if it cannot run here.
+
+        Args:
+            dispatcher_id: the registered, versioned id.
+            factory: its registered entry point, loaded.
+        """
+        ...
+
+    def controller(
+        self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]
+    ) -> Any:
         """The controller the registered ``dispatcher_id`` names on this testbed.
 
         Args:

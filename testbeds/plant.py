@@ -50,11 +50,24 @@ class PlantTestbed:
         """The AGV count."""
         return int(scenario.agvs.count)
 
+    def factory_for(
+        self, dispatcher_id: str, factory: Callable[..., Any]
+    ) -> tuple[Callable[..., Any], dict[str, Any]]:
+        """The registered entry point itself builds a plant controller, unless it is one of
+        another testbed's."""
+        if getattr(factory, "testbed", "fms") != self.name:
+            raise TestbedError(
+                f"dispatcher {dispatcher_id!r} does not run on the plant (testbed 'fms'); "
+                f"it is a controller of testbed {factory.testbed!r}"  # type: ignore[attr-defined]
+            )
+        return factory, {}
+
     def controller(
         self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]
     ) -> Any:
         """The registered entry point itself builds a plant controller."""
-        controller = factory(**kwargs)
+        factory, defaults = self.factory_for(dispatcher_id, factory)
+        controller = factory(**{**kwargs, **defaults})
         if not callable(getattr(controller, "decide", None)):
             raise TestbedError(
                 f"dispatcher {dispatcher_id!r} does not run on the plant (testbed 'fms'): "

@@ -237,7 +237,13 @@ class TaxiSim:
                 self.reward_total - reward,
             )
         )
-        self._window = (self.delivered, self.arrived, self.refused, len(self.waits), self.reward_total)
+        self._window = (
+            self.delivered,
+            self.arrived,
+            self.refused,
+            len(self.waits),
+            self.reward_total,
+        )
 
     def finish(self) -> None:
         """Close the last, partial window (if any steps are in it)."""
@@ -265,7 +271,9 @@ class TaxiSim:
             "tail_from_step": tail_from,
             "throughput_per_5000_steps": throughput,
             "mean_wait_steps": float(np.mean(tail_waits)) if tail_waits else None,
-            "throughput_per_5000_steps_whole_run": self.delivered * 5000.0 / steps if steps else 0.0,
+            "throughput_per_5000_steps_whole_run": self.delivered * 5000.0 / steps
+            if steps
+            else 0.0,
             "mean_wait_steps_whole_run": float(np.mean(self.waits)) if self.waits else None,
             "passengers_arrived": self.arrived,
             "passengers_refused": self.refused,
@@ -327,11 +335,11 @@ class TaxiTestbed:
         """The taxi count."""
         return int(scenario.taxis)
 
-    def controller(
-        self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]
-    ) -> Any:
-        """The taxi controller of ``CONTROLLERS`` for the dispatcher's name, with the user's
-        settings (the registry's plant defaults are replaced by the taxi's)."""
+    def factory_for(
+        self, dispatcher_id: str, factory: Callable[..., Any]
+    ) -> tuple[Callable[..., Any], dict[str, Any]]:
+        """The taxi controller of ``CONTROLLERS`` for the dispatcher's name, and the kwargs
+        that replace the registry's plant defaults (``mode``)."""
         import importlib
 
         name = dispatcher_id.rsplit("-v", 1)[0]
@@ -342,9 +350,14 @@ class TaxiTestbed:
             )
         entry, defaults = CONTROLLERS[name]
         module, _, attribute = entry.partition(":")
-        target = getattr(importlib.import_module(module), attribute)
-        settings = {**kwargs, **defaults}
-        return target(**settings)
+        return getattr(importlib.import_module(module), attribute), dict(defaults)
+
+    def controller(
+        self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]
+    ) -> Any:
+        """The taxi controller for the dispatcher, with the user's settings."""
+        target, defaults = self.factory_for(dispatcher_id, factory)
+        return target(**{**kwargs, **defaults})
 
     def simulate(
         self,

@@ -220,7 +220,11 @@ def _resolve(source: str | Path, depth: int) -> dict[str, Any]:
 
 def load_scenario(source: str | Path) -> TaxiScenario:
     """A taxi scenario from a built-in name or a TOML path (``extends`` resolved)."""
-    label = f"{source}.toml" if isinstance(source, str) and source in builtin_scenarios() else str(source)
+    label = (
+        f"{source}.toml"
+        if isinstance(source, str) and source in builtin_scenarios()
+        else str(source)
+    )
     try:
         return scenario_from_dict(_resolve(source, 0))
     except ScenarioError as error:

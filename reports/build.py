@@ -33,6 +33,7 @@ from reports.figures import (
     smoothing_windows,
     welch_plot,
 )
+from reports.measures import measure_figures, measures_table, testbed_of
 from reports.runs import RunSet, load_runs
 from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
 
@@ -301,6 +302,9 @@ def scenario_section(
     if frame.empty:
         section.intro.append("No finished runs.")
         return section
+    testbed = testbed_of(runs.records, scenario)
+    if testbed != "fms":
+        return _testbed_section(runs, scenario, testbed, section, palette, figures)
     horizons = sorted(set(frame["horizon_s"].dropna()))
     warmups = sorted(set(frame["warmup_s"].dropna()))
     # The whole fleet's ceiling: a single-agent learner's own bound is one AGV's.
@@ -402,6 +406,46 @@ def scenario_section(
             )
     else:
         section.intro.append(f"Plant figure left out: {problem}")
+    return section
+
+
+def _testbed_section(
+    runs: RunSet,
+    scenario: str,
+    testbed: str,
+    section: Section,
+    palette: Palette,
+    figures: Path,
+) -> Section:
+    """A scenario of another testbed than the plant: its own declared measures."""
+    frame = runs.summaries[runs.summaries["scenario"] == scenario]
+    dispatchers = runs.dispatchers(scenario)
+    horizons = sorted(set(frame["horizon_s"].dropna()))
+    units = {str(r.get("horizon_unit", "")) for r in runs.records if r.get("scenario") == scenario}
+    seeds = sorted(set(frame["seed"].astype(int)))
+    section.intro.append(
+        f"Testbed {testbed}; horizon {', '.join(f'{h:g}' for h in horizons)} "
+        f"{', '.join(sorted(units))}; {len(dispatchers)} dispatcher(s), seeds "
+        f"{', '.join(map(str, seeds))}."
+    )
+    header, rows, note = measures_table(runs.records, scenario, dispatchers)
+    section.tables.append(("Measures", Table(header, rows, note)))
+    extra = stats_table(runs, scenario)
+    if extra is not None:
+        section.tables.append(("Dispatcher statistics", extra))
+    series = runs.timeseries
+    if not series.empty:
+        series = series[series["scenario"] == scenario].dropna(axis=1, how="all")
+    measure_figures(
+        series,
+        runs.records,
+        scenario=scenario,
+        dispatchers=dispatchers,
+        palette=palette,
+        directory=figures,
+        slug=_slug(scenario),
+        add=lambda path, caption: section.figures.append(Figure(path, caption)),
+    )
     return section
 
 

@@ -264,6 +264,7 @@ class TaxiSim:
             "testbed": "taxi",
             "headline": "throughput_per_5000_steps",
             "headline_value": throughput,
+            "measures": ["throughput_per_5000_steps", "mean_wait_steps"],
             "horizon_unit": "steps",
             "steps": steps,
             "taxis": self.n,

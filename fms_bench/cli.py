@@ -817,10 +817,17 @@ def _command_evaluate(args: argparse.Namespace) -> int:
         )
     horizon = args.horizon if args.horizon is not None else horizons[0]
     chosen = _load_scenarios([args.scenario])[0] if args.scenario is not None else None
-    rules = [DispatcherRecipe.resolve(name) for name in (args.rule or INDUSTRIAL_RULES)]
-    rules = list({rule.id: rule for rule in rules}.values())
+    evaluated = [chosen] if chosen is not None else [run.scenario for run in trained]
+
+    def rules_for(scenario: Any) -> list[DispatcherRecipe]:
+        # The testbed's own baselines unless --rule names some (the plant: the industrial
+        # rules).
+        names = args.rule or testbeds.of(scenario).baselines or INDUSTRIAL_RULES
+        return list({r.id: r for r in (DispatcherRecipe.resolve(n) for n in names)}.values())
+
+    rules = list({r.id: r for s in evaluated for r in rules_for(s)}.values())
     for rule in rules:
-        validate(rule)
+        validate(rule, (), [s for s in evaluated if rule in rules_for(s)])
     groups: dict[tuple[str, str], list[TrainedRun]] = {}
     for run in trained:
         groups.setdefault((run.scenario.name, run.dispatcher), []).append(run)
@@ -867,7 +874,7 @@ def _command_evaluate(args: argparse.Namespace) -> int:
                 )
             )
     for scenario in scenarios.values():
-        for rule in rules:
+        for rule in rules_for(scenario):
             for seed in held:
                 specs.append(
                     RunSpec(

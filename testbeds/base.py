@@ -43,12 +43,13 @@ class Testbed(Protocol):
     Attributes:
         name: the value of a scenario file's ``testbed`` key.
         horizon_unit: what ``--horizon`` counts (``"s"`` of simulated time, ``"steps"``).
-        default_horizon: the horizon when the command line gives none.
+        baselines: the non-learning dispatcher ids ``fms-bench evaluate`` compares frozen
+            learners with by default (empty: the registry's industrial rules, the plant's).
     """
 
     name: str
     horizon_unit: str
-    default_horizon: float
+    baselines: tuple[str, ...]
 
     def builtin_scenarios(self) -> list[str]:
         """The names of the testbed's built-in scenarios."""

@@ -28,7 +28,7 @@ class PlantTestbed:
 
     name = "fms"
     horizon_unit = "s"
-    default_horizon = 3600.0
+    baselines: tuple[str, ...] = ()
 
     def builtin_scenarios(self) -> list[str]:
         """``fms/data/scenarios/*.toml``."""

@@ -315,7 +315,7 @@ class TaxiTestbed:
 
     name = "taxi"
     horizon_unit = "steps"
-    default_horizon = 100_000.0
+    baselines: tuple[str, ...] = ("nearest-passenger-v0",)
 
     def builtin_scenarios(self) -> list[str]:
         """``testbeds/data/taxi-*.toml``."""

@@ -15,7 +15,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 FORBIDDEN = {
-    "fms": {"dispatchers", "learners", "fms_bench", "reports"},
+    "fms": {"testbeds", "dispatchers", "learners", "fms_bench", "reports"},
+    "testbeds": {"dispatchers", "learners", "fms_bench", "reports"},
     "dispatchers": {"learners", "fms_bench", "reports"},
     "learners": {"fms_bench", "reports"},
     "reports": {"fms_bench", "dispatchers", "learners"},
@@ -50,9 +51,9 @@ def test_no_package_imports_one_above_it(package: str) -> None:
 
 def test_the_maxq_core_knows_no_domain() -> None:
     # The plant, the deciders and the domains' task graphs (AGVs, taxi) are all above it.
-    domains = ("fms", "dispatchers", "learners.agv", "learners.taxi")
+    domains = ("fms", "testbeds", "dispatchers", "learners.agv", "learners.taxi")
     names = _imports(ROOT / "learners" / "maxq.py")
-    assert [n for n in names if n == "fms" or n.startswith(domains)] == []
+    assert [n for n in names if n in ("fms", "testbeds") or n.startswith(domains)] == []
 
 
 def test_the_checker_sees_deferred_imports(tmp_path: Path) -> None:

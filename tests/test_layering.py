@@ -19,7 +19,7 @@ FORBIDDEN = {
     "testbeds": {"dispatchers", "learners", "fms_bench", "reports"},
     "dispatchers": {"learners", "fms_bench", "reports"},
     "learners": {"fms_bench", "reports"},
-    "reports": {"fms_bench", "dispatchers", "learners"},
+    "reports": {"fms_bench", "testbeds", "dispatchers", "learners"},
 }
 """Package -> the top-level packages none of its modules may import."""
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
 import pytest
 
 from learners.maxq import Settings
@@ -123,3 +126,26 @@ def test_table_sizes_per_agent() -> None:
     assert value_count(selfish, 2, communication=False) == 5_370
     assert value_count(coop, 2, communication=False) == 34_170
     assert value_count(coop, 2, communication=True) == 38_970
+
+
+def test_a_com_policy_keeps_both_tables(tmp_path: Path) -> None:
+    trained = TaxiHRL(mode="com-coop", comm_cost=1.0)
+    _run(trained, 4_000)
+    path = tmp_path / "com.npz"
+    trained.save_policy(path)
+    loaded = TaxiHRL(mode="com-coop", comm_cost=1.0)
+    loaded.load_policy(path)
+    loaded.set_evaluation(True)
+    _run(loaded, 10)
+    for a, b in zip(trained.agents, loaded.agents, strict=True):
+        assert a.tables.c == b.tables.c and a.tables.n == b.tables.n
+        assert any(a.tables.n) and any(a.tables.c)
+
+
+def test_four_taxis_learn_with_joint_tables_over_three_teammates() -> None:
+    scenario = dataclasses.replace(SCENARIO, name="four", taxis=4)
+    learner = TaxiHRL(mode="coop")
+    summary = TESTBED.simulate(scenario, learner, seed=1, horizon=3_000).summary
+    assert summary["passengers_delivered"] > 0
+    assert learner.stats()["values_per_agent"] == value_count(learner.graph, 4, communication=False)
+    assert value_count(learner.graph, 4, communication=False) == 5_370 + 800 * 6 * (7**3 - 1)

@@ -1,0 +1,85 @@
+"""Speed and table sizes of the taxi learners: ``python -m fms_bench.taxi_bench``.
+
+Times each learner on ``taxi-rate10`` with 2, 3 and 4 taxis, in chunks of steps, and prints
+the primitive steps per second (every taxi's action counts one) over the whole run and over
+its last chunk (learning has settled there: most steps are navigation), with the learned
+table entries and the values an agent can hold. A benchmark that prints, not a timed test:
+the figures depend on the machine and on what else runs on it (the load is printed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import testbeds
+from dispatchers.taxi import NearestPassenger
+from learners.taxi_team import TaxiHRL
+from testbeds.taxi import TaxiSim
+
+
+def time_run(controller: Any, *, taxis: int, steps: int, chunks: int, seed: int) -> dict[str, Any]:
+    """Run ``controller`` for ``steps`` steps in ``chunks`` timed chunks."""
+    scenario = dataclasses.replace(testbeds.load_scenario("taxi-rate10"), taxis=taxis)
+    sim = TaxiSim(scenario, controller, seed=seed)
+    times = []
+    for k in range(1, chunks + 1):
+        start = time.perf_counter()
+        sim.run(steps * k // chunks)
+        times.append(time.perf_counter() - start)
+    chunk_actions = steps // chunks * taxis
+    stats = controller.stats() if hasattr(controller, "stats") else {}
+    return {
+        "actions_per_s": steps * taxis / sum(times),
+        "last_chunk_actions_per_s": chunk_actions / times[-1],
+        "table_entries": stats.get("table_entries"),
+        "values_per_agent": stats.get("values_per_agent"),
+        "throughput_per_5000_steps": sim.summary()["throughput_per_5000_steps"],
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Print the benchmark's table."""
+    parser = argparse.ArgumentParser(prog="python -m fms_bench.taxi_bench")
+    parser.add_argument("--steps", type=int, default=200_000, help="steps per run")
+    parser.add_argument("--chunks", type=int, default=10, help="timed chunks per run")
+    parser.add_argument("--taxis", type=int, action="append", help="taxi counts (2, 3, 4)")
+    parser.add_argument("--mode", action="append", help="learner modes (all by default)")
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args(argv)
+    counts = args.taxis or [2, 3, 4]
+    modes = args.mode or ["nearest-passenger", "selfish", "coop", "com-coop"]
+    print(
+        f"taxi-rate10, {args.steps:,} steps per run, seed {args.seed}, load {os.getloadavg()[0]:.2f}"
+    )
+    print(
+        f"{'learner':<18}{'taxis':>6}{'steps/s':>12}{'last chunk':>12}"
+        f"{'entries':>11}{'values/agent':>14}{'thr/5000':>10}"
+    )
+    for mode in modes:
+        for taxis in counts:
+            controller: Any = (
+                NearestPassenger() if mode == "nearest-passenger" else TaxiHRL(mode=mode)
+            )
+            row = time_run(
+                controller, taxis=taxis, steps=args.steps, chunks=args.chunks, seed=args.seed
+            )
+            entries = row["table_entries"]
+            values = row["values_per_agent"]
+            print(
+                f"{mode:<18}{taxis:>6}{row['actions_per_s']:>12,.0f}"
+                f"{row['last_chunk_actions_per_s']:>12,.0f}"
+                f"{entries if entries is not None else '-':>11}"
+                f"{values if values is not None else '-':>14}"
+                f"{row['throughput_per_5000_steps']:>10.1f}",
+                flush=True,
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -229,9 +229,9 @@ LEARNERS = (*(spec_id for spec_id, _, _ in _LEARNERS), "flat-q-v0")
 
 register(
     "com-coop-hrl-v0",
-    "learners.taxi_team:TaxiHRL",
+    "learners.agv_dispatchers:HierarchicalLearner",
     kwargs={"mode": "com-coop"},
-    summary="COM-Cooperative HRL: learns when to communicate, at comm_cost (taxi)",
+    summary="COM-Cooperative HRL: learns when to communicate, at comm_cost",
     family="learner",
 )
 register(
@@ -240,5 +240,3 @@ register(
     summary="taxi: nearest waiting passenger, with reservations",
     family="rule",
 )
-TAXI_ONLY = ("com-coop-hrl-v0", "nearest-passenger-v0")
-"""Ids that run on the taxi testbed only (``testbeds.taxi.CONTROLLERS``)."""

@@ -10,6 +10,7 @@ plant's fleet stays that of the scenario.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,7 @@ from learners.agv import (
     legal_primitive,
 )
 from learners.flatq import FlatQ
-from learners.maxq import HierarchicalAgent, Settings, Tables, Team
+from learners.maxq import COMMUNICATION, HierarchicalAgent, Settings, Tables, Team
 from learners.policy import PolicyError, read_policy, write_policy
 from learners.schedules import Schedule, make_schedule
 
@@ -41,7 +42,7 @@ PAPER_EPSILON: dict[str, Any] = {
 }
 """The paper's exploration: 0.3, held (here for 2,000 s), then divided by 1.01 every 60 s."""
 
-MODES = ("single", "selfish", "coop", "coop-nav")
+MODES = ("single", "selfish", "coop", "coop-nav", "com-coop")
 """The hierarchical learners' modes."""
 
 _IDLE = int(Primitive.IDLE)
@@ -99,7 +100,9 @@ class HierarchicalLearner:
     Args:
         mode: ``"single"`` (one AGV learns alone), ``"selfish"`` (every AGV learns its own
             hierarchy, ignoring the others), ``"coop"`` (Cooperative HRL: Root cooperative),
-            ``"coop-nav"`` (Root and the navigation subtasks cooperative).
+            ``"coop-nav"`` (Root and the navigation subtasks cooperative), ``"com-coop"``
+            (COM-Cooperative HRL: Root cooperative behind the MAXQ core's communication
+            level, ``learners.maxq.Settings.communication``).
         alpha: learning rate, a number or a schedule table.
         epsilon: exploration, a number, a schedule table (``{"kind": "paper", ...}``), or a
             table of those per subtask name (``"*"`` for the others).
@@ -117,6 +120,9 @@ class HierarchicalLearner:
             (``learners.agv.build_graph``).
         root_abstraction: ``"paper"``, ``"located"`` or ``"buffers"``
             (``learners.agv.build_graph``).
+        comm_cost: com-coop only: the price of a communication, >= 0
+            (``learners.maxq.Settings.comm_cost``).
+        communicate: com-coop only: ``"learned"``, ``"always"`` or ``"never"``.
     """
 
     level = Level.PRIMITIVE
@@ -136,9 +142,19 @@ class HierarchicalLearner:
         evaluation_epsilon: float = 0.01,
         share_navigation: bool = True,
         root_abstraction: str = "paper",
+        comm_cost: float = 0.0,
+        communicate: str = "learned",
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)} (got {mode!r})")
+        if mode != "com-coop" and (comm_cost != 0 or communicate != "learned"):
+            raise ValueError(
+                f"comm_cost and communicate are settings of com-coop-hrl, not {mode}-hrl"
+            )
+        if communicate not in COMMUNICATION[1:]:
+            raise ValueError(
+                f"communicate must be one of {', '.join(COMMUNICATION[1:])} (got {communicate!r})"
+            )
         if joint not in JOINT_CONTEXTS:
             raise ValueError(f"joint must be one of {', '.join(JOINT_CONTEXTS)} (got {joint!r})")
         if not isinstance(legal_only, bool):
@@ -152,6 +168,8 @@ class HierarchicalLearner:
             exploration=exploration,
             first_update=first_update,
             evaluation_epsilon=_number("evaluation_epsilon", evaluation_epsilon, 0.0, 1.0),
+            communication=communicate if mode == "com-coop" else "free",
+            comm_cost=_number("comm_cost", comm_cost, 0.0, math.inf),
         )
         self.config = {
             "mode": mode,
@@ -167,6 +185,8 @@ class HierarchicalLearner:
             "share_navigation": share_navigation,
             "root_abstraction": root_abstraction,
         }
+        if mode == "com-coop":
+            self.config.update(comm_cost=comm_cost, communicate=communicate)
         if root_abstraction not in ROOT_ABSTRACTIONS:
             raise ValueError(
                 f"root_abstraction must be one of {', '.join(ROOT_ABSTRACTIONS)} "
@@ -200,7 +220,7 @@ class HierarchicalLearner:
             )
         agv_graph = build_graph(
             plant,
-            cooperative_root=self.mode in ("coop", "coop-nav"),
+            cooperative_root=self.mode in ("coop", "coop-nav", "com-coop"),
             cooperative_nav=self.mode == "coop-nav",
             joint=self.joint,
             legal_only=self.legal_only,
@@ -257,7 +277,7 @@ class HierarchicalLearner:
     def stats(self) -> dict[str, Any]:
         """Table sizes, for ``summary.json``."""
         entries = [agent.tables.entries() for agent in self.agents]
-        return {
+        stats: dict[str, Any] = {
             "learner": f"hrl-{self.mode}",
             "learning_agents": len(self.agents),
             "table_entries": sum(entries),
@@ -265,6 +285,17 @@ class HierarchicalLearner:
             "table_bytes": sum(agent.tables.nbytes() for agent in self.agents),
             "primitive_steps": sum(agent.primitive_steps for agent in self.agents),
         }
+        if self.settings.communication != "free":
+            decisions = sum(agent.com_decisions for agent in self.agents)
+            communications = sum(agent.communications for agent in self.agents)
+            stats.update(
+                communication_decisions=decisions,
+                communications=communications,
+                messages=sum(agent.messages for agent in self.agents),
+                communication_share=communications / decisions if decisions else None,
+                communication_cost_paid=communications * self.settings.comm_cost,
+            )
+        return stats
 
     def _signature(self) -> dict[str, Any]:
         return {

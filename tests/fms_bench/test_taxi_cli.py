@@ -116,10 +116,10 @@ def test_a_dispatcher_of_another_testbed_is_one_line(
         "flat-q, nearest-passenger, selfish-hrl, single-hrl)"
     )
     message = _one_line_exit_2(
-        ["run", "--scenario", "paper", "--dispatcher", "com-coop-hrl", *base], capsys
+        ["run", "--scenario", "paper", "--dispatcher", "nearest-passenger", *base], capsys
     )
     assert message == (
-        "dispatcher 'com-coop-hrl-v0' does not run on the plant (testbed 'fms'); it is a "
+        "dispatcher 'nearest-passenger-v0' does not run on the plant (testbed 'fms'); it is a "
         "controller of testbed 'taxi'"
     )
     message = _one_line_exit_2(

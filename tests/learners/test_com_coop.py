@@ -149,3 +149,19 @@ def test_four_taxis_learn_with_joint_tables_over_three_teammates() -> None:
     assert summary["passengers_delivered"] > 0
     assert learner.stats()["values_per_agent"] == value_count(learner.graph, 4, communication=False)
     assert value_count(learner.graph, 4, communication=False) == 5_370 + 800 * 6 * (7**3 - 1)
+
+
+def test_the_same_core_runs_com_on_the_plant_and_matches_coop_when_always_asking() -> None:
+    from fms.run import simulate
+    from fms.scenario import load_scenario
+    from learners.agv_dispatchers import HierarchicalLearner
+
+    plant = load_scenario("paper-slow")
+    coop = simulate(plant, HierarchicalLearner(mode="coop"), seed=2, horizon_s=1500.0)
+    always = HierarchicalLearner(mode="com-coop", communicate="always")
+    com = simulate(plant, always, seed=2, horizon_s=1500.0)
+    assert com.summary == coop.summary
+    assert always.stats()["communication_share"] == 1.0
+    learned = HierarchicalLearner(mode="com-coop", comm_cost=5.0)
+    simulate(plant, learned, seed=2, horizon_s=1500.0)
+    assert 0.0 < learned.stats()["communication_share"] < 1.0

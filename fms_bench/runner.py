@@ -97,7 +97,7 @@ class DispatcherRecipe:
         kwargs = {**self.defaults, **self.kwargs}
         if scenario is None:
             return self.factory()(**kwargs)
-        return testbeds.of(scenario).controller(self.id, self.factory(), kwargs)  # type: ignore[no-any-return]
+        return testbeds.of(scenario).controller(self.id, self.factory(), kwargs)
 
 
 @dataclass(frozen=True)

@@ -53,9 +53,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     counts = args.taxis or [2, 3, 4]
     modes = args.mode or ["nearest-passenger", "selfish", "coop", "com-coop"]
-    print(
-        f"taxi-rate10, {args.steps:,} steps per run, seed {args.seed}, load {os.getloadavg()[0]:.2f}"
-    )
+    load = os.getloadavg()[0]
+    print(f"taxi-rate10, {args.steps:,} steps per run, seed {args.seed}, load {load:.2f}")
     print(
         f"{'learner':<18}{'taxis':>6}{'steps/s':>12}{'last chunk':>12}"
         f"{'entries':>11}{'values/agent':>14}{'thr/5000':>10}"

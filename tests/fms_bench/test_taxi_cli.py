@@ -98,7 +98,7 @@ def test_a_policy_of_another_taxi_count_is_refused(
             str(tmp_path / "b"),
             "--load-policy",
             str(policy),
-        ],  # fmt: skip
+        ],
         capsys,
     )
     assert message.endswith("policy trained with 2 AGV(s), scenario 'three' has 3")

@@ -57,7 +57,7 @@ def test_taxi_scenario_keys_are_checked_by_name(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match=r"rate must be a number of steps >= 1 \(got 0.5\)"):
         testbeds.load_scenario(path)
     path.write_text('extends = "taxi-rate10"\nname = "r"\n[reward]\ndelivry = 3\n')
-    with pytest.raises(ScenarioError, match="reward.delivry is not a taxi scenario key; did you"):
+    with pytest.raises(ScenarioError, match=r"reward\.delivry is not a taxi scenario key; did you"):
         testbeds.load_scenario(path)
 
 

@@ -4,7 +4,9 @@ Times each learner on ``taxi-rate10`` with 2, 3 and 4 taxis, in chunks of steps,
 the primitive steps per second (every taxi's action counts one) over the whole run and over
 its last chunk (learning has settled there: most steps are navigation), with the learned
 table entries and the values an agent can hold. A benchmark that prints, not a timed test:
-the figures depend on the machine and on what else runs on it (the load is printed).
+the figures depend on the machine and on what else runs on it (the load is printed); the
+steps per CPU second (``time.process_time``) are less disturbed by other work than the wall
+clock's.
 """
 
 from __future__ import annotations
@@ -27,15 +29,19 @@ def time_run(controller: Any, *, taxis: int, steps: int, chunks: int, seed: int)
     scenario = dataclasses.replace(testbeds.load_scenario("taxi-rate10"), taxis=taxis)
     sim = TaxiSim(scenario, controller, seed=seed)
     times = []
+    cpu = []
     for k in range(1, chunks + 1):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         sim.run(steps * k // chunks)
         times.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
     chunk_actions = steps // chunks * taxis
     stats = controller.stats() if hasattr(controller, "stats") else {}
     return {
         "actions_per_s": steps * taxis / sum(times),
         "last_chunk_actions_per_s": chunk_actions / times[-1],
+        "actions_per_cpu_s": steps * taxis / sum(cpu),
+        "last_chunk_actions_per_cpu_s": chunk_actions / cpu[-1],
         "table_entries": stats.get("table_entries"),
         "values_per_agent": stats.get("values_per_agent"),
         "throughput_per_5000_steps": sim.summary()["throughput_per_5000_steps"],
@@ -57,6 +63,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"taxi-rate10, {args.steps:,} steps per run, seed {args.seed}, load {load:.2f}")
     print(
         f"{'learner':<18}{'taxis':>6}{'steps/s':>12}{'last chunk':>12}"
+        f"{'steps/cpu-s':>13}{'last chunk':>12}"
         f"{'entries':>11}{'values/agent':>14}{'thr/5000':>10}"
     )
     for mode in modes:
@@ -72,6 +79,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(
                 f"{mode:<18}{taxis:>6}{row['actions_per_s']:>12,.0f}"
                 f"{row['last_chunk_actions_per_s']:>12,.0f}"
+                f"{row['actions_per_cpu_s']:>13,.0f}"
+                f"{row['last_chunk_actions_per_cpu_s']:>12,.0f}"
                 f"{entries if entries is not None else '-':>11}"
                 f"{values if values is not None else '-':>14}"
                 f"{row['throughput_per_5000_steps']:>10.1f}",

@@ -359,6 +359,7 @@ class Team:
         # Per stack depth, a counter bumped whenever some agent's stack changes there, so
         # agents can cache contexts until it moves.
         self.epoch = [0] * (max(d for d in graph.depth) + 2)
+        self._sizes: dict[int, int] = {}  # context_size per subtask: the graph never changes
 
     def others(self, agent: int, task_id: int) -> tuple[int, ...]:
         """The other agents' current subtasks at ``task_id``'s joint depth, as indices in its
@@ -399,10 +400,16 @@ class Team:
 
     def context_size(self, task_id: int) -> int:
         """How many joint contexts a cooperative subtask distinguishes."""
+        known = self._sizes.get(task_id)
+        if known is not None:
+            return known
         task = self.graph.subtasks[task_id]
         if task.joint_key is not None:
-            return task.joint_size
-        return (len(self.graph.joint_values[task_id]) + 1) ** (self.n_agents - 1)
+            size = task.joint_size
+        else:
+            size = (len(self.graph.joint_values[task_id]) + 1) ** (self.n_agents - 1)
+        self._sizes[task_id] = size
+        return size
 
 
 def _not(predicate: Callable[[State], bool]) -> Callable[[State], bool]:
@@ -937,7 +944,13 @@ class HierarchicalAgent:
                 target = pseudo(state) if pseudo is not None else 0.0
             else:
                 get = table.get
-                target = max((child_v[pos] + get(base + pos, 0.0) for pos in options), default=0.0)
+                target = -math.inf
+                for pos in options:
+                    q = child_v[pos] + get(base + pos, 0.0)
+                    if q > target:
+                        target = q
+                if target == -math.inf:
+                    target = 0.0  # no option: as max(..., default=0.0)
             old = table.get(key)
             if old is None:
                 table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target

@@ -67,6 +67,18 @@ def _report(folder: Path) -> Path:
     return build_report([folder], out=folder)
 
 
+def _taxi_report(folder: Path) -> Path:
+    """A report of taxi runs: the testbed's own measures, tables and curves."""
+    import testbeds
+
+    scenario = testbeds.load_scenario("taxi-rate20")
+    for dispatcher in ("nearest-passenger", "selfish-hrl"):
+        for seed in (1, 2):
+            spec = RunSpec(scenario=scenario, dispatcher=dispatcher, seed=seed, horizon_s=15_000)
+            assert execute(spec, folder)["status"] == "ok"
+    return build_report([folder], out=folder)
+
+
 def _example_report(folder: Path) -> Path:
     """The example report committed under docs/, as a reader of the repository opens it."""
     return ROOT / "docs" / "example-report" / "report.html"
@@ -74,6 +86,7 @@ def _example_report(folder: Path) -> Path:
 
 PAGES: dict[str, Callable[[Path], Path]] = {
     "report": _report,
+    "taxi-report": _taxi_report,
     "example-report": _example_report,
 }
 """Every kind of HTML page the project writes: name -> a function that writes one into the

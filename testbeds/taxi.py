@@ -259,7 +259,7 @@ class TaxiSim:
         tail_delivered = sum(1 for t in self.delivery_steps if t >= tail_from)
         tail_waits = [w for w, t in zip(self.waits, self.wait_steps, strict=True) if t >= tail_from]
         throughput = tail_delivered * 5000.0 / tail_steps if tail_steps else 0.0
-        return {
+        summary: dict[str, Any] = {
             "scenario": self.scenario.name,
             "testbed": "taxi",
             "headline": "throughput_per_5000_steps",
@@ -284,6 +284,12 @@ class TaxiSim:
             "illegal_actions": self.illegal,
             "reward_total": self.reward_total,
         }
+        stats = getattr(self.controller, "stats", None)
+        share = stats().get("communication_share") if callable(stats) else None
+        if share is not None:
+            # A COM learner's headline figure, beside the measures (its stats hold the rest).
+            summary["communication_share"] = share
+        return summary
 
 
 def check_conservation(sim: TaxiSim) -> None:

@@ -37,6 +37,8 @@ def test_a_com_run_writes_the_taxis_measures_and_resumes(tmp_path: Path) -> None
     stats = summary["dispatcher_stats"]
     assert isinstance(stats, dict) and 0.0 <= stats["communication_share"] <= 1.0
     assert stats["communication_cost_paid"] == 5 * stats["communications"]
+    assert summary["communication_share"] == stats["communication_share"]
+    assert "communication_share" not in _summary(out, "nearest-passenger-v0")
     for key in ("throughput_per_5000_steps", "mean_wait_steps"):
         assert isinstance(summary[key], float)
     with (out / "results.csv").open() as handle:

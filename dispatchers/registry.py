@@ -226,3 +226,17 @@ register(
 
 LEARNERS = (*(spec_id for spec_id, _, _ in _LEARNERS), "flat-q-v0")
 """Ids of the paper's learners."""
+
+register(
+    "com-coop-hrl-v0",
+    "learners.agv_dispatchers:HierarchicalLearner",
+    kwargs={"mode": "com-coop"},
+    summary="COM-Cooperative HRL: learns when to communicate, at comm_cost",
+    family="learner",
+)
+register(
+    "nearest-passenger-v0",
+    "dispatchers.taxi:NearestPassenger",
+    summary="taxi: nearest waiting passenger, with reservations",
+    family="rule",
+)

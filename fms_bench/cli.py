@@ -21,6 +21,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+import testbeds
 from dispatchers import UnknownDispatcherError, registered, resolve
 from dispatchers.registry import INDUSTRIAL_RULES, DispatcherSpec
 from fms.layout import LayoutError, load_layout
@@ -29,8 +30,6 @@ from fms.plant import Plant
 from fms.scenario import (
     Scenario,
     ScenarioError,
-    builtin_scenarios,
-    check_layout,
     load_scenario,
     suite_scenarios,
 )
@@ -133,7 +132,7 @@ def _what_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
         type=_positive_float,
         default=20_000.0,
         metavar="SECONDS",
-        help="simulated seconds per run (default: 20000)",
+        help="per run: simulated seconds on the plant, steps on the taxi (default: 20000)",
     )
     what.add_argument(
         "--debug", action="store_true", help="check the plant's invariants after every event"
@@ -412,7 +411,8 @@ def _reproduce_parser(commands: Any) -> None:
 
 
 def _load_scenarios(sources: Sequence[str]) -> list[Scenario]:
-    scenarios = [load_scenario(source) for source in sources]
+    # Any testbed's scenario (testbeds.load_scenario reads the file's testbed key).
+    scenarios = [testbeds.load_scenario(source) for source in sources]
     seen: dict[str, str] = {}
     for source, scenario in zip(sources, scenarios, strict=True):
         if scenario.name in seen and seen[scenario.name] != source:
@@ -422,7 +422,7 @@ def _load_scenarios(sources: Sequence[str]) -> list[Scenario]:
             )
         seen[scenario.name] = source
         # A bad layout file, or a scenario that does not fit it, fails now, not in every run.
-        check_layout(scenario, load_layout(scenario.layout), source=source)
+        testbeds.of(scenario).check(scenario, source)
     return list({scenario.name: scenario for scenario in scenarios}.values())
 
 
@@ -457,15 +457,15 @@ def _plugin_health(spec: DispatcherSpec) -> str:
 
 
 def _command_list() -> int:
-    names = builtin_scenarios()
+    names = testbeds.builtin_scenarios()
     specs = registered()
     # One width for both tables, so that long ids (plugins) keep the columns aligned.
     width = max(len(text) for text in [*names, *(spec.id for spec in specs)])
     print("scenarios:")
     for name in names:
-        scenario = load_scenario(name)
+        scenario = testbeds.load_scenario(name)
         summary = scenario.description.splitlines()[0] if scenario.description else ""
-        if scenario.suite:
+        if getattr(scenario, "suite", False):  # plant scenarios belong to the suite or not
             summary = f"[suite, {scenario.metrics.score}] {summary}"
         print(f"  {name:<{width}}  {summary}".rstrip())
     print("dispatchers:")
@@ -503,6 +503,21 @@ def _format_table(rows: list[dict[str, Any]]) -> str:
                 (row["scenario"], row["dispatcher"], str(row["seed"]), "failed", *[""] * 5)
             )
             continue
+        if row["throughput_per_min"] is None:  # another testbed: its own headline measure
+            lines.append(
+                (
+                    row["scenario"],
+                    row["dispatcher"],
+                    str(row["seed"]),
+                    f"{row['headline']} {row['headline_value']:.3f}",
+                    "",
+                    "",
+                    "",
+                    "",
+                    f"{row['wall_s']:.2f}",
+                )
+            )
+            continue
         lines.append(
             (
                 row["scenario"],
@@ -538,7 +553,7 @@ def _seeds(args: argparse.Namespace) -> list[int]:
     return list(dict.fromkeys(args.seed or [1]))
 
 
-def _recipes(args: argparse.Namespace) -> list[DispatcherRecipe]:
+def _recipes(args: argparse.Namespace, scenarios: Sequence[Any] = ()) -> list[DispatcherRecipe]:
     ids = list(dict.fromkeys(resolve(name).id for name in (args.dispatcher or INDUSTRIAL_RULES)))
     configs = [load_config(path) for path in args.config]
     settings = [parse_set(text) for text in args.settings]
@@ -559,7 +574,7 @@ def _recipes(args: argparse.Namespace) -> list[DispatcherRecipe]:
         if wanted
     ]
     for recipe in recipes:
-        validate(recipe, hooks)
+        validate(recipe, hooks, scenarios)
     return recipes
 
 
@@ -571,6 +586,8 @@ def _check_fits(scenarios: Sequence[Scenario], recipes: Sequence[DispatcherRecip
     simulation, so every pair is tried once here and the refusal becomes one line, exit 2.
     """
     for scenario in scenarios:
+        if not isinstance(scenario, Scenario):
+            continue  # another testbed's scenario: its testbed checks its controllers
         layout = load_layout(scenario.layout)
         for recipe in recipes:
             dispatcher: Any = recipe.factory()(**{**recipe.defaults, **recipe.kwargs})
@@ -629,8 +646,8 @@ def _refuse_changed_runs(specs: Sequence[RunSpec], out: Path) -> None:
 
 def _warn_warmup(scenario: Scenario, horizon_s: float) -> None:
     """One line when the warm-up covers the whole run, so throughput is counted from 0 s."""
-    warmup = scenario.metrics.warmup_s
-    if warmup >= horizon_s:
+    warmup = getattr(scenario.metrics, "warmup_s", None)
+    if warmup is not None and warmup >= horizon_s:
         print(
             f"fms-bench: warning: scenario {scenario.name!r}: metrics.warmup_s = {warmup:g} s is "
             f"not shorter than --horizon {horizon_s:g} s, so throughput is measured from 0 s "
@@ -694,7 +711,7 @@ def _command_run(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     _check_executor(args)
     scenarios = _load_scenarios(args.scenario or _default_scenarios(args))
-    recipes = _recipes(args)
+    recipes = _recipes(args, scenarios)
     _check_fits(scenarios, recipes)
     _check_baseline(args, [recipe.id for recipe in recipes])
     out = _output_dir(args)
@@ -813,7 +830,7 @@ def _command_train(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     _check_executor(args)
     scenarios = _load_scenarios(args.scenario or ["paper"])
-    recipes = _recipes(args)
+    recipes = _recipes(args, scenarios)
     _check_fits(scenarios, recipes)
     _check_baseline(args, [recipe.id for recipe in recipes])
     out = _output_dir(args)
@@ -877,10 +894,17 @@ def _command_evaluate(args: argparse.Namespace) -> int:
         )
     horizon = args.horizon if args.horizon is not None else horizons[0]
     chosen = _load_scenarios([args.scenario])[0] if args.scenario is not None else None
-    rules = [DispatcherRecipe.resolve(name) for name in (args.rule or INDUSTRIAL_RULES)]
-    rules = list({rule.id: rule for rule in rules}.values())
+    evaluated = [chosen] if chosen is not None else [run.scenario for run in trained]
+
+    def rules_for(scenario: Any) -> list[DispatcherRecipe]:
+        # The testbed's own baselines unless --rule names some (the plant: the industrial
+        # rules).
+        names = args.rule or testbeds.of(scenario).baselines or INDUSTRIAL_RULES
+        return list({r.id: r for r in (DispatcherRecipe.resolve(n) for n in names)}.values())
+
+    rules = list({r.id: r for s in evaluated for r in rules_for(s)}.values())
     for rule in rules:
-        validate(rule)
+        validate(rule, (), [s for s in evaluated if rule in rules_for(s)])
     groups: dict[tuple[str, str], list[TrainedRun]] = {}
     for run in trained:
         groups.setdefault((run.scenario.name, run.dispatcher), []).append(run)
@@ -927,7 +951,7 @@ def _command_evaluate(args: argparse.Namespace) -> int:
                 )
             )
     for scenario in scenarios.values():
-        for rule in rules:
+        for rule in rules_for(scenario):
             for seed in held:
                 specs.append(
                     RunSpec(

@@ -16,7 +16,7 @@ SMALL = [
     "--only",
     "counts-agv",
     "--only",
-    "fig13-taxi-four",
+    "fig03-trash",
     "--quick",
     "--seeds",
     "2",
@@ -55,8 +55,8 @@ def test_the_report_has_a_verdict_per_claim_and_lists_what_cannot_run(reproduced
     ]
     md = (reproduced / "reproduction.md").read_text(encoding="utf-8")
     rows = _summary_rows(md)
-    assert sorted(rows) == ["counts-agv", "fig13-taxi-four", "rules-no-room-check"]
-    assert rows["fig13-taxi-four"][3] == "not yet runnable"
+    assert sorted(rows) == ["counts-agv", "fig03-trash", "rules-no-room-check"]
+    assert rows["fig03-trash"][3] == "not yet runnable"
     assert rows["counts-agv"][3] == "contradicted"  # navigation: 400 values, not 100
     assert rows["rules-no-room-check"][3] == "inconclusive (quick)"  # NSF, 2 seeds
     # Seeded figures: FCFS locks the shop on both seeds without the room check.
@@ -66,14 +66,14 @@ def test_the_report_has_a_verdict_per_claim_and_lists_what_cannot_run(reproduced
         "nsf@no-room-check − nsf: -3.050 [-11.309, +5.209] (n=2)"
     )
     assert "QUICK RUN" in md
-    assert "Not yet runnable: the taxi testbed is not here yet" in md
+    assert "Not yet runnable: the trash testbed is not here yet" in md
     assert "fms-bench run --scenario paper --dispatcher fcfs-v0 --dispatcher hqf-v0" in md
     assert "--set check_room=false" in md
     plan = json.loads((reproduced / "reproduction.json").read_text(encoding="utf-8"))
     assert plan["quick"] is True
     assert [e["definition"]["name"] for e in plan["experiments"]] == [
         "counts-agv",
-        "fig13-taxi-four",
+        "fig03-trash",
         "rules-no-room-check",
     ]
 

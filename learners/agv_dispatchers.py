@@ -113,6 +113,8 @@ class HierarchicalLearner:
         first_update: ``"target"`` (default) or ``"blend"`` (the paper's update)
             (``learners.maxq.Settings``).
         evaluation_epsilon: the exploration left in evaluation (``learners.maxq.Settings``).
+        frozen_unseen: ``"mean"``, ``"worst"`` or ``"zero"``: how a frozen agent reads a
+            value it never updated (``learners.maxq.Settings``).
         share_navigation: all-goals updating of the navigation subtasks
             (``learners.agv.build_graph``).
         root_abstraction: ``"paper"``, ``"located"`` or ``"buffers"``
@@ -134,6 +136,7 @@ class HierarchicalLearner:
         legal_only: bool = True,
         first_update: str = "target",
         evaluation_epsilon: float = 0.01,
+        frozen_unseen: str = "mean",
         share_navigation: bool = True,
         root_abstraction: str = "paper",
     ) -> None:
@@ -152,6 +155,7 @@ class HierarchicalLearner:
             exploration=exploration,
             first_update=first_update,
             evaluation_epsilon=_number("evaluation_epsilon", evaluation_epsilon, 0.0, 1.0),
+            frozen_unseen=frozen_unseen,
         )
         self.config = {
             "mode": mode,
@@ -164,6 +168,7 @@ class HierarchicalLearner:
             "legal_only": legal_only,
             "first_update": first_update,
             "evaluation_epsilon": evaluation_epsilon,
+            "frozen_unseen": frozen_unseen,
             "share_navigation": share_navigation,
             "root_abstraction": root_abstraction,
         }

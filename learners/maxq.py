@@ -172,6 +172,9 @@ class TaskGraph:
         return task.joint_depth if task.joint_depth is not None else self.depth[task_id] + 1
 
 
+FROZEN_UNSEEN = ("mean", "worst", "zero")
+"""How a frozen agent reads a completion value it never updated (``Settings``)."""
+
 FIRST_UPDATES = ("blend", "target")
 """How the first update of a value entry treats the entry's initial 0 (``Settings``)."""
 
@@ -198,6 +201,11 @@ class Settings:
             for many visits) or ``"target"`` (the first update writes the target itself,
             as a sample average would; later ones blend with alpha). The initial 0 still
             drives exploration; it just does not linger in what a frozen policy reads.
+        abort_without_update: a subtask cut short because a subtask above it terminated
+            learns nothing from that end (True); False gives it its pseudo-reward as if it
+            had terminated itself, which teaches it that its goal is nearer than it is.
+        frozen_unseen: how a frozen agent reads a completion value it never updated:
+            ``"mean"``, ``"worst"`` or ``"zero"`` (``HierarchicalAgent._unseen_completion``).
     """
 
     alpha: Schedule = field(default_factory=lambda: Constant(0.2))
@@ -209,6 +217,8 @@ class Settings:
     exploring: bool = True
     evaluation_epsilon: float = 0.01
     first_update: str = "blend"
+    frozen_unseen: str = "mean"
+    abort_without_update: bool = True
 
     def __post_init__(self) -> None:
         if self.discount not in ("step", "time"):
@@ -216,6 +226,11 @@ class Settings:
         if self.exploration not in ("epsilon-greedy", "softmax"):
             raise ValueError(
                 f"exploration must be 'epsilon-greedy' or 'softmax' (got {self.exploration!r})"
+            )
+        if self.frozen_unseen not in FROZEN_UNSEEN:
+            raise ValueError(
+                f"frozen_unseen must be one of {', '.join(FROZEN_UNSEEN)} "
+                f"(got {self.frozen_unseen!r})"
             )
         if self.first_update not in FIRST_UPDATES:
             raise ValueError(
@@ -468,6 +483,7 @@ class HierarchicalAgent:
             for task_id in range(len(self.tasks))
         ]
         self._worst: dict[int, float] = {}
+        self._unseen: dict[int, Sequence[float]] = {}
         self._replace_first = settings.first_update == "target"
         # A subtask's value may be cached by state alone unless it or a descendant is
         # cooperative (then it depends on what the teammates do now) or it is the root.
@@ -585,24 +601,40 @@ class HierarchicalAgent:
             worst = self._worst[primitive] = min(values) if values else 0.0
         return worst
 
-    def _unseen_completion(self, task_id: int) -> float:
-        """C of a composite subtask's child in a state (and context) where it was never tried.
+    def _unseen_completion(self, task_id: int) -> Sequence[float]:
+        """Per child position, C of a composite subtask's child in a state (and context)
+        where it was never tried.
 
-        0 while learning (optimism, as ``_untried``). A frozen agent assumes the worst
-        completion value its table holds for that subtask: on states its training never
-        reached (new seeds reach new buffer configurations) an untried child would otherwise
-        look better than every tried one, and a greedy policy would pick it, never learn
-        that it was wrong, and pick it again (an agent that never served a station sends
-        its AGV down a navigation it never learned, which wanders).
+        0 while learning (optimism, as ``_untried``). A frozen agent never finds out what an
+        untried choice is worth, and new seeds reach buffer configurations its training
+        never saw, so it reads such an entry as ``Settings.frozen_unseen`` says: ``"mean"``
+        (the default), the mean of the values its table holds for that child, a neutral
+        prior; ``"worst"``, the worst value the table holds for the subtask, so that tried
+        choices are preferred (but an AGV standing where training hardly went may then
+        idle for ever); ``"zero"``, the learning-time optimism (an untried choice looks
+        better than every tried one and is taken again and again).
         """
+        n_children = len(self.tasks[task_id].children)
         if self.settings.learning:
-            return 0.0
-        key = -1 - task_id  # composite ids share _worst with primitives, negated apart
-        worst = self._worst.get(key)
-        if worst is None:
-            values = self.tables.c[task_id].values()
-            worst = self._worst[key] = min(values) if values else 0.0
-        return worst
+            return [0.0] * n_children
+        known = self._unseen.get(task_id)
+        if known is None:
+            table = self.tables.c[task_id]
+            rule = self.settings.frozen_unseen
+            if rule == "zero" or not table:
+                known = [0.0] * n_children
+            elif rule == "worst":
+                known = [min(table.values())] * n_children
+            else:
+                sums = [0.0] * n_children
+                counts = [0] * n_children
+                for key, value in table.items():
+                    sums[key % n_children] += value
+                    counts[key % n_children] += 1
+                overall = sum(sums) / sum(counts)
+                known = [sums[p] / counts[p] if counts[p] else overall for p in range(n_children)]
+            self._unseen[task_id] = known
+        return known
 
     def _startable(self, task_id: int, state: State) -> bool:
         if self._is_primitive[task_id]:
@@ -702,7 +734,7 @@ class HierarchicalAgent:
             k = key(state, pos) if per_child else own
             if cooperative:
                 k = k * size + codes[pos]
-            qs[pos] = v + table.get(k * n_children + pos, unseen)
+            qs[pos] = v + table.get(k * n_children + pos, unseen[pos])
         return qs
 
     def _codes(self, task_id: int, others: tuple[int, ...]) -> list[int]:
@@ -762,10 +794,17 @@ class HierarchicalAgent:
                 return self._leaf_step(state, now)
             if learning:
                 top = len(stack) - 1
+                # A frame above the one that terminated is aborted, not completed: unless its
+                # own termination holds too, its completion values learn nothing from this
+                # end (a target of its pseudo-reward would teach it that the goal was
+                # reached: navigation cut short when its DMi ends would learn that the
+                # station is nearer than it is).
                 # The primitive was the child of the top frame.
-                self._complete(top, len(self.states) - 1, state, now, top >= ended)
+                if not self._aborted(top, ended, state):
+                    self._complete(top, len(self.states) - 1, state, now, top >= ended)
                 for depth in range(top, ended - 1, -1):
-                    self._complete(depth - 1, stack[depth][2], state, now, depth - 1 >= ended)
+                    if not self._aborted(depth - 1, ended, state):
+                        self._complete(depth - 1, stack[depth][2], state, now, depth - 1 >= ended)
             if self.team is not None:
                 epoch = self.team.epoch
                 for depth in range(ended, len(stack)):
@@ -879,6 +918,14 @@ class HierarchicalAgent:
                 table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
             else:
                 table[key] = old + alpha * (discount * target - old)
+
+    def _aborted(self, depth: int, ended: int, state: State) -> bool:
+        """Whether the frame at ``depth`` ends only because the frame at ``ended`` (below
+        it, nearer the root) terminated: it did not reach its own termination in ``state``."""
+        if depth <= ended or not self.settings.abort_without_update:
+            return False
+        terminated = self._terminated[self.stack[depth][0]]
+        return terminated is None or not terminated(state)
 
     def _plain_leaf_step(self, state: State, now: float) -> int:
         """``_leaf_step`` for a non-cooperative leaf whose children's V have one key each

@@ -50,7 +50,14 @@ from fms_bench.protocol import (
     pair_policies,
 )
 from fms_bench.runner import DispatcherRecipe, RunContext, RunSpec
-from fms_bench.settings import SettingsError, kwargs_for, load_config, parse_set, validate
+from fms_bench.settings import (
+    SettingsError,
+    kwargs_for,
+    load_config,
+    merge,
+    parse_set,
+    validate,
+)
 from fms_bench.sweep import RESULTS, differs, holds_results, is_complete, run_sweep
 from fms_bench.workspace import git_commit, to_json, write_atomic
 from learners.policy import PolicyError
@@ -284,6 +291,16 @@ def _protocol_parsers(commands: Any) -> None:
         "--allow-seed-overlap",
         action="store_true",
         help="accept held-out seeds that were training seeds",
+    )
+    what.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        dest="settings",
+        metavar="[NAME:]KEY=VALUE",
+        help="a setting of the evaluated learners on top of their training settings, VALUE "
+        "in TOML (--set evaluation_epsilon=0 evaluates the purely greedy policy); NAME: for "
+        "one dispatcher only",
     )
     what.add_argument(
         "--debug", action="store_true", help="check the plant's invariants after every event"
@@ -804,6 +821,7 @@ def _command_evaluate(args: argparse.Namespace) -> int:
         )
     horizon = args.horizon if args.horizon is not None else horizons[0]
     chosen = _load_scenarios([args.scenario])[0] if args.scenario is not None else None
+    settings = [parse_set(text) for text in args.settings]
     rules = [DispatcherRecipe.resolve(name) for name in (args.rule or INDUSTRIAL_RULES)]
     rules = list({rule.id: rule for rule in rules}.values())
     for rule in rules:
@@ -827,11 +845,13 @@ def _command_evaluate(args: argparse.Namespace) -> int:
                 "evaluate them separately with --scenario"
             )
         scenarios[scenario.name] = scenario
-        recipe = DispatcherRecipe.resolve(dispatcher, runs[0].kwargs)
+        overrides = kwargs_for(dispatcher, [], settings)
+        recipe = DispatcherRecipe.resolve(dispatcher, merge(runs[0].kwargs, overrides))
+        validate(recipe)
         pairs = pair_policies(runs, held)
         pairing[f"{scenario.name}/{recipe.id}"] = {str(s): run.seed for s, run in pairs.items()}
         for seed, run in pairs.items():
-            recipe = DispatcherRecipe.resolve(dispatcher, run.kwargs)
+            recipe = DispatcherRecipe.resolve(dispatcher, merge(run.kwargs, overrides))
             _check_policy(
                 recipe,
                 run.policy,

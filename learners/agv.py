@@ -383,7 +383,9 @@ def build_graph(
     root_children = (*dm, *da, idle)
 
     def same_child(pos: int, others: tuple[int, ...]) -> int:
-        return others.count(members[root_children[pos]])
+        # idle is not in U_root: its completion does not depend on who idles.
+        member = members.get(root_children[pos])
+        return others.count(member) if member is not None else 0
 
     n_levels = (cap_in + 1) ** n * (cap_out + 1) ** n * 2**n
 
@@ -442,6 +444,11 @@ def build_graph(
         cooperative=cooperative_root,
         joint_key=same_child if cooperative_root and same_task else None,
         joint_size=n_agents if same_task else 0,
+        # The paper's U_root: DM1..DMn and DA1..DAn. idle (our addition) is left out, so a
+        # teammate that idles is seen running none of U_root, which at Root says exactly
+        # that it idles. Measured: with idle in U_root, idle's completion values split by
+        # how many teammates idle and coop-hrl learned less well online (issue 13's note).
+        joint_members=(*dm, *da),
         key_per_child=root_abstraction != "buffers",
     )
     graph = TaskGraph(tasks, root=0)

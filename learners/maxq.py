@@ -67,6 +67,9 @@ class Subtask:
         joint_size: the number of values ``joint_key`` returns.
         key_per_child: ``key`` depends on the child position (otherwise it is computed once
             per state, with position 0).
+        joint_members: the subtasks that form a cooperative subtask's U_l, the set whose
+            members the teammates are seen running (default: every subtask at
+            ``joint_depth``). A teammate running none of them counts as running none.
         shares_with: ids of subtasks that differ from this one only in their termination
             (the same primitive children, the same ``key``, neither cooperative): every
             primitive transition made under this subtask also updates their completion
@@ -93,6 +96,7 @@ class Subtask:
     joint_size: int = 0
     key_per_child: bool = False
     shares_with: tuple[int, ...] = ()
+    joint_members: tuple[int, ...] | None = None
 
     @property
     def primitive(self) -> bool:
@@ -153,7 +157,12 @@ class TaskGraph:
         for task_id, task in enumerate(self.subtasks):
             if task.cooperative:
                 level = task.joint_depth if task.joint_depth is not None else depth[task_id] + 1
-                members = sorted(i for i, d in enumerate(self.depth) if d == level)
+                if task.joint_members is not None:
+                    if any(self.depth[i] != level for i in task.joint_members):
+                        raise ValueError(f"{task.name}'s joint members must sit at depth {level}")
+                    members = sorted(task.joint_members)
+                else:
+                    members = sorted(i for i, d in enumerate(self.depth) if d == level)
                 self.joint_values[task_id] = {member: n for n, member in enumerate(members)}
 
     def __len__(self) -> int:

@@ -330,3 +330,17 @@ def test_evaluate_resumes_like_a_sweep(
     assert "add --resume" in capsys.readouterr().err
     assert main([*argv, "--out", str(out), "--workers", "1", "--resume"]) == 0
     assert f"2 run(s) into {out}: 0 to run, 2 already complete" in capsys.readouterr().err
+
+
+def test_evaluate_set_changes_the_evaluated_learners_settings_only(
+    trained: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "greedy"
+    argv = ["evaluate", str(trained), "--rule", "nsf", "--set", "evaluation_epsilon=0"]
+    assert main([*argv, "--out", str(out), *QUIET]) == 0
+    summary = _summary(out / "paper-slow" / "coop-hrl-v0" / "seed-1001")
+    assert summary["dispatcher_kwargs"]["evaluation_epsilon"] == 0
+    # A setting the learner does not take is refused before any run.
+    bad = ["evaluate", str(trained), "--rule", "nsf", "--set", "bogus=1"]
+    assert main([*bad, "--out", str(tmp_path / "bad"), *QUIET]) == 2
+    assert not (tmp_path / "bad").exists()

@@ -72,28 +72,24 @@ def test_the_joint_contexts_and_codes_of_hand_checked_team_states() -> None:
         graph = learner.graph
         team = learner.agents[0].team
         assert team is not None
-        # U_root in id order: idle was added before the DMs and DAs.
+        # U_root is the paper's, DM1..4 and DA1..4 in id order; idle is not in it.
         members = graph.joint_values[graph.root]
         u_root = [graph.subtasks[i].name for i in sorted(members, key=members.__getitem__)]
-        assert u_root == [
-            "idle",
-            *(f"DM{i}" for i in range(1, 5)),
-            *(f"DA{i}" for i in range(1, 5)),
-        ]
+        assert u_root == [*(f"DM{i}" for i in range(1, 5)), *(f"DA{i}" for i in range(1, 5))]
         _set_root_choice(learner, 1, "DM1")
-        _set_root_choice(learner, 2, "idle")  # a primitive: never on the stack
+        _set_root_choice(learner, 2, "idle")  # runs none of U_root: -1
         _set_root_choice(learner, 3, "DM1")
         others = team.others(0, graph.root)
-        assert others == (1, 0, 1)
+        assert others == (0, -1, 0)
         root = graph.subtasks[graph.root]
         dm1, idle, da2 = (root.children.index(graph.index(n)) for n in ("DM1", "idle", "DA2"))
         if joint == "same-task":
-            # How many others run the child being valued.
-            assert [team.code(graph.root, p, others) for p in (dm1, idle, da2)] == [2, 1, 0]
+            # How many others run the child being valued; idle's values are not joint.
+            assert [team.code(graph.root, p, others) for p in (dm1, idle, da2)] == [2, 0, 0]
         else:
-            # The ordered tuple in base |U_root| + 1 = 10: digits (1+1, 0+1, 1+1).
-            assert {team.code(graph.root, p, others) for p in (dm1, idle, da2)} == {212}
-            assert team.context_size(graph.root) == 1000
+            # The ordered tuple in base |U_root| + 1 = 9: digits (0+1, -1+1, 0+1).
+            assert {team.code(graph.root, p, others) for p in (dm1, idle, da2)} == {82}
+            assert team.context_size(graph.root) == 729
 
 
 def test_cooperative_root_choices_depend_on_the_teammates_and_selfish_ones_do_not() -> None:

@@ -67,6 +67,9 @@ class Subtask:
         joint_size: the number of values ``joint_key`` returns.
         key_per_child: ``key`` depends on the child position (otherwise it is computed once
             per state, with position 0).
+        joint_members: the subtasks that form a cooperative subtask's U_l, the set whose
+            members the teammates are seen running (default: every subtask at
+            ``joint_depth``). A teammate running none of them counts as running none.
         shares_with: ids of subtasks that differ from this one only in their termination
             (the same primitive children, the same ``key``, neither cooperative): every
             primitive transition made under this subtask also updates their completion
@@ -93,6 +96,7 @@ class Subtask:
     joint_size: int = 0
     key_per_child: bool = False
     shares_with: tuple[int, ...] = ()
+    joint_members: tuple[int, ...] | None = None
 
     @property
     def primitive(self) -> bool:
@@ -153,7 +157,12 @@ class TaskGraph:
         for task_id, task in enumerate(self.subtasks):
             if task.cooperative:
                 level = task.joint_depth if task.joint_depth is not None else depth[task_id] + 1
-                members = sorted(i for i, d in enumerate(self.depth) if d == level)
+                if task.joint_members is not None:
+                    if any(self.depth[i] != level for i in task.joint_members):
+                        raise ValueError(f"{task.name}'s joint members must sit at depth {level}")
+                    members = sorted(task.joint_members)
+                else:
+                    members = sorted(i for i, d in enumerate(self.depth) if d == level)
                 self.joint_values[task_id] = {member: n for n, member in enumerate(members)}
 
     def __len__(self) -> int:
@@ -174,6 +183,9 @@ class TaskGraph:
 
 COMMUNICATION = ("free", "learned", "always", "never")
 """How agents learn what their teammates do at a cooperative subtask (``Settings``)."""
+
+FROZEN_UNSEEN = ("mean", "worst", "zero")
+"""How a frozen agent reads a completion value it never updated (``Settings``)."""
 
 FIRST_UPDATES = ("blend", "target")
 """How the first update of a value entry treats the entry's initial 0 (``Settings``)."""
@@ -215,6 +227,11 @@ class Settings:
             Q(NotCom) (the paper's Q(Com) + ComCost with ComCost <= 0), and the value an
             agent backs up at Root includes the cost of the communication it would make
             there. It is an internal charge: the domain's rewards and measures are unchanged.
+        abort_without_update: a subtask cut short because a subtask above it terminated
+            learns nothing from that end (True); False gives it its pseudo-reward as if it
+            had terminated itself, which teaches it that its goal is nearer than it is.
+        frozen_unseen: how a frozen agent reads a completion value it never updated:
+            ``"mean"``, ``"worst"`` or ``"zero"`` (``HierarchicalAgent._unseen_completion``).
     """
 
     alpha: Schedule = field(default_factory=lambda: Constant(0.2))
@@ -228,6 +245,8 @@ class Settings:
     first_update: str = "blend"
     communication: str = "free"
     comm_cost: float = 0.0
+    frozen_unseen: str = "mean"
+    abort_without_update: bool = True
 
     def __post_init__(self) -> None:
         if self.discount not in ("step", "time"):
@@ -235,6 +254,11 @@ class Settings:
         if self.exploration not in ("epsilon-greedy", "softmax"):
             raise ValueError(
                 f"exploration must be 'epsilon-greedy' or 'softmax' (got {self.exploration!r})"
+            )
+        if self.frozen_unseen not in FROZEN_UNSEEN:
+            raise ValueError(
+                f"frozen_unseen must be one of {', '.join(FROZEN_UNSEEN)} "
+                f"(got {self.frozen_unseen!r})"
             )
         if self.first_update not in FIRST_UPDATES:
             raise ValueError(
@@ -504,6 +528,7 @@ class HierarchicalAgent:
             for task_id in range(len(self.tasks))
         ]
         self._worst: dict[int, float] = {}
+        self._unseen: dict[int, Sequence[float]] = {}
         self._replace_first = settings.first_update == "target"
         # COM-Cooperative HRL (Settings.communication): per cooperative subtask, whether
         # the choice now running there was made after communicating, and the belief: what
@@ -634,27 +659,42 @@ class HierarchicalAgent:
             worst = self._worst[primitive] = min(values) if values else 0.0
         return worst
 
-    def _unseen_completion(self, task_id: int) -> float:
-        """C of a composite subtask's child in a state (and context) where it was never tried.
+    def _unseen_completion(self, task_id: int) -> Sequence[float]:
+        """Per child position, C of a composite subtask's child in a state (and context)
+        where it was never tried.
 
-        0 while learning (optimism, as ``_untried``). A frozen agent assumes the worst
-        completion value its table holds for that subtask: on states its training never
-        reached (new seeds reach new buffer configurations) an untried child would otherwise
-        look better than every tried one, and a greedy policy would pick it, never learn
-        that it was wrong, and pick it again (an agent that never served a station sends
-        its AGV down a navigation it never learned, which wanders).
+        0 while learning (optimism, as ``_untried``). A frozen agent never finds out what an
+        untried choice is worth, and new seeds reach buffer configurations its training
+        never saw, so it reads such an entry as ``Settings.frozen_unseen`` says: ``"mean"``
+        (the default), the mean of the values its table holds for that child, a neutral
+        prior; ``"worst"``, the worst value the table holds for the subtask, so that tried
+        choices are preferred (but an AGV standing where training hardly went may then
+        idle for ever); ``"zero"``, the learning-time optimism (an untried choice looks
+        better than every tried one and is taken again and again).
         """
+        n_tasks = len(self.tasks)
+        n_children = len(self.tasks[task_id % n_tasks].children)
         if self.settings.learning:
-            return 0.0
-        key = -1 - task_id  # composite ids share _worst with primitives, negated apart
-        worst = self._worst.get(key)
-        if worst is None:
-            n_tasks = len(self.tasks)
+            return [0.0] * n_children
+        known = self._unseen.get(task_id)
+        if known is None:
             # Ids past the graph's stand for a COM subtask's own (Not-Communicate) table.
-            tables = self.tables.c if task_id < n_tasks else self.tables.n
-            values = tables[task_id % n_tasks].values()
-            worst = self._worst[key] = min(values) if values else 0.0
-        return worst
+            table = (self.tables.c if task_id < n_tasks else self.tables.n)[task_id % n_tasks]
+            rule = self.settings.frozen_unseen
+            if rule == "zero" or not table:
+                known = [0.0] * n_children
+            elif rule == "worst":
+                known = [min(table.values())] * n_children
+            else:
+                sums = [0.0] * n_children
+                counts = [0] * n_children
+                for key, value in table.items():
+                    sums[key % n_children] += value
+                    counts[key % n_children] += 1
+                overall = sum(sums) / sum(counts)
+                known = [sums[p] / counts[p] if counts[p] else overall for p in range(n_children)]
+            self._unseen[task_id] = known
+        return known
 
     def _startable(self, task_id: int, state: State) -> bool:
         if self._is_primitive[task_id]:
@@ -773,7 +813,7 @@ class HierarchicalAgent:
             k = key(state, pos) if per_child else own
             if cooperative:
                 k = k * size + codes[pos]
-            qs[pos] = v + table.get(k * n_children + pos, unseen)
+            qs[pos] = v + table.get(k * n_children + pos, unseen[pos])
         return qs
 
     def _codes(self, task_id: int, others: tuple[int, ...]) -> list[int]:
@@ -833,10 +873,17 @@ class HierarchicalAgent:
                 return self._leaf_step(state, now)
             if learning:
                 top = len(stack) - 1
+                # A frame above the one that terminated is aborted, not completed: unless its
+                # own termination holds too, its completion values learn nothing from this
+                # end (a target of its pseudo-reward would teach it that the goal was
+                # reached: navigation cut short when its DMi ends would learn that the
+                # station is nearer than it is).
                 # The primitive was the child of the top frame.
-                self._complete(top, len(self.states) - 1, state, now, top >= ended)
+                if not self._aborted(top, ended, state):
+                    self._complete(top, len(self.states) - 1, state, now, top >= ended)
                 for depth in range(top, ended - 1, -1):
-                    self._complete(depth - 1, stack[depth][2], state, now, depth - 1 >= ended)
+                    if not self._aborted(depth - 1, ended, state):
+                        self._complete(depth - 1, stack[depth][2], state, now, depth - 1 >= ended)
             if self.team is not None:
                 epoch = self.team.epoch
                 for depth in range(ended, len(stack)):
@@ -956,6 +1003,14 @@ class HierarchicalAgent:
                 table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
             else:
                 table[key] = old + alpha * (discount * target - old)
+
+    def _aborted(self, depth: int, ended: int, state: State) -> bool:
+        """Whether the frame at ``depth`` ends only because the frame at ``ended`` (below
+        it, nearer the root) terminated: it did not reach its own termination in ``state``."""
+        if depth <= ended or not self.settings.abort_without_update:
+            return False
+        terminated = self._terminated[self.stack[depth][0]]
+        return terminated is None or not terminated(state)
 
     def _plain_leaf_step(self, state: State, now: float) -> int:
         """``_leaf_step`` for a non-cooperative leaf whose children's V have one key each

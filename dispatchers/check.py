@@ -36,6 +36,10 @@ class _Recorder:
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         self.plant = plant
         self.inner.bind(plant, rng)
+        # The plant looks the optional hook up on its controller: pass the inner one's on.
+        hook = getattr(self.inner, "request_opened", None)
+        if hook is not None:
+            self.request_opened = hook
 
     def decide(self, agv: int) -> int | simpy.Event:
         answer = self.inner.decide(agv)

@@ -200,7 +200,16 @@ _BUILT_IN = (
 for _id, _class, _summary in _BUILT_IN:
     register(_id, f"dispatchers.rules:{_class}", summary=_summary, family="rule")
 
-INDUSTRIAL_RULES = tuple(spec_id for spec_id, _, _ in _BUILT_IN)
+_LATER = (
+    ("nv-v0", "NearestVehicleFirst", "nearest vehicle: a new request calls the nearest idle AGV"),
+    ("sttf-reassign-v0", "ReassigningSTTF", "STTF; a new request may divert a nearer empty AGV"),
+    ("mod-sttf-v0", "ModifiedSTTF", "Bozer & Yen's MOD STTF: reassignment both ways"),
+    ("multi-attribute-v0", "MultiAttribute", "distance, buffer urgency and age, with reassignment"),
+)
+for _id, _class, _summary in _LATER:
+    register(_id, f"dispatchers.modern:{_class}", summary=_summary, family="rule")
+
+INDUSTRIAL_RULES = tuple(spec_id for spec_id, _, _ in (*_BUILT_IN, *_LATER))
 """Ids of the industrial rules, the CLI's default set."""
 
 _LEARNERS = (

@@ -54,6 +54,10 @@ class InvariantError(AssertionError):
 
 
 _NO_CLAIM = -1
+_NO_DIVERSION = -1
+_DECIDE_AGAIN = -2
+_DIVERSION = "diversion"
+"""The cause of the SimPy interrupt that ``Plant.divert`` sends."""
 # Plain ints for the hot loops: an enum attribute lookup costs more than a local read.
 _LOADED_TRAVEL = int(AgvActivity.LOADED_TRAVEL)
 _EMPTY_TRAVEL = int(AgvActivity.EMPTY_TRAVEL)
@@ -255,6 +259,7 @@ class Plant:
         self.primitive_actions = [0] * agvs.count
         self.failed_actions = [0] * agvs.count
         self.decisions = [0] * agvs.count
+        self.diversions = 0
         self.reward_total = [0.0] * agvs.count
         self.agv_time = [[0.0] * len(AgvActivity) for _ in range(agvs.count)]
         self.agv_node_time = [0.0] * len(layout.node_ids)
@@ -277,14 +282,20 @@ class Plant:
         self.n_actions = n_primitive_actions(n)
         self.n_task_actions = n_tasks(n)
 
+        # Diversions and request notices (fms.control): a diverted AGV's pending task.
+        self._divert_to = [_NO_DIVERSION] * agvs.count
+        self._opened: list[int] = []
+        self._notify: Any = None
         controller.bind(self, self.streams.dispatcher)
+        # Looked up once: a controller without the hook costs one None test per opening.
+        self._notify = getattr(controller, "request_opened", None)
+        self._task_level = controller.level == Level.TASK
         env = self.env
         env.process(self._arrivals())
         for i in range(n):
             env.process(self._machine(i))
-        run_agv = self._task_agv if controller.level == Level.TASK else self._primitive_agv
-        for k in range(agvs.count):
-            env.process(run_agv(k))
+        run_agv = self._task_agv if self._task_level else self._primitive_agv
+        self._agv_processes = [env.process(run_agv(k)) for k in range(agvs.count)]
 
     # ------------------------------------------------------------------ observation helpers
 
@@ -383,6 +394,8 @@ class Plant:
         if is_open:
             if since[i] < 0.0:
                 since[i] = self.env.now
+                if self._notify is not None:
+                    self._queue_notice(i)
         else:
             since[i] = -1.0
 
@@ -394,8 +407,105 @@ class Plant:
         if len(self.output_buffer[i]) > self.output_claimed[i]:
             if since[r] < 0.0:
                 since[r] = self.env.now
+                if self._notify is not None:
+                    self._queue_notice(r)
         else:
             since[r] = -1.0
+
+    def _queue_notice(self, request: int) -> None:
+        # Rule: the controller hears of an opening after the event that opened it has
+        # finished (a zero-delay event), so the plant's state is whole when it acts; the
+        # openings of one instant come in the order they happened.
+        if not self._opened:
+            notice = self.env.event()
+            notice.callbacks.append(self._deliver_notices)
+            notice.succeed()
+        self._opened.append(request)
+
+    def _deliver_notices(self, _event: simpy.Event) -> None:
+        opened, self._opened = self._opened, []
+        notify = self._notify
+        assert notify is not None
+        since = self.request_since
+        for request in opened:
+            if since[request] >= 0.0:  # still open: nobody took it in between
+                notify(request)
+
+    # ------------------------------------------------------------------ diversions
+
+    def divertible(self, agv: int) -> bool:
+        """Whether ``divert`` may redirect ``agv`` now.
+
+        True for a task-level AGV that is empty and either idling or travelling to the
+        pick-up point of its task, not waiting for a location (zone control), deciding, or
+        already diverted.
+        """
+        if not self._task_level or self._divert_to[agv] != _NO_DIVERSION:
+            return False
+        if self.agv_load[agv] != EMPTY or self._waiting_since[agv] >= 0.0:
+            return False
+        action = self.agv_action[agv]
+        if self.agv_task[agv] == IDLE_TASK:
+            return action == _IDLE
+        return 0 <= action <= _RIGHT
+
+    def agv_next_node(self, agv: int) -> int:
+        """The node ``agv`` is at, or moving to if it is moving: where a diversion starts."""
+        loc = self.agv_location[agv]
+        if 0 <= self.agv_action[agv] <= _RIGHT and self.agv_task[agv] > IDLE_TASK:
+            load = self.agv_load[agv]
+            task = self.agv_task[agv]
+            if load == EMPTY:
+                target = self.request_pickup_node(task - 1)
+            elif load <= self.n_types:
+                target = self.drop_nodes[load - 1]
+            else:
+                target = self.unload_node
+            if target != loc:
+                return self.layout.next_hop[loc][target]
+        return loc
+
+    def divert(self, agv: int, task: int | None) -> None:
+        """Redirect an idle AGV, or an empty one on its way to a pick-up, to ``task``.
+
+        The AGV's claims are released at once and ``task``'s are made at once (so no other
+        AGV takes the request in between); an idle AGV stops idling now, a moving one
+        finishes the move under way and starts ``task`` from the node it reaches. With
+        ``task`` None it asks its controller again at that node. This is the decision
+        interface's way to interrupt an AGV (work-centre-initiated rules, reassignment);
+        see ``fms.control``.
+
+        Raises:
+            ControllerError: ``agv`` is not ``divertible``, or ``task`` is not idle or a
+                task whose request is open.
+        """
+        if not self.divertible(agv):
+            raise ControllerError(
+                f"AGV {agv} cannot be diverted at t={self.env.now:.3f}: only an empty "
+                "task-level AGV that idles or travels to its pick-up can"
+            )
+        if task is None:
+            self._release_claims(agv)
+            self.agv_task[agv] = IDLE_TASK
+            self._divert_to[agv] = _DECIDE_AGAIN
+        else:
+            if not (0 <= task < self.n_task_actions) or (
+                task != IDLE_TASK and not self.is_open(task)
+            ):
+                raise ControllerError(
+                    f"AGV {agv} cannot be diverted to task {task} at t={self.env.now:.3f}: "
+                    f"its request is not open (open: {[r + 1 for r in self.open_requests()]})"
+                )
+            self.declare_task(agv, task)
+            self._divert_to[agv] = task
+        self.diversions += 1
+        self._agv_processes[agv].interrupt(_DIVERSION)
+
+    def _take_diversion(self, k: int) -> int:
+        """The task a diverted AGV goes on with (-1: ask the controller), clearing it."""
+        task = self._divert_to[k]
+        self._divert_to[k] = _NO_DIVERSION
+        return task if task >= 0 else -1
 
     # ------------------------------------------------------------------ level integrals
 
@@ -650,24 +760,34 @@ class Plant:
         r_success, r_failure, r_step = self._r_success, self._r_failure, self._r_step
         empty_travel, idle, unload, load = _EMPTY_TRAVEL, _IDLE, _UNLOAD, _LOAD
         load_node, unload_node = self.load_node, self.unload_node
+        forced = -1  # a task given by Plant.divert, already declared
         while True:
             action[k] = -1
-            task = decide(k)
-            if task.__class__ is not int:
-                if isinstance(task, simpy.Event):
-                    task = yield task  # a deferred decision
-                task = _plain_int(task)
-            if not (task.__class__ is int and 0 <= task < limit):
-                raise self._bad_answer(k, task, limit)
-            self.decisions[k] += 1
-            self.declare_task(k, task)
+            if forced < 0:
+                task = decide(k)
+                if task.__class__ is not int:
+                    if isinstance(task, simpy.Event):
+                        task = yield task  # a deferred decision
+                    task = _plain_int(task)
+                if not (task.__class__ is int and 0 <= task < limit):
+                    raise self._bad_answer(k, task, limit)
+                self.decisions[k] += 1
+                self.declare_task(k, task)
+            else:
+                task, forced = forced, -1
             if task == IDLE_TASK:
                 while True:
                     d = im + isd * next(normals)
                     if d >= floor:
                         break
                 action[k] = idle
-                yield timeout(d)
+                started = env.now
+                try:
+                    yield timeout(d)
+                except simpy.Interrupt:
+                    # Plant.divert: the idle ends now.
+                    d = env.now - started
+                    forced = self._take_diversion(k)
                 times[_IDLE_TIME] += d
                 node_time[location[k]] += d
                 self.primitive_actions[k] += 1
@@ -683,6 +803,7 @@ class Plant:
                 i = task - n - 1
                 legs = ((self.pick_nodes[i], i), (unload_node, -1))
                 skip_first = self.agv_load[k] == task
+            diverted = False
             for leg, (dst, load_type) in enumerate(legs):
                 if leg == 0 and skip_first:
                     continue
@@ -703,7 +824,14 @@ class Plant:
                             break
                     # LEFT/FORWARD/RIGHT are 0/1/2: the heading change -1/0/+1, plus one.
                     action[k] = (new_heading - heading[k] + 1) & 3
-                    yield timeout(d)
+                    move = timeout(d)
+                    try:
+                        yield move
+                    except simpy.Interrupt:
+                        # Plant.divert: the move under way ends at the next node, where the
+                        # new task starts. (A try block costs nothing until it catches.)
+                        yield move
+                        diverted = True
                     if zone:
                         self._leave(loc)
                     node_time[loc] += d
@@ -711,11 +839,15 @@ class Plant:
                     heading[k] = new_heading
                     moves += 1
                     spent += d
+                    if diverted:
+                        break
                 if moves:
                     loaded = self.agv_load[k] != EMPTY
                     times[empty_travel - loaded] += spent
                     self.primitive_actions[k] += moves
                     self.reward_total[k] += r_step * moves
+                if diverted:
+                    break
                 # --- load or unload ---
                 while True:
                     d = pm + ps * next(normals)
@@ -734,6 +866,9 @@ class Plant:
                     self.failed_actions[k] += 1
                     self.reward_total[k] += r_failure
                     break
+            if diverted:
+                forced = self._take_diversion(k)  # its claims are the new task's
+                continue
             self._release_claims(k)
 
     def _primitive_agv(self, k: int) -> ProcessGenerator:

@@ -41,7 +41,10 @@ def clean_registry(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
 
 def test_built_in_rules_are_registered() -> None:
     ids = {spec.id for spec in registered()}
-    assert set(INDUSTRIAL_RULES) == {"fcfs-v0", "hqf-v0", "nsf-v0", "mroqs-v0", "random-v0"}
+    assert set(INDUSTRIAL_RULES) == {
+        *("fcfs-v0", "hqf-v0", "nsf-v0", "mroqs-v0", "random-v0"),
+        *("nv-v0", "sttf-reassign-v0", "mod-sttf-v0", "multi-attribute-v0"),
+    }
     assert set(INDUSTRIAL_RULES) <= ids
     assert [spec.id for spec in registered()] == sorted(ids)
     nsf = resolve("nsf-v0")

@@ -1,5 +1,5 @@
-"""The ``fms-bench`` command line: ``list``, ``run``, ``train``, ``evaluate``, ``report``,
-``bench``, ``bench-sweep``.
+"""The ``fms-bench`` command line: ``list``, ``run``, ``train``, ``evaluate``, ``suite``,
+``report``, ``bench``, ``bench-sweep``.
 
 A user's mistake (unknown scenario or dispatcher, bad TOML, bad value, a setting a dispatcher
 does not take) gets one line on stderr and exit code 2, before any run starts; runs already
@@ -31,6 +31,7 @@ from fms.scenario import (
     builtin_scenarios,
     check_layout,
     load_scenario,
+    suite_scenarios,
 )
 from fms.streams import MAX_SEED
 from fms_bench.bench import run_bench, time_sweep
@@ -51,10 +52,23 @@ from fms_bench.protocol import (
 )
 from fms_bench.runner import DispatcherRecipe, RunContext, RunSpec
 from fms_bench.settings import SettingsError, kwargs_for, load_config, parse_set, validate
+from fms_bench.suite import (
+    DEFAULT_HORIZON_S,
+    DEFAULT_SEEDS,
+    DEFAULT_TRAIN_HORIZON_S,
+    LEADERBOARD_MD,
+    LEADERBOARD_RUNS,
+    QUICK,
+    evaluation_specs,
+    leaderboard_rows,
+    plan,
+    untrained_rows,
+)
 from fms_bench.sweep import RESULTS, differs, holds_results, is_complete, run_sweep
 from fms_bench.workspace import git_commit, to_json, write_atomic
 from learners.policy import PolicyError
 from reports import ReportError, build_report
+from reports.leaderboard import leaderboard_markdown, write_runs_csv
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
@@ -292,6 +306,65 @@ def _protocol_parsers(commands: Any) -> None:
     _report_arguments(evaluate)
 
 
+def _suite_parser(commands: Any) -> None:
+    """``suite``: every dispatcher on every suite scenario, and the leaderboard."""
+    suite = commands.add_parser(
+        "suite",
+        help="every dispatcher on every suite scenario; write the leaderboard",
+        description="Run every registered dispatcher (or those named) on every suite "
+        "scenario (or those named): the learners train on seeds 1..N and are evaluated frozen "
+        f"on held-out seeds {HELD_OUT_START}.., the rules run on the same held-out seeds. "
+        f"Writes OUT/train, OUT/eval, OUT/{LEADERBOARD_RUNS} and OUT/{LEADERBOARD_MD}.",
+    )
+    what = suite.add_argument_group("what to run")
+    what.add_argument(
+        "--scenario",
+        action="append",
+        metavar="NAME|FILE",
+        help="repeatable (default: every built-in scenario with suite = true)",
+    )
+    what.add_argument(
+        "--dispatcher",
+        action="append",
+        metavar="ID",
+        help="repeatable (default: every registered dispatcher, plugins included)",
+    )
+    what.add_argument(
+        "--seeds",
+        type=_count,
+        metavar="N",
+        help=f"training seeds 1..N and held-out seeds {HELD_OUT_START}.. (default: "
+        f"{DEFAULT_SEEDS}; --quick: {QUICK['seeds']})",
+    )
+    what.add_argument(
+        "--horizon",
+        type=_positive_float,
+        metavar="SECONDS",
+        help=f"simulated seconds per evaluation run (default: {DEFAULT_HORIZON_S:g}; "
+        f"--quick: {QUICK['horizon_s']:g})",
+    )
+    what.add_argument(
+        "--train-horizon",
+        type=_positive_float,
+        metavar="SECONDS",
+        help=f"simulated seconds per training run (default: {DEFAULT_TRAIN_HORIZON_S:g}; "
+        f"--quick: {QUICK['train_horizon_s']:g})",
+    )
+    what.add_argument(
+        "--quick",
+        action="store_true",
+        help="fewer seeds and shorter runs: a few minutes on 2 cores",
+    )
+    what.add_argument(
+        "--debug", action="store_true", help="check the plant's invariants after every event"
+    )
+    _where_arguments(suite)
+    _setting_arguments(suite)
+    suite.add_argument(
+        "--no-report", action="store_true", help="do not write the report of the held-out runs"
+    )
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fms-bench",
@@ -336,6 +409,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     _report_arguments(run)
     _protocol_parsers(commands)
+    _suite_parser(commands)
 
     rep = commands.add_parser(
         "report",
@@ -879,6 +953,132 @@ def _command_evaluate(args: argparse.Namespace) -> int:
     return _execute(args, specs, out)
 
 
+def _suite_recipes(args: argparse.Namespace) -> tuple[list[DispatcherRecipe], dict[str, str]]:
+    """The suite's dispatchers with their settings, and each one's family.
+
+    Named ones must load (exit 2 otherwise); of every registered one, a plugin that cannot
+    be imported is left out with a warning line.
+    """
+    if args.dispatcher:
+        names = [resolve(name).id for name in args.dispatcher]
+    else:
+        names = []
+        for spec in registered():
+            if spec.family == "plugin" and _plugin_health(spec).startswith("BROKEN"):
+                print(f"fms-bench: warning: leaving out {_plugin_health(spec)}", file=sys.stderr)
+                continue
+            names.append(spec.id)
+    args.dispatcher = list(dict.fromkeys(names))
+    args.save_policy = args.load_policy = None
+    args.evaluation = False
+    recipes = _recipes(args)
+    return recipes, {recipe.id: resolve(recipe.id).family for recipe in recipes}
+
+
+def _sweep_into(
+    args: argparse.Namespace, specs: Sequence[RunSpec], out: Path, what: str
+) -> tuple[int, list[tuple[str, str]]]:
+    """Run one stage of the suite; (exit code so far, failed runs)."""
+    if args.resume:
+        _refuse_changed_runs(specs, out)
+    elif holds_results(out):
+        raise UsageError(
+            f"--out {out.parent} already holds results; add --resume to complete that suite, "
+            "or choose another --out"
+        )
+    _check_writable(out, "--out")
+    todo = [spec for spec in specs if not (args.resume and is_complete(spec, out))]
+    workers = args.workers or os.cpu_count() or 1
+    executor = make_executor(
+        args.executor, workers=workers, n_jobs=max(1, len(todo)), scheduler=args.scheduler
+    )
+    context = dataclasses.replace(
+        specs[0].context, executor=executor.kind, workers=executor.workers
+    )
+    specs = [dataclasses.replace(spec, context=context) for spec in specs]
+    if not args.quiet:
+        print(
+            f"fms-bench: {what}: {len(specs)} run(s) into {out}: {len(todo)} to run",
+            file=sys.stderr,
+        )
+    result = run_sweep(
+        specs,
+        out,
+        executor,
+        resume=args.resume,
+        bar=sys.stderr.isatty() and not args.quiet,
+        quiet=args.quiet,
+    )
+    if result.interrupted:
+        print(
+            f"fms-bench: interrupted: finished runs are kept in {out}; rerun with --resume",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED, result.failed
+    return 0, result.failed
+
+
+def _command_suite(args: argparse.Namespace) -> int:
+    _check_executor(args)
+    names = args.scenario or suite_scenarios()
+    if not names:
+        raise UsageError("no built-in scenario has suite = true; name scenarios with --scenario")
+    scenarios = _load_scenarios(names)
+    recipes, families = _suite_recipes(args)
+    seeds = args.seeds or (QUICK["seeds"] if args.quick else DEFAULT_SEEDS)
+    horizon = args.horizon or (QUICK["horizon_s"] if args.quick else DEFAULT_HORIZON_S)
+    train_horizon = args.train_horizon or (
+        QUICK["train_horizon_s"] if args.quick else DEFAULT_TRAIN_HORIZON_S
+    )
+    out: Path = args.out or Path("runs") / datetime.now().strftime("suite-%Y%m%d-%H%M%S")
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a directory")
+    context = _context(args)
+    suite = plan(
+        scenarios,
+        recipes,
+        families,
+        seeds=int(seeds),
+        horizon_s=float(horizon),
+        train_horizon_s=float(train_horizon),
+        out=out / "train",
+        context=context,
+        debug=args.debug,
+    )
+    failed: list[tuple[str, str]] = []
+    if suite.train:
+        code, failures = _sweep_into(args, suite.train, out / "train", "training")
+        failed += failures
+        if code:
+            return code
+    specs = evaluation_specs(
+        suite, scenarios, recipes, out / "train", context=context, debug=args.debug
+    )
+    code, failures = _sweep_into(args, specs, out / "eval", "held-out runs")
+    failed += failures
+    if code:
+        return code
+    rows = leaderboard_rows(specs, out / "eval", families)
+    rows += untrained_rows(suite, out / "train", specs)
+    write_runs_csv(rows, out / LEADERBOARD_RUNS)
+    table = leaderboard_markdown(rows)
+    write_atomic(out / LEADERBOARD_MD, table)
+    print(table, end="")
+    print(f"leaderboard: {out / LEADERBOARD_MD} (runs: {out / LEADERBOARD_RUNS})")
+    if not args.no_report:
+        try:
+            path = build_report([out / "eval"], out=out / "eval", baseline=None)
+        except (ReportError, OSError) as error:
+            print(f"fms-bench: report not written: {error}", file=sys.stderr)
+        else:
+            print(f"report: {path}")
+    if failed:
+        names_failed = "; ".join(f"{name} ({error})" for name, error in failed)
+        print(f"fms-bench: {len(failed)} run(s) failed: {names_failed}", file=sys.stderr)
+        return EXIT_FAILED
+    return 0
+
+
 def _row_dir(out: Path, row: dict[str, Any]) -> Path:
     return out / str(row["scenario"]) / str(row["dispatcher"]) / f"seed-{row['seed']}"
 
@@ -995,6 +1195,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "run": lambda: _command_run(args),
         "train": lambda: _command_train(args),
         "evaluate": lambda: _command_evaluate(args),
+        "suite": lambda: _command_suite(args),
         "report": lambda: _command_report(args),
         "bench": lambda: _command_bench(args),
         "bench-sweep": lambda: _command_bench_sweep(args),

@@ -66,6 +66,8 @@ class DispatcherRecipe:
         kwargs: the user's kwargs (``--set`` and ``--config``), overriding the defaults.
         source: where it was registered from (``"fms-bench"`` or the plugin's distribution),
             for the message when its entry point cannot be loaded.
+        family: ``"rule"``, ``"learner"`` or ``"plugin"`` (``summary.json``'s
+            ``dispatcher_family``: the report compares every dispatcher with the best rule).
     """
 
     id: str
@@ -73,6 +75,7 @@ class DispatcherRecipe:
     defaults: Mapping[str, Any] = field(default_factory=dict)
     kwargs: Mapping[str, Any] = field(default_factory=dict)
     source: str = "fms-bench"
+    family: str = "rule"
 
     @classmethod
     def resolve(cls, name: str, kwargs: Mapping[str, Any] | None = None) -> DispatcherRecipe:
@@ -84,6 +87,7 @@ class DispatcherRecipe:
             defaults=dict(spec.kwargs),
             kwargs=dict(kwargs or {}),
             source=spec.source,
+            family=spec.family,
         )
 
     @property
@@ -343,7 +347,11 @@ def execute(
             wall_s=wall_s,
         )
     wall_s = time.perf_counter() - clock
-    summary: dict[str, Any] = {"dispatcher": recipe.id, **summary_part}
+    summary: dict[str, Any] = {
+        "dispatcher": recipe.id,
+        "dispatcher_family": recipe.family,
+        **summary_part,
+    }
     summary.update({key: value for key, value in spec.identity().items() if key not in summary})
     summary["transfer"] = transfer
     if spec.load_policy is not None:

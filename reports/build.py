@@ -169,6 +169,11 @@ def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
     intervals = {d: t_interval(list(per_seed[d].values())) for d in dispatchers}
     best = max((iv.mean for iv in intervals.values()), default=math.nan)
     has_baseline = baseline in dispatchers
+    # The best rule (summary.json's dispatcher_family): what learners and plugins must beat.
+    families = {str(r.get("dispatcher")): r.get("dispatcher_family") for r in runs.records}
+    rules = [d for d in dispatchers if families.get(d) == "rule"]
+    best_rule = max(rules, key=lambda d: intervals[d].mean) if rules else None
+    vs_best_rule = best_rule is not None and best_rule != baseline
     level = f"{CONFIDENCE:.0%}"
     header = [
         "dispatcher",
@@ -181,6 +186,8 @@ def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
     ]
     if has_baseline:
         header += [f"Δ throughput vs {baseline} [{level} CI]", "pairs"]
+    if vs_best_rule:
+        header += [f"Δ throughput vs best rule {best_rule} [{level} CI]"]
     rows = []
     for d in dispatchers:
         sub = frame[frame["dispatcher"] == d]
@@ -197,11 +204,17 @@ def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
         ]
         if has_baseline:
             if d == baseline:
-                row += ["(baseline)", ""]
+                row += ["(baseline) (best rule)" if d == best_rule else "(baseline)", ""]
             else:
                 diff = paired_difference(per_seed[d], per_seed[baseline])
                 flag = " *" if diff.excludes(0.0) else ""
                 row += [_ci(diff, signed=True) + flag, str(diff.n)]
+        if vs_best_rule and best_rule is not None:
+            if d == best_rule:
+                row.append("(best rule)")
+            else:
+                diff = paired_difference(per_seed[d], per_seed[best_rule])
+                row.append(_ci(diff, signed=True) + (" *" if diff.excludes(0.0) else ""))
         rows.append(row)
     note = (
         f"{BEST} highest mean throughput. Intervals are two-sided {level} Student-t intervals "
@@ -213,6 +226,12 @@ def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
             f" Δ is the mean paired difference from {baseline} over the seeds both ran "
             "(common random numbers: seed i gives every dispatcher the same arrivals, part "
             f"types and assembly times); * marks an interval that excludes 0."
+        )
+    if best_rule is not None:
+        note += (
+            f" The best rule is the rule with the highest mean throughput here ({best_rule}); "
+            "every dispatcher's paired difference from it is shown"
+            + ("." if vs_best_rule else " as the baseline's.")
         )
     return Table(header, rows, note)
 

@@ -94,6 +94,10 @@ def test_parts_arrived_is_the_same_under_every_dispatcher(tmp_path: Path) -> Non
         "nsf-v0",
         "mroqs-v0",
         "random-v0",
+        "nv-v0",
+        "sttf-reassign-v0",
+        "mod-sttf-v0",
+        "multi-attribute-v0",
     ]
     assert len({row["parts_arrived"] for row in rows}) == 1
 

@@ -1,0 +1,270 @@
+"""``fms-bench suite``: every dispatcher on every suite scenario, and the leaderboard.
+
+A sweep in two stages into one output directory ``OUT``:
+
+1. ``OUT/train/``: each learner (a dispatcher with ``save_policy``, ``load_policy`` and
+   ``set_evaluation``) trains on seeds 1..N of each scenario, as ``fms-bench train`` does;
+2. ``OUT/eval/``: every dispatcher runs on the held-out seeds 1001..1000+N, the learners
+   frozen with the policy of the paired training seed (``fms_bench.protocol``), the rules as
+   they are; all on the same seeds (common random numbers).
+
+The leaderboard (``reports.leaderboard``) is made from stage 2: ``OUT/leaderboard-runs.csv``
+(one row per run) and ``OUT/leaderboard.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from fms.metrics import HIGHER_IS_BETTER
+from fms.scenario import Scenario
+from fms_bench.protocol import HELD_OUT_START, TRAINED_POLICY, TrainedRun, pair_policies
+from fms_bench.runner import DispatcherRecipe, RunContext, RunSpec
+from fms_bench.sweep import row_of
+from fms_bench.workspace import normalise_json
+
+DEFAULT_SEEDS = 5
+"""Seeds per dispatcher and scenario (training seeds for the learners, held-out for all)."""
+
+DEFAULT_HORIZON_S = 20_000.0
+"""Simulated seconds of each evaluation run."""
+
+DEFAULT_TRAIN_HORIZON_S = 100_000.0
+"""Simulated seconds of each training run."""
+
+QUICK = {"seeds": 2, "horizon_s": 5_000.0, "train_horizon_s": 5_000.0}
+"""``--quick``: fewer seeds and shorter runs, a few minutes on 2 cores."""
+
+LEADERBOARD_RUNS = "leaderboard-runs.csv"
+LEADERBOARD_MD = "leaderboard.md"
+
+
+@dataclass(frozen=True)
+class SuitePlan:
+    """The runs of a suite.
+
+    Attributes:
+        train: the learners' training runs (into ``OUT/train``).
+        families: dispatcher id -> ``rule``, ``learner`` or ``plugin``.
+        learners: ids of the dispatchers trained and then evaluated frozen.
+        seeds: training seeds; the held-out seeds are ``held_out``.
+        held_out: evaluation seeds.
+        horizon_s: evaluation horizon.
+        train_horizon_s: training horizon.
+    """
+
+    train: list[RunSpec]
+    families: dict[str, str]
+    learners: list[str]
+    seeds: list[int]
+    held_out: list[int]
+    horizon_s: float
+    train_horizon_s: float
+
+
+def is_learner(recipe: DispatcherRecipe) -> bool:
+    """Whether a dispatcher learns a policy the protocol can save, load and freeze."""
+    try:
+        instance: Any = recipe.build()
+    except Exception:
+        return False  # a broken dispatcher runs as it is; its runs record the failure
+    return all(
+        callable(getattr(instance, method, None))
+        for method in ("save_policy", "load_policy", "set_evaluation")
+    )
+
+
+def plan(
+    scenarios: Sequence[Scenario],
+    recipes: Sequence[DispatcherRecipe],
+    families: dict[str, str],
+    *,
+    seeds: int,
+    horizon_s: float,
+    train_horizon_s: float,
+    out: Path,
+    context: RunContext,
+    debug: bool = False,
+) -> SuitePlan:
+    """The training runs of the learners among ``recipes``; evaluation follows training."""
+    learners = [r for r in recipes if is_learner(r)]
+    train_seeds = list(range(1, seeds + 1))
+    specs = []
+    for scenario in scenarios:
+        for recipe in learners:
+            for seed in train_seeds:
+                spec = RunSpec(
+                    scenario=scenario,
+                    dispatcher=recipe,
+                    seed=seed,
+                    horizon_s=train_horizon_s,
+                    debug=debug,
+                    context=context,
+                )
+                specs.append(replace(spec, save_policy=spec.directory(out) / TRAINED_POLICY))
+    return SuitePlan(
+        train=specs,
+        families=families,
+        learners=[r.id for r in learners],
+        seeds=train_seeds,
+        held_out=list(range(HELD_OUT_START, HELD_OUT_START + seeds)),
+        horizon_s=horizon_s,
+        train_horizon_s=train_horizon_s,
+    )
+
+
+def evaluation_specs(
+    suite: SuitePlan,
+    scenarios: Sequence[Scenario],
+    recipes: Sequence[DispatcherRecipe],
+    train_out: Path,
+    *,
+    context: RunContext,
+    debug: bool = False,
+) -> list[RunSpec]:
+    """Every dispatcher on the held-out seeds; each learner frozen with its paired policy.
+
+    A learner with no trained policy on a scenario (its training failed, e.g. a scenario it
+    refuses) is not run there; ``untrained_rows`` lists it on the leaderboard with the error.
+    """
+    specs = []
+    for scenario in scenarios:
+        for recipe in recipes:
+            if recipe.id not in suite.learners:
+                specs += [
+                    RunSpec(
+                        scenario=scenario,
+                        dispatcher=recipe,
+                        seed=seed,
+                        horizon_s=suite.horizon_s,
+                        debug=debug,
+                        context=context,
+                    )
+                    for seed in suite.held_out
+                ]
+                continue
+            trained = [
+                TrainedRun(
+                    directory=spec.directory(train_out),
+                    scenario=scenario,
+                    dispatcher=recipe.id,
+                    kwargs=recipe.kwargs,
+                    seed=spec.seed,
+                    horizon_s=spec.horizon_s,
+                    policy=spec.directory(train_out) / TRAINED_POLICY,
+                )
+                for spec in suite.train
+                if spec.scenario.name == scenario.name
+                and spec.recipe.id == recipe.id
+                and (spec.directory(train_out) / TRAINED_POLICY).is_file()
+            ]
+            if not trained:
+                continue
+            pairs = pair_policies(trained, suite.held_out)
+            for seed in suite.held_out:
+                run = pairs[seed]
+                specs.append(
+                    RunSpec(
+                        scenario=scenario,
+                        dispatcher=recipe,
+                        seed=seed,
+                        horizon_s=suite.horizon_s,
+                        debug=debug,
+                        load_policy=run.policy,
+                        evaluation=True,
+                        context=context,
+                    )
+                )
+    return specs
+
+
+def leaderboard_rows(
+    specs: Sequence[RunSpec], out: Path, families: dict[str, str]
+) -> list[dict[str, Any]]:
+    """One ``reports.leaderboard.LEADERBOARD_COLUMNS`` row per evaluation run of ``specs``.
+
+    The bound is the summary's ``score_bound`` when the scenario states one; for throughput
+    the whole fleet's ceiling (``bound_full_fleet_per_min``, the same for every dispatcher
+    whatever number of AGVs it drives); otherwise none (nan).
+    """
+    rows = []
+    for spec in specs:
+        scenario = spec.scenario
+        score_name = scenario.metrics.score
+        row: dict[str, Any] = {
+            "scenario": scenario.name,
+            "dispatcher": spec.recipe.id,
+            "family": families.get(spec.recipe.id, "plugin"),
+            "seed": spec.seed,
+            "status": "failed",
+            "score_name": score_name,
+            "higher_is_better": HIGHER_IS_BETTER[score_name],
+            "score": math.nan,
+            "bound": math.nan,
+            "error": "no result",
+        }
+        found = row_of(spec.directory(out))
+        summary = _summary(spec.directory(out))
+        if found is not None and found["status"] == "ok" and summary is not None:
+            bound = summary.get("score_bound")
+            if bound is None and score_name == "throughput":
+                bound = summary.get("bound_full_fleet_per_min", summary.get("bound_per_min"))
+            row.update(
+                status="ok",
+                score=summary.get("score"),
+                bound=math.nan if bound is None else bound,
+                error="",
+            )
+        elif found is not None:
+            row["error"] = found["error"]
+        rows.append(
+            normalise_json(row) | {"score": _nan(row["score"]), "bound": _nan(row["bound"])}
+        )
+    return rows
+
+
+def untrained_rows(
+    suite: SuitePlan, train_out: Path, evaluated: Sequence[RunSpec]
+) -> list[dict[str, Any]]:
+    """Failed leaderboard rows for each learner and scenario that has no trained policy."""
+    done = {(spec.scenario.name, spec.recipe.id) for spec in evaluated}
+    rows = []
+    for spec in suite.train:
+        key = (spec.scenario.name, spec.recipe.id)
+        if key in done:
+            continue
+        found = row_of(spec.directory(train_out))
+        why = found["error"] if found is not None and found["error"] else "no policy saved"
+        score_name = spec.scenario.metrics.score
+        rows.append(
+            {
+                "scenario": spec.scenario.name,
+                "dispatcher": spec.recipe.id,
+                "family": suite.families.get(spec.recipe.id, "plugin"),
+                "seed": spec.seed,
+                "status": "failed",
+                "score_name": score_name,
+                "higher_is_better": HIGHER_IS_BETTER[score_name],
+                "score": math.nan,
+                "bound": math.nan,
+                "error": f"training failed: {why}",
+            }
+        )
+    return rows
+
+
+def _nan(value: Any) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _summary(directory: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads((directory / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None

@@ -16,7 +16,9 @@ Definitions (docs/model.md section 13):
 - Δ vs best rule: the paired difference from the best rule of that scenario (the best
   dispatcher of family ``rule``) over the seeds both ran (common random numbers);
 - normalised score: (score - random's score) / (bound - random's score) on each scenario,
-  0 for the random rule ``random-v0`` and 1 for the bound, averaged over the scenarios.
+  0 for the random rule ``random-v0`` and 1 for the bound, averaged over the scenarios
+  (none on a scenario where the random rule comes within 1 % of the bound: nothing to tell
+  apart there).
 """
 
 from __future__ import annotations
@@ -50,6 +52,10 @@ RANDOM_RULE = "random-v0"
 
 BEST_RULE_MARK = "★"
 """Marks the best rule of a scenario."""
+
+MIN_SPAN = 0.01
+"""A scenario's normalised scale needs the random rule at least this share of the bound
+away from the bound."""
 
 SCORE_LABELS = {"throughput": "throughput per min", "flow_time": "flow time s"}
 
@@ -169,9 +175,10 @@ def scenario_boards(rows: Sequence[Mapping[str, Any]]) -> list[ScenarioBoard]:
             else:
                 share = iv.mean / bound if higher else bound / iv.mean
             span = bound - random_mean
-            normalised = (
-                (iv.mean - random_mean) / span if span and not math.isnan(span) else math.nan
-            )
+            # Where the random rule is within MIN_SPAN of the bound, the scale would blow
+            # sampling noise up: that scenario gets no normalised score.
+            usable = not math.isnan(span) and abs(span) > MIN_SPAN * abs(bound)
+            normalised = (iv.mean - random_mean) / span if usable else math.nan
             entries.append(
                 Entry(
                     dispatcher=d,

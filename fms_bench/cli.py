@@ -62,6 +62,8 @@ from fms_bench.suite import (
     evaluation_specs,
     leaderboard_rows,
     plan,
+    refusals,
+    refused_rows,
     untrained_rows,
 )
 from fms_bench.sweep import RESULTS, differs, holds_results, is_complete, run_sweep
@@ -1052,6 +1054,10 @@ def _command_suite(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: exists and is not a directory")
     context = _context(args)
+    refused = refusals(scenarios, recipes)
+    for (name, dispatcher), message in refused.items():
+        if not args.quiet:
+            print(f"fms-bench: {dispatcher} refuses {name}: {message}", file=sys.stderr)
     suite = plan(
         scenarios,
         recipes,
@@ -1061,6 +1067,7 @@ def _command_suite(args: argparse.Namespace) -> int:
         train_horizon_s=float(train_horizon),
         out=out / "train",
         context=context,
+        refused=refused,
         debug=args.debug,
     )
     failed: list[tuple[str, str]] = []
@@ -1070,7 +1077,13 @@ def _command_suite(args: argparse.Namespace) -> int:
         if code:
             return code
     specs = evaluation_specs(
-        suite, scenarios, recipes, out / "train", context=context, debug=args.debug
+        suite,
+        scenarios,
+        recipes,
+        out / "train",
+        context=context,
+        refused=refused,
+        debug=args.debug,
     )
     code, failures = _sweep_into(args, specs, out / "eval", "held-out runs")
     failed += failures
@@ -1078,6 +1091,7 @@ def _command_suite(args: argparse.Namespace) -> int:
         return code
     rows = leaderboard_rows(specs, out / "eval", families)
     rows += untrained_rows(suite, out / "train", specs)
+    rows += refused_rows(refused, scenarios, families)
     write_runs_csv(rows, out / LEADERBOARD_RUNS)
     table = leaderboard_markdown(rows)
     write_atomic(out / LEADERBOARD_MD, table)

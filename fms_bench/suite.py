@@ -2,6 +2,9 @@
 
 A sweep in two stages into one output directory ``OUT``:
 
+0. each dispatcher is bound to each scenario's plant once: one that refuses a scenario (by
+   raising ``ControllerError`` or ``ValueError`` in ``bind``) is not run there and is listed
+   on the leaderboard with its message;
 1. ``OUT/train/``: each learner (a dispatcher with ``save_policy``, ``load_policy`` and
    ``set_evaluation``) trains on seeds 1..N of each scenario, as ``fms-bench train`` does;
 2. ``OUT/eval/``: every dispatcher runs on the held-out seeds 1001..1000+N, the learners
@@ -21,7 +24,10 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from fms.control import ControllerError
+from fms.layout import load_layout
 from fms.metrics import HIGHER_IS_BETTER
+from fms.plant import Plant
 from fms.scenario import Scenario
 from fms_bench.protocol import HELD_OUT_START, TRAINED_POLICY, TrainedRun, pair_policies
 from fms_bench.runner import DispatcherRecipe, RunContext, RunSpec
@@ -79,6 +85,55 @@ def is_learner(recipe: DispatcherRecipe) -> bool:
     )
 
 
+def refusals(
+    scenarios: Sequence[Scenario], recipes: Sequence[DispatcherRecipe]
+) -> dict[tuple[str, str], str]:
+    """(scenario, dispatcher id) -> the message of each dispatcher that refuses a scenario.
+
+    A dispatcher refuses a scenario it cannot handle by raising when it is bound to the plant
+    (the single-agent learners under zone control, say); building the plant binds it, so a
+    refusal is known before any run. Other errors are left for the runs to record.
+    """
+    refused = {}
+    for scenario in scenarios:
+        layout = load_layout(scenario.layout)
+        for recipe in recipes:
+            try:
+                Plant(scenario, layout, recipe.build(), seed=0)
+            except (ControllerError, ValueError) as error:
+                refused[(scenario.name, recipe.id)] = f"{type(error).__name__}: {error}"
+            except Exception:
+                continue  # not a refusal: the runs record it as a failure
+    return refused
+
+
+def refused_rows(
+    refused: dict[tuple[str, str], str],
+    scenarios: Sequence[Scenario],
+    families: dict[str, str],
+) -> list[dict[str, Any]]:
+    """One leaderboard row (status ``refused``) per refused scenario and dispatcher."""
+    by_name = {scenario.name: scenario for scenario in scenarios}
+    rows = []
+    for (name, dispatcher), message in refused.items():
+        score_name = by_name[name].metrics.score
+        rows.append(
+            {
+                "scenario": name,
+                "dispatcher": dispatcher,
+                "family": families.get(dispatcher, "plugin"),
+                "seed": "",
+                "status": "refused",
+                "score_name": score_name,
+                "higher_is_better": HIGHER_IS_BETTER[score_name],
+                "score": math.nan,
+                "bound": math.nan,
+                "error": message,
+            }
+        )
+    return rows
+
+
 def plan(
     scenarios: Sequence[Scenario],
     recipes: Sequence[DispatcherRecipe],
@@ -89,14 +144,18 @@ def plan(
     train_horizon_s: float,
     out: Path,
     context: RunContext,
+    refused: dict[tuple[str, str], str] | None = None,
     debug: bool = False,
 ) -> SuitePlan:
-    """The training runs of the learners among ``recipes``; evaluation follows training."""
+    """The training runs of the learners among ``recipes`` (none where ``refused``);
+    evaluation follows training."""
     learners = [r for r in recipes if is_learner(r)]
     train_seeds = list(range(1, seeds + 1))
     specs = []
     for scenario in scenarios:
         for recipe in learners:
+            if (scenario.name, recipe.id) in (refused or {}):
+                continue
             for seed in train_seeds:
                 spec = RunSpec(
                     scenario=scenario,
@@ -125,6 +184,7 @@ def evaluation_specs(
     train_out: Path,
     *,
     context: RunContext,
+    refused: dict[tuple[str, str], str] | None = None,
     debug: bool = False,
 ) -> list[RunSpec]:
     """Every dispatcher on the held-out seeds; each learner frozen with its paired policy.
@@ -135,6 +195,8 @@ def evaluation_specs(
     specs = []
     for scenario in scenarios:
         for recipe in recipes:
+            if (scenario.name, recipe.id) in (refused or {}):
+                continue
             if recipe.id not in suite.learners:
                 specs += [
                     RunSpec(

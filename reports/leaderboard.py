@@ -162,7 +162,10 @@ def scenario_boards(rows: Sequence[Mapping[str, Any]]) -> list[ScenarioBoard]:
             d = str(r["dispatcher"])
             if d not in per_dispatcher and d not in not_ranked:
                 failed = [x for x in runs if x["dispatcher"] == r["dispatcher"]]
-                not_ranked[d] = f"{len(failed)} run(s) failed: {r['error'] or 'no score'}"
+                if r["status"] == "refused":
+                    not_ranked[d] = f"refuses this scenario: {r['error']}"
+                else:
+                    not_ranked[d] = f"{len(failed)} run(s) failed: {r['error'] or 'no score'}"
         ids = list(per_dispatcher)
         intervals = [t_interval([v for _, v in sorted(per_dispatcher[d].items())]) for d in ids]
         ranks = _rank([iv.mean for iv in intervals], higher)

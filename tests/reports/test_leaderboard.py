@@ -112,7 +112,7 @@ def test_the_markdown_shows_the_overall_and_each_scenario() -> None:
         f"| 1 | `nsf-v0` ★ | 1.600 [{nsf.low:.3f}, {nsf.high:.3f}] | 80.0% | (best rule) | 2 |"
         in lines
     )
-    assert f"| 3 | `fcfs-v0` | 1.100 [" in text
+    assert "| 3 | `fcfs-v0` | 1.100 [" in text
     assert f"| 55.0% | {diff.mean:+.3f} [{diff.low:+.3f}, {diff.high:+.3f}] | 2 |" in text
     assert "**calm**: flow time s, lower is better; bound 100.0" in lines
     assert "Not ranked: `flat-q-v0`: 2 run(s) failed: E: no" in lines

@@ -1,0 +1,87 @@
+"""``fms-bench suite``: learners trained then frozen on held-out seeds beside the rules, the
+leaderboard files, a plugin on the board by being registered, refused scenarios listed."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from dispatchers import registry
+from fms_bench.cli import main
+from reports.leaderboard import leaderboard_markdown, read_runs_csv
+
+QUICK = ["--seeds", "2", "--horizon", "1500", "--train-horizon", "1500", "--workers", "1"]
+
+
+def _summary(root: Path, scenario: str, dispatcher: str, seed: int) -> dict[str, object]:
+    return json.loads((root / scenario / dispatcher / f"seed-{seed}" / "summary.json").read_text())
+
+
+def test_suite_trains_then_evaluates_frozen_and_writes_the_leaderboard(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "s"
+    argv = ["suite", "--scenario", "paper-slow", "--dispatcher", "nsf", "--dispatcher", "random"]
+    argv += ["--dispatcher", "single-hrl", *QUICK, "--out", str(out), "--quiet", "--no-report"]
+    assert main(argv) == 0
+    for seed in (1, 2):
+        assert (out / "train/paper-slow/single-hrl-v0" / f"seed-{seed}" / "policy.npz").is_file()
+    assert not (out / "train/paper-slow/nsf-v0").exists()  # rules do not train
+    frozen = _summary(out / "eval", "paper-slow", "single-hrl-v0", 1002)
+    assert frozen["evaluation"] is True
+    assert str(frozen["load_policy"]).endswith("train/paper-slow/single-hrl-v0/seed-2/policy.npz")
+    rule = _summary(out / "eval", "paper-slow", "nsf-v0", 1001)
+    assert rule["dispatcher_family"] == "rule" and rule["evaluation"] is False
+    rows = read_runs_csv(out / "leaderboard-runs.csv")
+    assert sorted((r["dispatcher"], r["seed"]) for r in rows) == [
+        (d, str(s)) for d in ("nsf-v0", "random-v0", "single-hrl-v0") for s in (1001, 1002)
+    ]
+    nsf = [r for r in rows if r["dispatcher"] == "nsf-v0"]
+    assert [float(r["score"]) for r in nsf] == [
+        _summary(out / "eval", "paper-slow", "nsf-v0", s)["score"] for s in (1001, 1002)
+    ]
+    assert {r["bound"] for r in rows} == {repr(rule["bound_full_fleet_per_min"])}
+    table = (out / "leaderboard.md").read_text()
+    assert table == leaderboard_markdown(rows)
+    assert table in capsys.readouterr().out
+    assert "`nsf-v0` ★" in table and "`single-hrl-v0` (learner)" in table
+
+
+def test_a_registered_plugin_is_on_the_leaderboard_and_a_refusal_is_listed(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, test_plugins: list[str]
+) -> None:
+    # The suite's default is every registered dispatcher: keep a few, and the test plugins'
+    # tiny learner as the installed plugin.
+    kept = {"nsf-v0", "random-v0", "flat-q-v0", "tiny-learner-v0"}
+    monkeypatch.setattr(
+        registry, "_registry", {k: v for k, v in registry._registry.items() if k in kept}
+    )
+    out = tmp_path / "s"
+    argv = ["suite", "--scenario", "paper-slow", "--scenario", "plant8-zones", *QUICK]
+    assert main([*argv, "--out", str(out), "--quiet", "--no-report"]) == 0
+    rows = read_runs_csv(out / "leaderboard-runs.csv")
+    plugin = [r for r in rows if r["dispatcher"] == "tiny-learner-v0"]
+    assert {r["family"] for r in plugin} == {"plugin"} and len(plugin) == 4
+    refused = [r for r in rows if r["status"] == "refused"]
+    assert [(r["scenario"], r["dispatcher"]) for r in refused] == [("plant8-zones", "flat-q-v0")]
+    assert not (out / "train/plant8-zones/flat-q-v0").exists()
+    table = (out / "leaderboard.md").read_text()
+    assert "`tiny-learner-v0` (plugin)" in table
+    assert "Not ranked: `flat-q-v0`: refuses this scenario: ValueError: flat-q drives" in table
+
+
+def test_suite_refuses_an_out_that_holds_results(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "s"
+    argv = ["suite", "--scenario", "paper-slow", "--dispatcher", "nsf", *QUICK, "--out", str(out)]
+    assert main([*argv, "--quiet", "--no-report"]) == 0
+    capsys.readouterr()
+    assert main([*argv, "--quiet", "--no-report"]) == 2
+    assert capsys.readouterr().err == (
+        f"fms-bench: error: --out {out} already holds results; add --resume to complete that "
+        "suite, or choose another --out\n"
+    )
+    assert main([*argv, "--quiet", "--no-report", "--resume"]) == 0

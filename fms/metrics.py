@@ -151,6 +151,34 @@ def ceiling(
     )
 
 
+def flow_time_floor(
+    scenario: Scenario, layout: Layout, *, window: tuple[float, float] | None = None
+) -> float:
+    """A lower bound on the mean flow time, in seconds: travel plus assembly, no waiting.
+
+    Part i must be carried Load -> Di (least-time path), assembled (its mean assembly time)
+    and carried Pi -> Unload, with four load/unload actions at their mean; the bound is the
+    mean of those times over the types, weighted by their arrival rates over ``window``
+    (:func:`arrival_rates`). Breakdowns are left out (they only lengthen it), so it holds for
+    every dispatcher; no dispatcher reaches it, as parts also wait for AGVs and machines.
+    """
+    n = scenario.n_types
+    stations = layout.stations
+    timed = scenario.agvs.speed_m_s > 0
+    dist: Any = travel_times(scenario, layout) if timed else layout.distance
+    load, unload = stations["Load"], stations["Unload"]
+    primitive = scenario.agvs.primitive_mean_s
+    handling = scenario.agvs.load_unload_mean_s
+    rates = arrival_rates(scenario, window)
+    floors = []
+    for i in range(n):
+        moves = dist[load][stations[f"D{i + 1}"]] + dist[stations[f"P{i + 1}"]][unload]
+        travel = moves + 4 * handling if timed else (moves + 4) * primitive
+        floors.append(travel + scenario.machines.assembly_mean_s[i])
+    total = math.fsum(rates)
+    return math.fsum(r * f for r, f in zip(rates, floors, strict=True)) / total
+
+
 TIMESERIES_COLUMNS = (
     "t_s",
     "throughput_per_min",
@@ -326,9 +354,16 @@ def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
         "credited_share_of_bound": credited / bound.per_min if bound.per_min > 0 else math.nan,
         "flow_time_little_s": little,
     }
+    # The score's bound for the leaderboard: the whole fleet's ceiling, or the flow-time floor.
+    score_bound = (
+        full.per_min
+        if score_name == "throughput"
+        else flow_time_floor(scenario, plant.layout, window=window)
+    )
     return {
         "score_name": score_name,
         "score": figures[SCORE_FIELDS[score_name]],
+        "score_bound": score_bound,
         **figures,
         "scenario": scenario.name,
         "seed": plant.seed,

@@ -26,7 +26,7 @@ from typing import Any
 
 from fms.control import ControllerError
 from fms.layout import load_layout
-from fms.metrics import HIGHER_IS_BETTER
+from fms.metrics import HIGHER_IS_BETTER, flow_time_floor
 from fms.plant import Plant
 from fms.scenario import Scenario
 from fms_bench.protocol import HELD_OUT_START, TRAINED_POLICY, TrainedRun, pair_policies
@@ -250,9 +250,9 @@ def leaderboard_rows(
 ) -> list[dict[str, Any]]:
     """One ``reports.leaderboard.LEADERBOARD_COLUMNS`` row per evaluation run of ``specs``.
 
-    The bound is the summary's ``score_bound`` when the scenario states one; for throughput
-    the whole fleet's ceiling (``bound_full_fleet_per_min``, the same for every dispatcher
-    whatever number of AGVs it drives); otherwise none (nan).
+    The bound is the summary's ``score_bound``: for throughput the whole fleet's ceiling (the
+    same for every dispatcher whatever number of AGVs it drives), for flow time
+    ``fms.metrics.flow_time_floor`` over the measured window.
     """
     rows = []
     for spec in specs:
@@ -274,8 +274,8 @@ def leaderboard_rows(
         summary = _summary(spec.directory(out))
         if found is not None and found["status"] == "ok" and summary is not None:
             bound = summary.get("score_bound")
-            if bound is None and score_name == "throughput":
-                bound = summary.get("bound_full_fleet_per_min", summary.get("bound_per_min"))
+            if bound is None:  # a run written before summaries carried it
+                bound = _score_bound(scenario, summary)
             row.update(
                 status="ok",
                 score=summary.get("score"),
@@ -318,6 +318,13 @@ def untrained_rows(
             }
         )
     return rows
+
+
+def _score_bound(scenario: Scenario, summary: dict[str, Any]) -> float:
+    if scenario.metrics.score == "throughput":
+        return float(summary.get("bound_full_fleet_per_min", summary["bound_per_min"]))
+    window = (float(summary["warmup_s"]), float(summary["horizon_s"]))
+    return flow_time_floor(scenario, load_layout(scenario.layout), window=window)
 
 
 def _nan(value: Any) -> float:

@@ -210,7 +210,8 @@ def scenario_boards(rows: Sequence[Mapping[str, Any]]) -> list[ScenarioBoard]:
 
 
 def _num(value: float, digits: int) -> str:
-    return "-" if math.isnan(value) else f"{value:.{digits}f}"
+    # + 0.0 turns -0.0 (random's own score on a lower-is-better scale) into 0.0.
+    return "-" if math.isnan(value) else f"{value + 0.0:.{digits}f}"
 
 
 def _interval(iv: Interval, digits: int, signed: bool = False) -> str:
@@ -314,16 +315,26 @@ def overall_markdown(boards: Sequence[ScenarioBoard]) -> list[str]:
     return _table(["rank", "dispatcher", "normalised score", *names], rows)
 
 
-def leaderboard_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
-    """The whole leaderboard as Markdown: the overall table, then one table per scenario."""
+def summary_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
+    """The overall table alone, with its one-line legend (the README's table)."""
     boards = scenario_boards(rows)
     lines = [
         "Normalised score: 0 = the random rule, 1 = the bound, mean over the scenarios "
-        f"({len(boards)}); per scenario below. {BEST_RULE_MARK}: the best rule of the "
-        "scenario, which every other dispatcher is compared with (paired over common seeds).",
+        f"({len(boards)}); per scenario, the normalised score there.",
         "",
         *overall_markdown(boards),
     ]
-    for board in boards:
+    return "\n".join(lines) + "\n"
+
+
+def leaderboard_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
+    """The whole leaderboard as Markdown: the overall table, then one table per scenario."""
+    lines = [summary_markdown(rows).rstrip("\n")]
+    lines += [
+        "",
+        f"{BEST_RULE_MARK}: the best rule of the scenario, which every other dispatcher is "
+        "compared with (Δ: paired over common seeds).",
+    ]
+    for board in scenario_boards(rows):
         lines += ["", *scenario_markdown(board)]
     return "\n".join(lines) + "\n"

@@ -1,0 +1,32 @@
+"""The README's leaderboard is what ``fms-bench suite`` writes from the committed results:
+its overall table, and ``docs/leaderboard/leaderboard.md`` in full."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from reports.leaderboard import leaderboard_markdown, read_runs_csv, summary_markdown
+
+ROOT = Path(__file__).resolve().parents[1]
+BEGIN = "<!-- leaderboard: begin"
+END = "<!-- leaderboard: end -->"
+
+
+def _readme_table() -> str:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    start = text.index("\n", text.index(BEGIN)) + 1
+    return text[start : text.index(END)]
+
+
+def test_the_readme_table_is_the_tools_output_from_the_committed_runs() -> None:
+    rows = read_runs_csv(ROOT / "docs" / "leaderboard" / "leaderboard-runs.csv")
+    assert _readme_table() == summary_markdown(rows)
+    written = (ROOT / "docs" / "leaderboard" / "leaderboard.md").read_text(encoding="utf-8")
+    assert written == leaderboard_markdown(rows)
+
+
+def test_the_committed_runs_cover_every_suite_scenario() -> None:
+    from fms.scenario import suite_scenarios
+
+    rows = read_runs_csv(ROOT / "docs" / "leaderboard" / "leaderboard-runs.csv")
+    assert {row["scenario"] for row in rows} == set(suite_scenarios())

@@ -270,3 +270,20 @@ def test_bad_settings_are_refused_by_name(
     with pytest.raises(ValueError) as error:
         factory(**kwargs)
     assert str(error.value) == message
+
+
+def test_the_readmes_example_of_the_optional_interface_runs() -> None:
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    start = readme.index("class NearestIdleCalled")
+    code = readme[
+        readme.rindex("```python", 0, start) + len("```python") : readme.index("```", start)
+    ]
+    namespace: dict[str, Any] = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    rule = namespace["NearestIdleCalled"]
+    summary = check_dispatcher(rule, scenario="paper", horizon_s=600.0)
+    assert summary["assemblies_delivered"] > 0
+    result = simulate(load_scenario("paper"), rule(), seed=1, horizon_s=600.0)
+    assert result.plant.diversions > 0

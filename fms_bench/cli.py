@@ -25,6 +25,7 @@ from dispatchers import UnknownDispatcherError, registered, resolve
 from dispatchers.registry import INDUSTRIAL_RULES, DispatcherSpec
 from fms.layout import LayoutError, load_layout
 from fms.metrics import ceiling
+from fms.plant import Plant
 from fms.scenario import (
     Scenario,
     ScenarioError,
@@ -123,8 +124,8 @@ def _what_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
         "--scenario",
         action="append",
         metavar="NAME|FILE",
-        help="built-in scenario or a TOML file; repeatable (default: paper; for run, paper "
-        "and paper-fleet)",
+        help="built-in scenario or a TOML file; repeatable (default: paper; a run with no "
+        "--dispatcher: paper and paper-fleet)",
     )
     what.add_argument(
         "--dispatcher",
@@ -435,6 +436,7 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=_seed, default=1, metavar="N")
     bench.add_argument("--horizon", type=_positive_float, default=20_000.0, metavar="SECONDS")
     bench.add_argument("--repeat", type=int, default=3, metavar="N", help="best of N (default 3)")
+    bench.add_argument("--no-suite", action="store_true", help="skip the suite scenarios' speeds")
 
     sweep = commands.add_parser(
         "bench-sweep",
@@ -615,6 +617,25 @@ def _recipes(args: argparse.Namespace) -> list[DispatcherRecipe]:
     return recipes
 
 
+def _check_fits(scenarios: Sequence[Scenario], recipes: Sequence[DispatcherRecipe]) -> None:
+    """Refuse, before any run, a dispatcher that refuses a scenario when bound to its plant.
+
+    A dispatcher says it cannot drive a plant by raising ValueError in ``bind`` (the
+    learners do for zone control with several AGVs, docs/model.md §10.1); binding costs no
+    simulation, so every pair is tried once here and the refusal becomes one line, exit 2.
+    """
+    for scenario in scenarios:
+        layout = load_layout(scenario.layout)
+        for recipe in recipes:
+            dispatcher: Any = recipe.factory()(**{**recipe.defaults, **recipe.kwargs})
+            try:
+                Plant(scenario, layout, dispatcher, seed=0)
+            except ValueError as error:
+                raise UsageError(
+                    f"--dispatcher {recipe.id} cannot run scenario {scenario.name!r}: {error}"
+                ) from None
+
+
 def _check_policy(
     recipe: DispatcherRecipe,
     path: Path,
@@ -709,15 +730,24 @@ def _context(args: argparse.Namespace) -> RunContext:
 
 
 FIRST_SCENARIOS = ("paper", "paper-fleet")
-"""What ``run`` runs without ``--scenario``: the paper's plant, where every rule ties at the
-machines' pace, and a fleet-bound suite scenario, where the rules differ."""
+"""What ``run`` runs when told neither scenarios nor dispatchers: the paper's plant, where
+every rule ties at the machines' pace, and a fleet-bound suite scenario, where the rules
+differ (the README's first command)."""
+
+
+def _default_scenarios(args: argparse.Namespace) -> list[str]:
+    """``FIRST_SCENARIOS`` for a bare ``run`` (no ``--dispatcher``, no policy options);
+    otherwise ``paper``, as every other command."""
+    bare = args.dispatcher is None and args.load_policy is None and args.save_policy is None
+    return list(FIRST_SCENARIOS) if bare else ["paper"]
 
 
 def _command_run(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     _check_executor(args)
-    scenarios = _load_scenarios(args.scenario or list(FIRST_SCENARIOS))
+    scenarios = _load_scenarios(args.scenario or _default_scenarios(args))
     recipes = _recipes(args)
+    _check_fits(scenarios, recipes)
     _check_baseline(args, [recipe.id for recipe in recipes])
     out = _output_dir(args)
     context = _context(args)
@@ -1201,7 +1231,27 @@ def _command_bench(args: argparse.Namespace) -> int:
     if stats and "table_entries" in stats:
         print(f"learned table entries:       {stats['table_entries']:,}")
         print(f"learned table bytes:         {stats.get('table_bytes', 0):,}")
+    if not args.no_suite:
+        _bench_suite(args)
     return 0
+
+
+def _bench_suite(args: argparse.Namespace) -> None:
+    """The suite scenarios' speeds, with the same dispatcher, seed, horizon and repeats."""
+    print(f"suite scenarios ({args.horizon:g} simulated s, best of {args.repeat}):")
+    print(f"  {'scenario':<18}{'primitive actions':>18}{'wall s':>9}{'actions per s':>15}")
+    for name in suite_scenarios():
+        suite = run_bench(
+            load_scenario(name),
+            dispatcher=args.dispatcher,
+            seed=args.seed,
+            horizon_s=args.horizon,
+            repeat=args.repeat,
+        )
+        print(
+            f"  {name:<18}{suite.primitive_actions:>18,}{suite.model_s:>9.3f}"
+            f"{suite.actions_per_s:>15,.0f}"
+        )
 
 
 def _os_error(error: OSError) -> str:

@@ -287,3 +287,25 @@ def test_the_readmes_example_of_the_optional_interface_runs() -> None:
     assert summary["assemblies_delivered"] > 0
     result = simulate(load_scenario("paper"), rule(), seed=1, horizon_s=600.0)
     assert result.plant.diversions > 0
+
+
+def test_multi_attribute_without_reassign_diverts_idle_agvs_only() -> None:
+    diverted_tasks: list[int] = []
+
+    class Watching(MultiAttribute):
+        def bind(self, plant: Plant, rng: np.random.Generator) -> None:
+            super().bind(plant, rng)
+            divert = plant.divert
+
+            def watched(agv: int, task: int | None) -> None:
+                diverted_tasks.append(plant.agv_task[agv])
+                divert(agv, task)
+
+            plant.divert = watched  # type: ignore[method-assign]
+
+    scenario = load_scenario("paper-breakdowns")
+    simulate(scenario, Watching(reassign=False), seed=3, horizon_s=5000.0)
+    assert diverted_tasks and set(diverted_tasks) == {IDLE_TASK}
+    diverted_tasks.clear()
+    simulate(scenario, Watching(), seed=3, horizon_s=5000.0)
+    assert set(diverted_tasks) - {IDLE_TASK}  # with reassignment, AGVs on their way too

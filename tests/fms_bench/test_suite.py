@@ -85,3 +85,22 @@ def test_suite_refuses_an_out_that_holds_results(
         "suite, or choose another --out\n"
     )
     assert main([*argv, "--quiet", "--no-report", "--resume"]) == 0
+
+
+@pytest.mark.slow
+def test_the_quick_suite_finishes_in_a_few_minutes(tmp_path: Path) -> None:
+    import time
+
+    start = time.perf_counter()
+    assert (
+        main(["suite", "--quick", "--out", str(tmp_path / "q"), "--quiet", "--workers", "2"]) == 0
+    )
+    assert time.perf_counter() - start < 300.0
+    rows = read_runs_csv(tmp_path / "q" / "leaderboard-runs.csv")
+    assert {row["scenario"] for row in rows} == {
+        "paper-breakdowns",
+        "paper-fleet",
+        "paper-rush",
+        "plant8",
+        "plant8-zones",
+    }

@@ -104,3 +104,33 @@ def test_the_quick_suite_finishes_in_a_few_minutes(tmp_path: Path) -> None:
         "plant8",
         "plant8-zones",
     }
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (
+            ["--dispatcher", "nsff"],
+            "fms-bench: error: unknown dispatcher 'nsff'; did you mean 'nsf'?",
+        ),
+        (
+            ["--dispatcher", "nsf", "--set", "fcfs:min_gain=2"],
+            "fms-bench: error: --set 'fcfs:min_gain=2': dispatcher 'fcfs' is not in this sweep "
+            "(nsf-v0)",
+        ),
+        (
+            ["--dispatcher", "mod-sttf", "--set", "min_gain=0"],
+            "fms-bench: error: dispatcher mod-sttf-v0 rejected its settings (min_gain=0): "
+            "min_gain must be an integer >= 1 (got 0)",
+        ),
+    ],
+)
+def test_suite_mistakes_exit_2_with_one_line_before_any_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], extra: list[str], message: str
+) -> None:
+    out = tmp_path / "s"
+    argv = ["suite", "--scenario", "paper-slow", *QUICK, "--out", str(out), "--quiet", *extra]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(message) and err.count("\n") == 1
+    assert not out.exists()

@@ -26,7 +26,7 @@ from typing import Any
 
 from fms.control import ControllerError
 from fms.layout import load_layout
-from fms.metrics import HIGHER_IS_BETTER, flow_time_floor
+from fms.metrics import HIGHER_IS_BETTER, flow_time_bound
 from fms.plant import Plant
 from fms.scenario import Scenario
 from fms_bench.protocol import HELD_OUT_START, TRAINED_POLICY, TrainedRun, pair_policies
@@ -252,7 +252,7 @@ def leaderboard_rows(
 
     The bound is the summary's ``score_bound``: for throughput the whole fleet's ceiling (the
     same for every dispatcher whatever number of AGVs it drives), for flow time
-    ``fms.metrics.flow_time_floor`` over the measured window.
+    ``fms.metrics.flow_time_bound`` over the measured window.
     """
     rows = []
     for spec in specs:
@@ -323,8 +323,10 @@ def untrained_rows(
 def _score_bound(scenario: Scenario, summary: dict[str, Any]) -> float:
     if scenario.metrics.score == "throughput":
         return float(summary.get("bound_full_fleet_per_min", summary["bound_per_min"]))
+    if "flow_time_bound_s" in summary:
+        return float(summary["flow_time_bound_s"])
     window = (float(summary["warmup_s"]), float(summary["horizon_s"]))
-    return flow_time_floor(scenario, load_layout(scenario.layout), window=window)
+    return flow_time_bound(scenario, load_layout(scenario.layout), window=window)
 
 
 def _nan(value: Any) -> float:

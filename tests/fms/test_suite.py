@@ -8,12 +8,14 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import dispatchers
 from fms.control import Level
 from fms.layout import load_layout
 from fms.metrics import arrival_rates, ceiling
-from fms.plant import MachineState
+from fms.plant import AgvActivity, MachineState
 from fms.run import Stepper, simulate
 from fms.scenario import ScenarioError, load_scenario, replace_in, scenario_from_dict
 from fms.scenario import suite_scenarios as listed_suite
@@ -229,3 +231,84 @@ def test_every_rule_runs_on_every_suite_scenario(name: str) -> None:
         s = simulate(scenario, dispatchers.make(rule), seed=1, horizon_s=3000, layout=layout)
         assert s.summary["score_name"] == scenario.metrics.score
         assert not math.isnan(s.summary["score"])  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("name", ["paper-breakdowns", "paper-rush", "plant8-zones"])
+def test_suite_runs_are_deterministic(name: str) -> None:
+    scenario = load_scenario(name)
+    first = simulate(scenario, dispatchers.make("random"), seed=9, horizon_s=4000)
+    again = simulate(scenario, dispatchers.make("random"), seed=9, horizon_s=4000)
+    assert first.summary == again.summary
+    assert first.timeseries == again.timeseries
+
+
+def test_a_repair_still_open_at_the_horizon_counts_up_to_it() -> None:
+    scenario = replace_in(
+        load_scenario("paper-fleet"),
+        **{"breakdowns.agv_mtbf_s": 50.0, "breakdowns.agv_repair_mean_s": 1e5},
+    )
+    result = simulate(scenario, dispatchers.make("nsf"), seed=1, horizon_s=3000)
+    plant = result.plant
+    assert all(plant.agv_broken)  # every AGV broke down for good
+    # Each AGV broke down within its first minutes of work, and its repair counts up to
+    # the horizon (a leg cut short by the failure is not counted, as at the horizon).
+    broken = [row[AgvActivity.BROKEN] for row in plant.agv_time]
+    assert all(2000.0 < b < 3000.0 for b in broken), broken
+    assert sum(sum(row) for row in plant.agv_time) <= 6 * 3000.0 + 1e-6
+    assert result.summary["agv_availability"] < 0.5
+
+
+def test_the_flow_time_bound_is_a_floor() -> None:
+    from fms.metrics import flow_time_bound
+
+    paper = load_scenario("paper")
+    # 20 % x 15 s + 28 % x 24 s + 22 % x 24 s + 30 % x 30 s of assembly, plus milliseconds.
+    floor = flow_time_bound(paper, load_layout("paper"))
+    assert 24.0 < floor < 24.1
+    plant8 = load_scenario("plant8")
+    layout = load_layout("plant8")
+    for rule in ("nsf", "fcfs"):
+        s = simulate(plant8, dispatchers.make(rule), seed=2, horizon_s=8000, layout=layout).summary
+        assert s["flow_time_bound_s"] == flow_time_bound(plant8, layout, window=(2000.0, 8000.0))
+        assert s["flow_time_bound_s"] < s["flow_time_little_s"]
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(
+    machine_mtbf=st.sampled_from([math.inf, 60.0, 400.0]),
+    agv_mtbf=st.sampled_from([math.inf, 30.0, 300.0]),
+    speed=st.sampled_from([0.0, 0.5, 3.0]),
+    rush=st.booleans(),
+    zones=st.booleans(),
+    rule=st.sampled_from(["fcfs", "hqf", "nsf", "mroqs", "random"]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_suite_settings_together_keep_every_invariant(
+    machine_mtbf: float,
+    agv_mtbf: float,
+    speed: float,
+    rush: bool,
+    zones: bool,
+    rule: str,
+    seed: int,
+) -> None:
+    schedule = ({"from_s": 300.0, "interarrival_mean_s": 1.0, "part_mix": [0.7, 0.1, 0.1, 0.1]},)
+    scenario = replace_in(
+        load_scenario("paper"),
+        **{
+            "breakdowns.machine_mtbf_s": machine_mtbf,
+            "breakdowns.machine_repair_mean_s": 50.0,
+            "breakdowns.agv_mtbf_s": agv_mtbf,
+            "breakdowns.agv_repair_mean_s": 40.0,
+            "agvs.speed_m_s": speed,
+            "agvs.handling_mean_s": 2.0 if speed else 0.0,
+            "agvs.zone_control": zones,
+            "arrivals.schedule": schedule if rush else (),
+        },
+    )
+    result = simulate(scenario, dispatchers.make(rule), seed=seed, horizon_s=900, debug=True)
+    plant = result.plant
+    where = plant.parts_in_system()
+    assert sum(where.values()) == plant.parts_arrived  # broken loads and machines included
+    assert result.summary["score"] == result.summary["throughput_credited_per_min"]
+    assert result.summary["throughput_credited_per_min"] <= result.summary["throughput_per_min"]

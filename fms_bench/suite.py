@@ -46,6 +46,9 @@ DEFAULT_TRAIN_HORIZON_S = 100_000.0
 QUICK = {"seeds": 2, "horizon_s": 5_000.0, "train_horizon_s": 5_000.0}
 """``--quick``: fewer seeds and shorter runs, a few minutes on 2 cores."""
 
+PLANT_TESTBED = "plant"
+"""The testbed of a scenario or dispatcher that names none: the manufacturing plant."""
+
 LEADERBOARD_RUNS = "leaderboard-runs.csv"
 LEADERBOARD_MD = "leaderboard.md"
 
@@ -96,14 +99,27 @@ def refusals(
     """
     refused = {}
     for scenario in scenarios:
-        layout = load_layout(scenario.layout)
+        testbed = getattr(scenario, "testbed", PLANT_TESTBED)
         for recipe in recipes:
             try:
-                Plant(scenario, layout, recipe.build(), seed=0)
+                dispatcher: Any = recipe.build()
+            except Exception:
+                continue  # not a refusal: the runs record it as a failure
+            # A dispatcher of another testbed (its ``testbed`` attribute) is not run here.
+            wants = getattr(dispatcher, "testbed", PLANT_TESTBED)
+            if wants != testbed:
+                refused[(scenario.name, recipe.id)] = (
+                    f"it runs on testbed {wants!r}, this scenario is of {testbed!r}"
+                )
+                continue
+            if testbed != PLANT_TESTBED:
+                continue
+            try:
+                Plant(scenario, load_layout(scenario.layout), dispatcher, seed=0)
             except (ControllerError, ValueError) as error:
                 refused[(scenario.name, recipe.id)] = f"{type(error).__name__}: {error}"
             except Exception:
-                continue  # not a refusal: the runs record it as a failure
+                continue
     return refused
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -134,3 +135,23 @@ def test_suite_mistakes_exit_2_with_one_line_before_any_run(
     err = capsys.readouterr().err
     assert err.startswith(message) and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_a_dispatcher_of_another_testbed_is_refused_by_name() -> None:
+    from fms.scenario import load_scenario
+    from fms_bench.runner import DispatcherRecipe
+    from fms_bench.suite import refusals
+
+    class OtherTestbed:
+        testbed = "taxi"
+
+    class Recipe(DispatcherRecipe):
+        def build(self) -> Any:
+            return OtherTestbed()
+
+    other = Recipe(id="other-v0", entry_point="unused:Unused")
+    nsf = DispatcherRecipe.resolve("nsf")
+    refused = refusals([load_scenario("paper-fleet")], [other, nsf])
+    assert refused == {
+        ("paper-fleet", "other-v0"): "it runs on testbed 'taxi', this scenario is of 'plant'"
+    }

@@ -357,9 +357,12 @@ def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
         "flow_time_little_s": little,
     }
     floor = flow_time_bound(scenario, plant.layout, window=window)
+    # The score's bound for the leaderboard: the whole fleet's ceiling, or the flow-time bound.
+    score_bound = full.per_min if score_name == "throughput" else floor
     return {
         "score_name": score_name,
         "score": figures[SCORE_FIELDS[score_name]],
+        "score_bound": score_bound,
         **figures,
         "flow_time_bound_s": floor,
         "scenario": scenario.name,

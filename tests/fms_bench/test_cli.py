@@ -91,6 +91,7 @@ def test_parts_arrived_is_the_same_under_every_dispatcher(tmp_path: Path) -> Non
     with (tmp_path / "results.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     rules = ["fcfs-v0", "hqf-v0", "nsf-v0", "mroqs-v0", "random-v0"]
+    rules += ["nv-v0", "sttf-reassign-v0", "mod-sttf-v0", "multi-attribute-v0"]
     for scenario in ("paper", "paper-fleet"):
         mine = [row for row in rows if row["scenario"] == scenario]
         assert [row["dispatcher"] for row in mine] == rules

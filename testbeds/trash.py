@@ -1,0 +1,640 @@
+"""The paper's first testbed: two-robot trash collection (Section 2.1 and 4.1, Figure 1).
+
+Three rooms and a corridor; trash can T1 in Room 1, T2 in Room 2, the Dump in Room 3. The
+robots' behaviours (find a wall, align with it, follow it, exit or enter a door, align or move
+in the corridor, pick, put) are macro moves on a grid of cells; each lasts a whole number of
+steps (its duration). The episode ends when the trash of both cans is in the Dump. Every
+choice the paper leaves open is in ``docs/trash.md``.
+
+What a robot sees is the paper's percept: its room, its location class in the room (a
+corner, beside one of the four walls, or the open middle: 9 per room; in the corridor, at one
+of the three doors or between them: 4), and its heading, 124 values; and per can whether its
+trash is still at the can, carried by this robot, or gone (carried by the other robot or in
+the Dump): 124 x 3 x 3 = 1,116 views.
+
+This module is the domain alone: no learner, no drawing. ``run_episode`` drives it with any
+``TeamController``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Protocol
+
+
+class Heading(IntEnum):
+    """A robot's orientation, clockwise from north (y grows southwards)."""
+
+    N = 0
+    E = 1
+    S = 2
+    W = 3
+
+
+_STEP = {Heading.N: (0, -1), Heading.E: (1, 0), Heading.S: (0, 1), Heading.W: (-1, 0)}
+
+
+class Action(IntEnum):
+    """The paper's primitive behaviours."""
+
+    FIND_WALL_N = 0
+    FIND_WALL_E = 1
+    FIND_WALL_S = 2
+    FIND_WALL_W = 3
+    ALIGN_LEFT = 4
+    """Facing a wall, turn so that it is on the left (a quarter turn clockwise)."""
+    ALIGN_RIGHT = 5
+    """Facing a wall, turn so that it is on the right (a quarter turn anticlockwise)."""
+    FOLLOW_WALL = 6
+    EXIT_DOOR = 7
+    ENTER_DOOR = 8
+    CORRIDOR_NORTH = 9
+    CORRIDOR_SOUTH = 10
+    CORRIDOR_MOVE = 11
+    PICK = 12
+    PUT = 13
+
+
+MOVES = tuple(a for a in Action if a not in (Action.PICK, Action.PUT))
+"""The navigation behaviours (every action but pick and put)."""
+
+ACTION_NAMES = tuple(a.name.lower().replace("_", "-") for a in Action)
+"""``find-wall-n`` .. ``put``, by action code."""
+
+
+class Zone(IntEnum):
+    """Location classes inside a room: its corners, beside each wall, or the middle."""
+
+    NW = 0
+    N = 1
+    NE = 2
+    W = 3
+    MIDDLE = 4
+    E = 5
+    SW = 6
+    S = 7
+    SE = 8
+
+
+ZONES_PER_ROOM = 9
+CORRIDOR_CLASSES = ("door-room1", "door-room2", "door-room3", "hall")
+"""The corridor's four location classes: beside each room's door, or between doors."""
+N_ROOMS = 3
+N_CLASSES = N_ROOMS * ZONES_PER_ROOM + len(CORRIDOR_CLASSES)
+"""31 location classes: 9 per room, 4 in the corridor."""
+N_LOCATIONS = N_CLASSES * 4
+"""124: location class x heading, the paper's robot locations."""
+N_CANS = 2
+AT_CAN, CARRIED, GONE = 0, 1, 2
+"""A can's trash as one robot sees it: at the can, on this robot, elsewhere."""
+N_VIEWS = N_LOCATIONS * 3 * 3
+"""1,116: the single-agent state count of the paper."""
+HALL = N_ROOMS * ZONES_PER_ROOM + 3
+
+# Global trash status: a robot index while carried, else one of these.
+_AT_CAN = -1
+_IN_DUMP = -2
+
+
+@dataclass(frozen=True)
+class Room:
+    """A rectangular room of cells ``x0..x1`` by ``y0..y1`` with one door.
+
+    Attributes:
+        name: ``room1`` .. ``room3``.
+        x0, y0, x1, y1: the room's cells (inclusive), y growing southwards.
+        door: the room's cell beside its doorway (on the wall ``door_side``).
+        door_side: the wall the door is in.
+    """
+
+    name: str
+    x0: int
+    y0: int
+    x1: int
+    y1: int
+    door: tuple[int, int]
+    door_side: Heading
+
+    def contains(self, x: int, y: int) -> bool:
+        """Whether cell (x, y) is in the room."""
+        return self.x0 <= x <= self.x1 and self.y0 <= y <= self.y1
+
+    def at_wall(self, x: int, y: int, side: Heading) -> bool:
+        """Whether cell (x, y) is beside the room's wall ``side``."""
+        return {
+            Heading.N: y == self.y0,
+            Heading.S: y == self.y1,
+            Heading.W: x == self.x0,
+            Heading.E: x == self.x1,
+        }[side]
+
+    def zone(self, x: int, y: int) -> Zone:
+        """The location class of cell (x, y)."""
+        row = 0 if y == self.y0 else 2 if y == self.y1 else 1
+        col = 0 if x == self.x0 else 2 if x == self.x1 else 1
+        return Zone(row * 3 + col)
+
+
+@dataclass(frozen=True)
+class TrashLayout:
+    """Where everything is (cells (x, y), y growing southwards).
+
+    Attributes:
+        rooms: Room 1, Room 2, Room 3.
+        corridor_x: the corridor's column.
+        corridor_y: its first and last row.
+        cans: the cells of T1 and T2.
+        dump: the Dump's cell.
+    """
+
+    rooms: tuple[Room, Room, Room]
+    corridor_x: int
+    corridor_y: tuple[int, int]
+    cans: tuple[tuple[int, int], tuple[int, int]]
+    dump: tuple[int, int]
+
+    def door_cells(self) -> tuple[tuple[int, int], ...]:
+        """Per room, the corridor cell beside its doorway."""
+        return tuple((self.corridor_x, room.door[1]) for room in self.rooms)
+
+    def cells(self) -> list[tuple[int, int]]:
+        """Every cell a robot can be in: the rooms' and the corridor's."""
+        found = [
+            (x, y)
+            for room in self.rooms
+            for y in range(room.y0, room.y1 + 1)
+            for x in range(room.x0, room.x1 + 1)
+        ]
+        low, high = self.corridor_y
+        return found + [(self.corridor_x, y) for y in range(low, high + 1)]
+
+
+FIGURE_1 = TrashLayout(
+    rooms=(
+        Room("room1", 0, 6, 4, 10, door=(4, 8), door_side=Heading.E),
+        Room("room2", 0, 0, 4, 4, door=(4, 2), door_side=Heading.E),
+        Room("room3", 8, 0, 12, 10, door=(8, 5), door_side=Heading.W),
+    ),
+    corridor_x=6,
+    corridor_y=(2, 8),
+    cans=((0, 6), (0, 0)),
+    dump=(12, 10),
+)
+"""The paper's Figure 1 on a grid: Rooms 2 and 1 on the left (5 x 5 cells each, one above
+the other), the corridor (one column, between the three doors), Room 3 on the right (5 x 11);
+T2 in Room 2's north-west corner, T1 in Room 1's, the Dump in Room 3's south-east corner."""
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A robot's cell and heading."""
+
+    x: int
+    y: int
+    heading: Heading
+
+
+PAPER_STARTS = (Pose(6, 3, Heading.E), Pose(6, 7, Heading.E))
+"""A1 and A2 in the corridor, A1 the nearer to Room 2 and A2 to Room 1, as Figure 1 draws
+them, both facing Room 3's wall."""
+SINGLE_START = Pose(2, 8, Heading.N)
+"""The single robot of Section 4.1 starts in the middle of Room 1 (here facing north)."""
+
+
+@dataclass(frozen=True)
+class Durations:
+    """How many steps a behaviour lasts: the sum of its parts, at least one step.
+
+    Attributes:
+        cell: per cell moved.
+        turn: for a change of heading (any angle), or a behaviour that cannot act.
+        door: for passing a doorway (exit or enter).
+        pick: the pick behaviour.
+        put: the put behaviour.
+    """
+
+    cell: int = 1
+    turn: int = 1
+    door: int = 2
+    pick: int = 1
+    put: int = 1
+
+    def __post_init__(self) -> None:
+        for name in ("cell", "turn", "door", "pick", "put"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"durations.{name} must be a whole number >= 1 (got {value!r})")
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """Where a navigation behaviour leaves a robot, and how long it takes."""
+
+    x: int
+    y: int
+    heading: Heading
+    duration: int
+    acted: bool
+    via: tuple[int, int] | None = None
+    """A cell passed on the way where the path turns (the doorway's room cell on an exit)."""
+
+
+class TrashWorld:
+    """The trash-collection world: robots on the grid, the cans' trash, the clock.
+
+    Args:
+        layout: the rooms, corridor, cans and Dump.
+        starts: where each robot starts (one pose per robot).
+        durations: how long behaviours last.
+        capacity: how many cans' trash a robot can carry at once (1 or 2).
+    """
+
+    def __init__(
+        self,
+        layout: TrashLayout = FIGURE_1,
+        *,
+        starts: Sequence[Pose] = PAPER_STARTS,
+        durations: Durations = Durations(),  # noqa: B008 - a frozen value, safe to share
+        capacity: int = 1,
+    ) -> None:
+        if capacity not in (1, 2):
+            raise ValueError(f"capacity must be 1 or 2 (got {capacity!r})")
+        self.capacity = capacity
+        self.layout = layout
+        self.durations = durations
+        self.starts = tuple(starts)
+        if not self.starts:
+            raise ValueError("the world needs at least one robot")
+        self._cells = layout.cells()
+        self._cell_index = {cell: i for i, cell in enumerate(self._cells)}
+        for pose in self.starts:
+            if (pose.x, pose.y) not in self._cell_index:
+                raise ValueError(f"start ({pose.x}, {pose.y}) is not a cell of the layout")
+        self._class = [self._location_class(x, y) for x, y in self._cells]
+        # Navigation outcomes are the same whatever the trash does: tabulate them once,
+        # per (cell, heading, action).
+        self._moves: dict[tuple[int, int, int], Outcome] = {}
+        for x, y in self._cells:
+            for heading in Heading:
+                for action in MOVES:
+                    self._moves[(self._cell_index[(x, y)], heading, action)] = self._navigate(
+                        x, y, heading, action
+                    )
+        self.n_robots = len(self.starts)
+        self.reset()
+
+    # --------------------------------------------------------------- geometry
+
+    def _room_of(self, x: int, y: int) -> int:
+        for k, room in enumerate(self.layout.rooms):
+            if room.contains(x, y):
+                return k
+        return -1
+
+    def _location_class(self, x: int, y: int) -> int:
+        room = self._room_of(x, y)
+        if room >= 0:
+            return room * ZONES_PER_ROOM + self.layout.rooms[room].zone(x, y)
+        doors = self.layout.door_cells()
+        if (x, y) in doors:
+            return N_ROOMS * ZONES_PER_ROOM + doors.index((x, y))
+        return HALL
+
+    def location(self, x: int, y: int, heading: Heading) -> int:
+        """The robot location (class x heading, 0..123) of a pose."""
+        return self._class[self._cell_index[(x, y)]] * 4 + heading
+
+    def _navigate(self, x: int, y: int, heading: Heading, action: Action) -> Outcome:
+        """Where behaviour ``action`` takes a robot at (x, y) facing ``heading``."""
+        d = self.durations
+        stay = Outcome(x, y, heading, d.turn, False)
+        room_index = self._room_of(x, y)
+        if room_index >= 0:
+            room = self.layout.rooms[room_index]
+            facing_wall = room.at_wall(x, y, heading)
+            if Action.FIND_WALL_N <= action <= Action.FIND_WALL_W:
+                side = Heading(action - Action.FIND_WALL_N)
+                if facing_wall and side == heading:
+                    return stay  # already there, facing it
+                cells = 0
+                dx, dy = _STEP[side]
+                while not room.at_wall(x + cells * dx, y + cells * dy, side):
+                    cells += 1
+                turn = d.turn if side != heading else 0
+                duration = max(1, turn + cells * d.cell)
+                return Outcome(x + cells * dx, y + cells * dy, side, duration, True)
+            if action in (Action.ALIGN_LEFT, Action.ALIGN_RIGHT):
+                if not facing_wall:
+                    return stay
+                turned = Heading((heading + (1 if action == Action.ALIGN_LEFT else 3)) % 4)
+                return Outcome(x, y, turned, d.turn, True)
+            if action == Action.FOLLOW_WALL:
+                left, right = Heading((heading + 3) % 4), Heading((heading + 1) % 4)
+                beside = room.at_wall(x, y, left) or room.at_wall(x, y, right)
+                if facing_wall or not beside:
+                    return stay
+                dx, dy = _STEP[heading]
+                cells = 0
+                while not room.at_wall(x + cells * dx, y + cells * dy, heading):
+                    cells += 1
+                return Outcome(x + cells * dx, y + cells * dy, heading, cells * d.cell, True)
+            if action == Action.EXIT_DOOR:
+                if not room.at_wall(x, y, room.door_side):
+                    return stay
+                along = abs(room.door[0] - x) + abs(room.door[1] - y)
+                corridor = self.layout.door_cells()[room_index]
+                duration = along * d.cell + d.door
+                return Outcome(
+                    corridor[0], corridor[1], room.door_side, duration, True, via=room.door
+                )
+            return stay  # corridor behaviours do nothing in a room
+        # In the corridor.
+        doors = self.layout.door_cells()
+        if action == Action.ENTER_DOOR:
+            if (x, y) not in doors:
+                return stay
+            room = self.layout.rooms[doors.index((x, y))]
+            inward = Heading((room.door_side + 2) % 4)
+            return Outcome(room.door[0], room.door[1], inward, d.door, True)
+        if action in (Action.CORRIDOR_NORTH, Action.CORRIDOR_SOUTH):
+            target = Heading.N if action == Action.CORRIDOR_NORTH else Heading.S
+            if heading == target:
+                return stay
+            return Outcome(x, y, target, d.turn, True)
+        if action == Action.CORRIDOR_MOVE:
+            if heading not in (Heading.N, Heading.S):
+                return stay
+            ahead = [dy for _, dy in doors if (dy - y) * (1 if heading == Heading.S else -1) > 0]
+            if not ahead:
+                return stay
+            stop = min(ahead, key=lambda dy: abs(dy - y))
+            return Outcome(x, stop, heading, abs(stop - y) * d.cell, True)
+        return stay  # room behaviours do nothing in the corridor
+
+    # --------------------------------------------------------------- episode state
+
+    def reset(self) -> None:
+        """Every robot at its start, both cans full, the clock at 0."""
+        self.poses = list(self.starts)
+        self.trash = [_AT_CAN] * N_CANS
+        self._pending: list[tuple[Action, Outcome | None] | None] = [None] * self.n_robots
+        self.last_via: tuple[int, int] | None = None
+
+    @property
+    def done(self) -> bool:
+        """Both cans' trash is in the Dump."""
+        return all(status == _IN_DUMP for status in self.trash)
+
+    def trash_status(self, can: int) -> str:
+        """``"at-can"``, ``"dump"`` or ``"robot<i>"`` (1-based) for can ``can`` (0 for T1)."""
+        status = self.trash[can]
+        if status == _AT_CAN:
+            return "at-can"
+        if status == _IN_DUMP:
+            return "dump"
+        return f"robot{status + 1}"
+
+    def view(self, robot: int) -> int:
+        """What ``robot`` sees: location x status of T1 x status of T2, an int below 1,116."""
+        pose = self.poses[robot]
+        loc = self._class[self._cell_index[(pose.x, pose.y)]] * 4 + pose.heading
+        code = loc
+        for status in self.trash:
+            seen = AT_CAN if status == _AT_CAN else CARRIED if status == robot else GONE
+            code = code * 3 + seen
+        return code
+
+    def idle(self, robot: int) -> bool:
+        """Nothing is left for ``robot``: no trash at a can, none on it."""
+        return all(status != _AT_CAN and status != robot for status in self.trash)
+
+    def legal(self, robot: int, action: int) -> bool:
+        """Whether ``action`` would act (move, turn, pick or put) for ``robot`` now."""
+        pose = self.poses[robot]
+        cell = (pose.x, pose.y)
+        if action == Action.PICK:
+            return self._can_pick(robot, cell) >= 0
+        if action == Action.PUT:
+            return cell == self.layout.dump and robot in self.trash
+        return self.outcome(pose.x, pose.y, pose.heading, action).acted
+
+    def outcome(self, x: int, y: int, heading: Heading, action: int) -> Outcome:
+        """Where navigation behaviour ``action`` takes a robot at (x, y) facing ``heading``."""
+        return self._moves[(self._cell_index[(x, y)], heading, action)]
+
+    def begin(self, robot: int, action: int) -> int:
+        """Start ``action`` for ``robot``; return its duration in steps.
+
+        Its effect lands when it ends (``end``): a pick or put succeeds if it can act then.
+        """
+        act = Action(action)
+        pose = self.poses[robot]
+        if act == Action.PICK:
+            self._pending[robot] = (act, None)
+            return self.durations.pick
+        if act == Action.PUT:
+            self._pending[robot] = (act, None)
+            return self.durations.put
+        outcome = self._moves[(self._cell_index[(pose.x, pose.y)], pose.heading, act)]
+        self._pending[robot] = (act, outcome)
+        return outcome.duration
+
+    def end(self, robot: int) -> bool:
+        """Land ``robot``'s current behaviour; return whether it acted."""
+        pending = self._pending[robot]
+        assert pending is not None, "end() without begin()"
+        self._pending[robot] = None
+        act, outcome = pending
+        self.last_via = outcome.via if outcome is not None else None
+        if outcome is not None:
+            self.poses[robot] = Pose(outcome.x, outcome.y, outcome.heading)
+            return outcome.acted
+        cell = (self.poses[robot].x, self.poses[robot].y)
+        if act == Action.PICK:
+            can = self._can_pick(robot, cell)
+            if can >= 0:
+                self.trash[can] = robot
+            return can >= 0
+        if cell == self.layout.dump and robot in self.trash:
+            self.trash = [_IN_DUMP if status == robot else status for status in self.trash]
+            return True
+        return False
+
+    def _can_pick(self, robot: int, cell: tuple[int, int]) -> int:
+        """The can whose trash ``robot`` would pick at ``cell`` now, or -1."""
+        if self.trash.count(robot) >= self.capacity:
+            return -1
+        for k in range(N_CANS):
+            if self.layout.cans[k] == cell and self.trash[k] == _AT_CAN:
+                return k
+        return -1
+
+    def interrupt(self, robot: int) -> None:
+        """Drop ``robot``'s current behaviour unlanded (the episode ended under it)."""
+        self._pending[robot] = None
+
+    def cells(self) -> list[tuple[int, int]]:
+        """Every cell of the layout."""
+        return list(self._cells)
+
+    def location_class(self, x: int, y: int) -> int:
+        """The location class (0..30) of cell (x, y)."""
+        return self._class[self._cell_index[(x, y)]]
+
+
+def legal_moves_by_location(world: TrashWorld) -> tuple[tuple[int, ...], ...]:
+    """Per robot location (0..123), the navigation behaviours that act there.
+
+    Whether a behaviour acts depends only on the location class and heading, never on the
+    cell within the class (``tests/testbeds/test_trash.py`` checks every cell), so a learner
+    that sees only the paper's percept can be offered exactly the behaviours that act.
+    Locations no cell has (none in this layout) offer every behaviour.
+    """
+    found: dict[int, set[tuple[int, ...]]] = {}
+    for x, y in world.cells():
+        for heading in Heading:
+            loc = world.location(x, y, heading)
+            legal = tuple(a for a in MOVES if world.outcome(x, y, heading, a).acted)
+            found.setdefault(loc, set()).add(legal)
+    table = []
+    for loc in range(N_LOCATIONS):
+        options = found.get(loc)
+        if options is None:
+            table.append(tuple(MOVES))
+            continue
+        if len(options) != 1:
+            raise ValueError(f"location {loc}: the behaviours that act differ between cells")
+        table.append(next(iter(options)))
+    return tuple(table)
+
+
+# ------------------------------------------------------------------- episodes
+
+
+class TeamController(Protocol):
+    """Decides for the robots of a world, one robot at a time (tau_continue)."""
+
+    def act(self, robot: int, view: int, reward: float, now: float) -> int:
+        """The next behaviour of ``robot``, which sees ``view``; ``reward`` is what its last
+        behaviour earned (0 at its first decision of an episode), ``now`` the run's clock."""
+        ...
+
+    def finish(self, robot: int, view: int, reward: float, now: float, terminal: bool) -> None:
+        """The episode is over for ``robot``: ``terminal`` if its task is done, else cut."""
+        ...
+
+
+@dataclass
+class Episode:
+    """What one episode was.
+
+    Attributes:
+        steps: steps until both cans were in the Dump (or until the cut).
+        finished: the task was done (not cut).
+        behaviours: behaviours started, all robots together.
+        served: per can, the 1-based robot that put its trash in the Dump (0: none).
+        paths: per robot, the cells it passed through, in order (when recorded).
+    """
+
+    steps: int
+    finished: bool
+    behaviours: int
+    served: tuple[int, ...]
+    paths: list[list[tuple[int, int]]] = field(default_factory=list)
+
+
+def run_episode(
+    world: TrashWorld,
+    controller: TeamController,
+    *,
+    clock: int = 0,
+    max_steps: int = 2000,
+    record_paths: bool = False,
+) -> Episode:
+    """One episode from the starts: every robot decides when its behaviour ends.
+
+    Rewards are minus each behaviour's duration, so a robot's return is minus the steps it
+    spent working. Robots whose behaviours end at the same step land and decide in index
+    order. A robot for which nothing is left (no trash at a can, none on it) ends its
+    episode then and waits; the episode ends when both cans' trash is in the Dump, or is cut
+    after ``max_steps`` (a behaviour that would end later is interrupted at the cut).
+
+    Args:
+        world: the world, reset here.
+        controller: decides every behaviour.
+        clock: the run's clock at the episode's start (steps of earlier episodes), passed
+            on as ``now`` so that schedules run across episodes.
+        max_steps: the episode's cut.
+        record_paths: record every robot's cells (for drawing a policy).
+    """
+    world.reset()
+    n = world.n_robots
+    served = [0] * N_CANS
+    paths: list[list[tuple[int, int]]] = (
+        [[(pose.x, pose.y)] for pose in world.poses] if record_paths else []
+    )
+    free = [0.0] * n  # when each robot's behaviour ends; inf once it waits for good
+    started = [0] * n
+    behaviours = 0
+    for robot in range(n):
+        if world.idle(robot):
+            free[robot] = math.inf
+            continue
+        action = controller.act(robot, world.view(robot), 0.0, float(clock))
+        free[robot] = world.begin(robot, action)
+        behaviours += 1
+    while True:
+        now = min(free)
+        if now == math.inf:
+            # Every robot waits and the task is not done: the world is stuck (cannot happen
+            # in a layout where every can and the Dump are reachable).
+            return Episode(int(max_steps), False, behaviours, tuple(served), paths)
+        if now > max_steps:
+            for robot in range(n):
+                if free[robot] != math.inf:
+                    world.interrupt(robot)
+                    reward = -float(max_steps - started[robot])
+                    controller.finish(
+                        robot, world.view(robot), reward, float(clock + max_steps), False
+                    )
+            return Episode(max_steps, False, behaviours, tuple(served), paths)
+        for robot in range(n):
+            if free[robot] != now:
+                continue
+            carried = [k for k in range(N_CANS) if world.trash[k] == robot]
+            world.end(robot)
+            if record_paths:
+                pose = world.poses[robot]
+                if world.last_via is not None and paths[robot][-1] != world.last_via:
+                    paths[robot].append(world.last_via)
+                if paths[robot][-1] != (pose.x, pose.y):
+                    paths[robot].append((pose.x, pose.y))
+            for k in carried:
+                if world.trash[k] == _IN_DUMP:
+                    served[k] = robot + 1
+            reward = -float(now - started[robot])
+            if world.done:
+                steps = int(now)
+                controller.finish(robot, world.view(robot), reward, float(clock + now), True)
+                for other in range(n):
+                    if other != robot and free[other] != math.inf:
+                        world.interrupt(other)
+                        controller.finish(
+                            other,
+                            world.view(other),
+                            -float(now - started[other]),
+                            float(clock + now),
+                            True,
+                        )
+                return Episode(steps, True, behaviours, tuple(served), paths)
+            if world.idle(robot):
+                controller.finish(robot, world.view(robot), reward, float(clock + now), True)
+                free[robot] = math.inf
+                continue
+            action = controller.act(robot, world.view(robot), reward, float(clock + now))
+            started[robot] = int(now)
+            free[robot] = now + world.begin(robot, action)
+            behaviours += 1

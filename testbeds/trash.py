@@ -476,6 +476,19 @@ class TrashWorld:
         """Drop ``robot``'s current behaviour unlanded (the episode ended under it)."""
         self._pending[robot] = None
 
+    def check(self) -> None:
+        """Raise ``AssertionError`` if a rule of the world is broken: every can's trash at
+        its can, in the Dump or on one robot; no robot carrying more than its capacity;
+        every robot on a cell of the layout."""
+        for k, status in enumerate(self.trash):
+            if status not in (_AT_CAN, _IN_DUMP) and not 0 <= status < self.n_robots:
+                raise AssertionError(f"T{k + 1}'s trash has no place (status {status})")
+        for robot, pose in enumerate(self.poses):
+            if self.trash.count(robot) > self.capacity:
+                raise AssertionError(f"robot {robot + 1} carries more than {self.capacity}")
+            if (pose.x, pose.y) not in self._cell_index:
+                raise AssertionError(f"robot {robot + 1} is off the layout at {pose}")
+
     def cells(self) -> list[tuple[int, int]]:
         """Every cell of the layout."""
         return list(self._cells)

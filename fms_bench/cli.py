@@ -34,6 +34,7 @@ from fms.scenario import (
 )
 from fms.streams import MAX_SEED
 import testbeds
+from testbeds.base import TestbedError
 from fms_bench.bench import run_bench, time_sweep
 from fms_bench.executors import (
     DASK_MISSING,
@@ -128,9 +129,11 @@ def _what_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
     what.add_argument(
         "--horizon",
         type=_positive_float,
-        default=20_000.0,
+        default=None,
         metavar="SECONDS",
-        help="per run: simulated seconds on the plant, steps on the taxi (default: 20000)",
+        help="per run: simulated seconds on the plant, steps on the taxi and the trash task "
+        "(default: the testbed's, 20000 s on the plant, 100000 steps on the taxi, 200000 on "
+        "the trash task)",
     )
     what.add_argument(
         "--debug", action="store_true", help="check the plant's invariants after every event"
@@ -635,6 +638,30 @@ def _context(args: argparse.Namespace) -> RunContext:
     )
 
 
+def _horizon(args: argparse.Namespace, scenario: Any) -> float:
+    """``--horizon``, or the default of the scenario's testbed."""
+    if args.horizon is not None:
+        return float(args.horizon)
+    return float(testbeds.of(scenario).default_horizon)
+
+
+def _check_testbed_fit(scenario: Any, recipe: DispatcherRecipe, horizon: float) -> None:
+    """On a testbed other than the plant, a dispatcher it has no controller for, a setting
+    its controller rejects, or a horizon it cannot count fails before any run."""
+    testbed = testbeds.of(scenario)
+    if testbed.name == testbeds.DEFAULT:
+        return  # the plant's dispatchers and settings are checked by validate()
+    if testbed.horizon_unit == "steps" and horizon != int(horizon):
+        raise UsageError(
+            f"--horizon {horizon:g}: scenario {scenario.name!r} counts whole steps "
+            f"(testbed {testbed.name!r})"
+        )
+    try:
+        recipe.build(scenario)
+    except (TestbedError, TypeError, ValueError) as error:
+        raise UsageError(f"scenario {scenario.name!r}: {error}") from None
+
+
 def _command_run(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     _check_executor(args)
@@ -648,12 +675,13 @@ def _command_run(args: argparse.Namespace) -> int:
     specs = []
     for scenario in scenarios:
         for recipe in recipes:
+            _check_testbed_fit(scenario, recipe, _horizon(args, scenario))
             for seed in seeds:
                 spec = RunSpec(
                     scenario=scenario,
                     dispatcher=recipe,
                     seed=seed,
-                    horizon_s=args.horizon,
+                    horizon_s=_horizon(args, scenario),
                     debug=args.debug,
                     evaluation=args.evaluation,
                     allow_other_scenario=args.allow_other_scenario,
@@ -764,12 +792,13 @@ def _command_train(args: argparse.Namespace) -> int:
     specs = []
     for scenario in scenarios:
         for recipe in recipes:
+            _check_testbed_fit(scenario, recipe, _horizon(args, scenario))
             for seed in seeds:
                 spec = RunSpec(
                     scenario=scenario,
                     dispatcher=recipe,
                     seed=seed,
-                    horizon_s=args.horizon,
+                    horizon_s=_horizon(args, scenario),
                     debug=args.debug,
                     context=context,
                 )

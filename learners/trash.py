@@ -114,7 +114,7 @@ def build_graph(
     dump_class = world.location_class(*layout.dump)
     legal = legal_moves_by_location(world)
     n_moves = len(MOVES)
-    positions = {action: pos for pos, action in enumerate(MOVES)}
+    positions = {int(action): pos for pos, action in enumerate(MOVES)}
     # Per location, the positions of the navigation children that act there.
     move_options = tuple(
         tuple(positions[a] for a in legal[loc]) if legal_only else tuple(range(n_moves))
@@ -376,7 +376,9 @@ class TrashHRL:
         n = world.n_robots
         team = Team(self.graph, n) if self.graph.joint_values else None
         self.agents = [
-            HierarchicalAgent(self.graph, Tables(self.graph), self.settings, stream, team=team, index=k)
+            HierarchicalAgent(
+                self.graph, Tables(self.graph), self.settings, stream, team=team, index=k
+            )
             for k, stream in enumerate(rng.spawn(n))
         ]
         self._steps = [agent.step for agent in self.agents]
@@ -473,9 +475,7 @@ def flat_options(world: TrashWorld) -> tuple[frozenset[int], ...]:
         acts = {int(a) for a in legal[loc]}
         statuses = [status_of(view, k) for k in range(N_CANS)]
         room = statuses.count(CARRIED) < world.capacity
-        if room and any(
-            loc // 4 == can_class[k] and statuses[k] == AT_CAN for k in range(N_CANS)
-        ):
+        if room and any(loc // 4 == can_class[k] and statuses[k] == AT_CAN for k in range(N_CANS)):
             acts.add(int(Action.PICK))
         if loc // 4 == dump_class and CARRIED in statuses:
             acts.add(int(Action.PUT))
@@ -499,7 +499,9 @@ class TrashFlatQ:
         self, *, alpha: Any = 0.5, epsilon: Any = None, gamma: float = 1.0, legal_only: bool = True
     ) -> None:
         self.alpha = _schedule("alpha", alpha, 0.0, 1.0)
-        self.epsilon = _schedule("epsilon", DEFAULT_EPSILON if epsilon is None else epsilon, 0, None)
+        self.epsilon = _schedule(
+            "epsilon", DEFAULT_EPSILON if epsilon is None else epsilon, 0, None
+        )
         self.gamma = _number("gamma", gamma, 0.0, 1.0)
         self.legal_only = _flag("legal_only", legal_only)
         self.config = {

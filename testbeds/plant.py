@@ -28,7 +28,7 @@ class PlantTestbed:
 
     name = "fms"
     horizon_unit = "s"
-    default_horizon = 3600.0
+    default_horizon = 20_000.0
 
     def builtin_scenarios(self) -> list[str]:
         """``fms/data/scenarios/*.toml``."""

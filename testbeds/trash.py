@@ -58,7 +58,7 @@ class Action(IntEnum):
     PUT = 13
 
 
-MOVES = tuple(a for a in Action if a not in (Action.PICK, Action.PUT))
+MOVES: tuple[Action, ...] = tuple(a for a in Action if a not in (Action.PICK, Action.PUT))
 """The navigation behaviours (every action but pick and put)."""
 
 ACTION_NAMES = tuple(a.name.lower().replace("_", "-") for a in Action)
@@ -257,7 +257,7 @@ class TrashWorld:
         layout: TrashLayout = FIGURE_1,
         *,
         starts: Sequence[Pose] = PAPER_STARTS,
-        durations: Durations = Durations(),  # noqa: B008 - a frozen value, safe to share
+        durations: Durations = Durations(),
         capacity: int = 1,
     ) -> None:
         if capacity not in (1, 2):
@@ -510,13 +510,15 @@ def legal_moves_by_location(world: TrashWorld) -> tuple[tuple[int, ...], ...]:
     for x, y in world.cells():
         for heading in Heading:
             loc = world.location(x, y, heading)
-            legal = tuple(a for a in MOVES if world.outcome(x, y, heading, a).acted)
+            legal: tuple[int, ...] = tuple(
+                int(a) for a in MOVES if world.outcome(x, y, heading, a).acted
+            )
             found.setdefault(loc, set()).add(legal)
-    table = []
+    table: list[tuple[int, ...]] = []
     for loc in range(N_LOCATIONS):
         options = found.get(loc)
         if options is None:
-            table.append(tuple(MOVES))
+            table.append(tuple(int(a) for a in MOVES))
             continue
         if len(options) != 1:
             raise ValueError(f"location {loc}: the behaviours that act differ between cells")
@@ -571,9 +573,10 @@ def run_episode(
 
     Rewards are minus each behaviour's duration, so a robot's return is minus the steps it
     spent working. Robots whose behaviours end at the same step land and decide in index
-    order. A robot for which nothing is left (no trash at a can, none on it) ends its
-    episode then and waits; the episode ends when both cans' trash is in the Dump, or is cut
-    after ``max_steps`` (a behaviour that would end later is interrupted at the cut).
+    order, after all of them have landed (two picks of one can at the same step: the lower
+    index gets it). A robot for which nothing is left (no trash at a can, none on it) ends
+    its episode then and waits; the episode ends when both cans' trash is in the Dump, or is
+    cut at ``max_steps`` (a behaviour that would end later is interrupted at the cut).
 
     Args:
         world: the world, reset here.
@@ -606,17 +609,11 @@ def run_episode(
             # in a layout where every can and the Dump are reachable).
             return Episode(int(max_steps), False, behaviours, tuple(served), paths)
         if now > max_steps:
-            for robot in range(n):
-                if free[robot] != math.inf:
-                    world.interrupt(robot)
-                    reward = -float(max_steps - started[robot])
-                    controller.finish(
-                        robot, world.view(robot), reward, float(clock + max_steps), False
-                    )
+            _cut(world, controller, free, started, at=max_steps, now=clock + max_steps)
             return Episode(max_steps, False, behaviours, tuple(served), paths)
-        for robot in range(n):
-            if free[robot] != now:
-                continue
+        # Every behaviour ending now lands first; then the robots decide, in index order.
+        landing = [robot for robot in range(n) if free[robot] == now]
+        for robot in landing:
             carried = [k for k in range(N_CANS) if world.trash[k] == robot]
             world.end(robot)
             if record_paths:
@@ -628,21 +625,16 @@ def run_episode(
             for k in carried:
                 if world.trash[k] == _IN_DUMP:
                     served[k] = robot + 1
+        if world.done or now >= max_steps:
+            done = world.done
+            for robot in landing:
+                reward = -float(now - started[robot])
+                controller.finish(robot, world.view(robot), reward, float(clock + now), done)
+                free[robot] = math.inf
+            _cut(world, controller, free, started, at=int(now), now=clock + now, terminal=done)
+            return Episode(int(now), done, behaviours, tuple(served), paths)
+        for robot in landing:
             reward = -float(now - started[robot])
-            if world.done:
-                steps = int(now)
-                controller.finish(robot, world.view(robot), reward, float(clock + now), True)
-                for other in range(n):
-                    if other != robot and free[other] != math.inf:
-                        world.interrupt(other)
-                        controller.finish(
-                            other,
-                            world.view(other),
-                            -float(now - started[other]),
-                            float(clock + now),
-                            True,
-                        )
-                return Episode(steps, True, behaviours, tuple(served), paths)
             if world.idle(robot):
                 controller.finish(robot, world.view(robot), reward, float(clock + now), True)
                 free[robot] = math.inf
@@ -651,3 +643,22 @@ def run_episode(
             started[robot] = int(now)
             free[robot] = now + world.begin(robot, action)
             behaviours += 1
+
+
+def _cut(
+    world: TrashWorld,
+    controller: TeamController,
+    free: list[float],
+    started: list[int],
+    *,
+    at: int,
+    now: float,
+    terminal: bool = False,
+) -> None:
+    """End the episode at step ``at`` for every robot still in a behaviour, unlanded: its
+    reward is minus the steps it ran."""
+    for robot in range(world.n_robots):
+        if free[robot] != math.inf:
+            world.interrupt(robot)
+            controller.finish(robot, world.view(robot), -float(at - started[robot]), now, terminal)
+            free[robot] = math.inf

@@ -21,6 +21,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+import testbeds
 from dispatchers import UnknownDispatcherError, registered, resolve
 from dispatchers.registry import INDUSTRIAL_RULES, DispatcherSpec
 from fms.layout import LayoutError, load_layout
@@ -28,13 +29,8 @@ from fms.metrics import ceiling
 from fms.scenario import (
     Scenario,
     ScenarioError,
-    builtin_scenarios,
-    check_layout,
-    load_scenario,
 )
 from fms.streams import MAX_SEED
-import testbeds
-from testbeds.base import TestbedError
 from fms_bench.bench import run_bench, time_sweep
 from fms_bench.executors import (
     DASK_MISSING,
@@ -57,6 +53,7 @@ from fms_bench.sweep import RESULTS, differs, holds_results, is_complete, run_sw
 from fms_bench.workspace import git_commit, to_json, write_atomic
 from learners.policy import PolicyError
 from reports import ReportError, build_report
+from testbeds.base import TestbedError
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
@@ -132,8 +129,7 @@ def _what_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
         default=None,
         metavar="SECONDS",
         help="per run: simulated seconds on the plant, steps on the taxi and the trash task "
-        "(default: the testbed's, 20000 s on the plant, 100000 steps on the taxi, 200000 on "
-        "the trash task)",
+        "(default: 20000; 200000 steps on the trash task)",
     )
     what.add_argument(
         "--debug", action="store_true", help="check the plant's invariants after every event"
@@ -520,7 +516,7 @@ def _seeds(args: argparse.Namespace) -> list[int]:
     return list(dict.fromkeys(args.seed or [1]))
 
 
-def _recipes(args: argparse.Namespace) -> list[DispatcherRecipe]:
+def _recipes(args: argparse.Namespace, scenarios: Sequence[Any] = ()) -> list[DispatcherRecipe]:
     ids = list(dict.fromkeys(resolve(name).id for name in (args.dispatcher or INDUSTRIAL_RULES)))
     configs = [load_config(path) for path in args.config]
     settings = [parse_set(text) for text in args.settings]
@@ -541,7 +537,7 @@ def _recipes(args: argparse.Namespace) -> list[DispatcherRecipe]:
         if wanted
     ]
     for recipe in recipes:
-        validate(recipe, hooks)
+        validate(recipe, hooks, scenarios)
     return recipes
 
 
@@ -638,11 +634,16 @@ def _context(args: argparse.Namespace) -> RunContext:
     )
 
 
+DEFAULT_HORIZON = 20_000.0
+"""``--horizon`` when the command line gives none and the testbed names no default."""
+
+
 def _horizon(args: argparse.Namespace, scenario: Any) -> float:
-    """``--horizon``, or the default of the scenario's testbed."""
+    """``--horizon``, or the scenario's testbed's ``default_horizon`` if it has one (the
+    trash task's episodes need more steps than a plant needs seconds), else 20,000."""
     if args.horizon is not None:
         return float(args.horizon)
-    return float(testbeds.of(scenario).default_horizon)
+    return float(getattr(testbeds.of(scenario), "default_horizon", DEFAULT_HORIZON))
 
 
 def _check_testbed_fit(scenario: Any, recipe: DispatcherRecipe, horizon: float) -> None:
@@ -666,7 +667,7 @@ def _command_run(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     _check_executor(args)
     scenarios = _load_scenarios(args.scenario or ["paper"])
-    recipes = _recipes(args)
+    recipes = _recipes(args, scenarios)
     _check_baseline(args, [recipe.id for recipe in recipes])
     out = _output_dir(args)
     context = _context(args)
@@ -785,7 +786,7 @@ def _command_train(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     _check_executor(args)
     scenarios = _load_scenarios(args.scenario or ["paper"])
-    recipes = _recipes(args)
+    recipes = _recipes(args, scenarios)
     _check_baseline(args, [recipe.id for recipe in recipes])
     out = _output_dir(args)
     context = _context(args)
@@ -849,10 +850,17 @@ def _command_evaluate(args: argparse.Namespace) -> int:
         )
     horizon = args.horizon if args.horizon is not None else horizons[0]
     chosen = _load_scenarios([args.scenario])[0] if args.scenario is not None else None
-    rules = [DispatcherRecipe.resolve(name) for name in (args.rule or INDUSTRIAL_RULES)]
-    rules = list({rule.id: rule for rule in rules}.values())
+    evaluated = [chosen] if chosen is not None else [run.scenario for run in trained]
+
+    def rules_for(scenario: Any) -> list[DispatcherRecipe]:
+        # The testbed's own baselines unless --rule names some (the plant: the industrial
+        # rules).
+        names = args.rule or testbeds.of(scenario).baselines or INDUSTRIAL_RULES
+        return list({r.id: r for r in (DispatcherRecipe.resolve(n) for n in names)}.values())
+
+    rules = list({r.id: r for s in evaluated for r in rules_for(s)}.values())
     for rule in rules:
-        validate(rule)
+        validate(rule, (), [s for s in evaluated if rule in rules_for(s)])
     groups: dict[tuple[str, str], list[TrainedRun]] = {}
     for run in trained:
         groups.setdefault((run.scenario.name, run.dispatcher), []).append(run)
@@ -899,7 +907,7 @@ def _command_evaluate(args: argparse.Namespace) -> int:
                 )
             )
     for scenario in scenarios.values():
-        for rule in rules:
+        for rule in rules_for(scenario):
             for seed in held:
                 specs.append(
                     RunSpec(

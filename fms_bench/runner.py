@@ -22,9 +22,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import testbeds
 from dispatchers import Dispatcher, resolve
 from dispatchers.registry import DispatcherSpec
-import testbeds
 from fms.scenario import Scenario
 from fms_bench.protocol import check_fit, trained_on
 from fms_bench.workspace import (
@@ -97,7 +97,7 @@ class DispatcherRecipe:
         kwargs = {**self.defaults, **self.kwargs}
         if scenario is None:
             return self.factory()(**kwargs)
-        return testbeds.of(scenario).controller(self.id, self.factory(), kwargs)  # type: ignore[no-any-return]
+        return testbeds.of(scenario).controller(self.id, self.factory(), kwargs)
 
 
 @dataclass(frozen=True)

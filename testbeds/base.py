@@ -43,12 +43,13 @@ class Testbed(Protocol):
     Attributes:
         name: the value of a scenario file's ``testbed`` key.
         horizon_unit: what ``--horizon`` counts (``"s"`` of simulated time, ``"steps"``).
-        default_horizon: the horizon when the command line gives none.
+        baselines: the non-learning dispatcher ids ``fms-bench evaluate`` compares frozen
+            learners with by default (empty: the registry's industrial rules, the plant's).
     """
 
     name: str
     horizon_unit: str
-    default_horizon: float
+    baselines: tuple[str, ...]
 
     def builtin_scenarios(self) -> list[str]:
         """The names of the testbed's built-in scenarios."""
@@ -70,7 +71,21 @@ class Testbed(Protocol):
         """How many agents decide (AGVs, taxis): a policy fits only the same count."""
         ...
 
-    def controller(self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]) -> Any:
+    def factory_for(
+        self, dispatcher_id: str, factory: Callable[..., Any]
+    ) -> tuple[Callable[..., Any], dict[str, Any]]:
+        """The class or factory that builds ``dispatcher_id``'s controller here, and the
+        kwargs that replace the registry's defaults; ``TestbedError`` if it cannot run here.
+
+        Args:
+            dispatcher_id: the registered, versioned id.
+            factory: its registered entry point, loaded.
+        """
+        ...
+
+    def controller(
+        self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]
+    ) -> Any:
         """The controller the registered ``dispatcher_id`` names on this testbed.
 
         Args:

@@ -237,7 +237,13 @@ class TaxiSim:
                 self.reward_total - reward,
             )
         )
-        self._window = (self.delivered, self.arrived, self.refused, len(self.waits), self.reward_total)
+        self._window = (
+            self.delivered,
+            self.arrived,
+            self.refused,
+            len(self.waits),
+            self.reward_total,
+        )
 
     def finish(self) -> None:
         """Close the last, partial window (if any steps are in it)."""
@@ -258,6 +264,7 @@ class TaxiSim:
             "testbed": "taxi",
             "headline": "throughput_per_5000_steps",
             "headline_value": throughput,
+            "measures": ["throughput_per_5000_steps", "mean_wait_steps"],
             "horizon_unit": "steps",
             "steps": steps,
             "taxis": self.n,
@@ -265,7 +272,9 @@ class TaxiSim:
             "tail_from_step": tail_from,
             "throughput_per_5000_steps": throughput,
             "mean_wait_steps": float(np.mean(tail_waits)) if tail_waits else None,
-            "throughput_per_5000_steps_whole_run": self.delivered * 5000.0 / steps if steps else 0.0,
+            "throughput_per_5000_steps_whole_run": self.delivered * 5000.0 / steps
+            if steps
+            else 0.0,
             "mean_wait_steps_whole_run": float(np.mean(self.waits)) if self.waits else None,
             "passengers_arrived": self.arrived,
             "passengers_refused": self.refused,
@@ -306,7 +315,7 @@ class TaxiTestbed:
 
     name = "taxi"
     horizon_unit = "steps"
-    default_horizon = 100_000.0
+    baselines: tuple[str, ...] = ("nearest-passenger-v0",)
 
     def builtin_scenarios(self) -> list[str]:
         """``testbeds/data/taxi-*.toml``."""
@@ -327,11 +336,11 @@ class TaxiTestbed:
         """The taxi count."""
         return int(scenario.taxis)
 
-    def controller(
-        self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]
-    ) -> Any:
-        """The taxi controller of ``CONTROLLERS`` for the dispatcher's name, with the user's
-        settings (the registry's plant defaults are replaced by the taxi's)."""
+    def factory_for(
+        self, dispatcher_id: str, factory: Callable[..., Any]
+    ) -> tuple[Callable[..., Any], dict[str, Any]]:
+        """The taxi controller of ``CONTROLLERS`` for the dispatcher's name, and the kwargs
+        that replace the registry's plant defaults (``mode``)."""
         import importlib
 
         name = dispatcher_id.rsplit("-v", 1)[0]
@@ -342,9 +351,14 @@ class TaxiTestbed:
             )
         entry, defaults = CONTROLLERS[name]
         module, _, attribute = entry.partition(":")
-        target = getattr(importlib.import_module(module), attribute)
-        settings = {**kwargs, **defaults}
-        return target(**settings)
+        return getattr(importlib.import_module(module), attribute), dict(defaults)
+
+    def controller(
+        self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]
+    ) -> Any:
+        """The taxi controller for the dispatcher, with the user's settings."""
+        target, defaults = self.factory_for(dispatcher_id, factory)
+        return target(**{**kwargs, **defaults})
 
     def simulate(
         self,

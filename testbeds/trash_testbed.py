@@ -137,6 +137,9 @@ class TrashTestbed:
     name = "trash"
     horizon_unit = "steps"
     default_horizon = 200_000.0
+    """``--horizon`` when none is given: about 3,000 episodes of the cooperating pair, which
+    then finish within a few steps of the optimum (docs/trash.md section 9)."""
+    baselines: tuple[str, ...] = ("nearest-can-v0",)
 
     def builtin_scenarios(self) -> list[str]:
         """``testbeds/data/trash*.toml``."""

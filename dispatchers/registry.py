@@ -240,3 +240,9 @@ register(
     summary="taxi: nearest waiting passenger, with reservations",
     family="rule",
 )
+register(
+    "nearest-can-v0",
+    "dispatchers.trash:NearestCan",
+    summary="trash: nearest unreserved can, shortest routes",
+    family="rule",
+)

@@ -53,7 +53,6 @@ from fms_bench.sweep import RESULTS, differs, holds_results, is_complete, run_sw
 from fms_bench.workspace import git_commit, to_json, write_atomic
 from learners.policy import PolicyError
 from reports import ReportError, build_report
-from testbeds.base import TestbedError
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
@@ -646,21 +645,14 @@ def _horizon(args: argparse.Namespace, scenario: Any) -> float:
     return float(getattr(testbeds.of(scenario), "default_horizon", DEFAULT_HORIZON))
 
 
-def _check_testbed_fit(scenario: Any, recipe: DispatcherRecipe, horizon: float) -> None:
-    """On a testbed other than the plant, a dispatcher it has no controller for, a setting
-    its controller rejects, or a horizon it cannot count fails before any run."""
+def _check_horizon_unit(scenario: Any, horizon: float) -> None:
+    """A testbed that counts steps refuses a fractional horizon before any run."""
     testbed = testbeds.of(scenario)
-    if testbed.name == testbeds.DEFAULT:
-        return  # the plant's dispatchers and settings are checked by validate()
     if testbed.horizon_unit == "steps" and horizon != int(horizon):
         raise UsageError(
             f"--horizon {horizon:g}: scenario {scenario.name!r} counts whole steps "
             f"(testbed {testbed.name!r})"
         )
-    try:
-        recipe.build(scenario)
-    except (TestbedError, TypeError, ValueError) as error:
-        raise UsageError(f"scenario {scenario.name!r}: {error}") from None
 
 
 def _command_run(args: argparse.Namespace) -> int:
@@ -675,8 +667,8 @@ def _command_run(args: argparse.Namespace) -> int:
     checked: set[tuple[str, Path]] = set()
     specs = []
     for scenario in scenarios:
+        _check_horizon_unit(scenario, _horizon(args, scenario))
         for recipe in recipes:
-            _check_testbed_fit(scenario, recipe, _horizon(args, scenario))
             for seed in seeds:
                 spec = RunSpec(
                     scenario=scenario,
@@ -792,8 +784,8 @@ def _command_train(args: argparse.Namespace) -> int:
     context = _context(args)
     specs = []
     for scenario in scenarios:
+        _check_horizon_unit(scenario, _horizon(args, scenario))
         for recipe in recipes:
-            _check_testbed_fit(scenario, recipe, _horizon(args, scenario))
             for seed in seeds:
                 spec = RunSpec(
                     scenario=scenario,

@@ -307,6 +307,8 @@ class TrashHRL:
         communicate: com-coop only: ``"learned"``, ``"always"`` or ``"never"``.
     """
 
+    testbed = "trash"  # the testbed it runs on; the plant refuses it by this
+
     def __init__(
         self,
         *,
@@ -492,6 +494,8 @@ class TrashFlatQ:
         alpha, epsilon, gamma: Q-learning's settings (schedules for the first two).
         legal_only: offer only behaviours that act in the view (``flat_options``).
     """
+
+    testbed = "trash"  # the testbed it runs on; the plant refuses it by this
 
     single_robot = True
 

@@ -33,7 +33,12 @@ from reports.figures import (
     smoothing_windows,
     welch_plot,
 )
-from reports.measures import measure_figures, measures_table, testbed_of
+from reports.measures import (
+    declared_curve_figures,
+    measure_figures,
+    measures_table,
+    testbed_of,
+)
 from reports.runs import RunSet, load_runs
 from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
 
@@ -446,7 +451,38 @@ def _testbed_section(
         slug=_slug(scenario),
         add=lambda path, caption: section.figures.append(Figure(path, caption)),
     )
+    declared_curve_figures(
+        series,
+        runs.records,
+        scenario=scenario,
+        dispatchers=dispatchers,
+        palette=palette,
+        directory=figures,
+        slug=_slug(scenario),
+        add=lambda path, caption: section.figures.append(Figure(path, caption)),
+    )
+    _testbed_figures(runs, scenario, testbed, section, figures)
     return section
+
+
+def _testbed_figures(
+    runs: RunSet, scenario: str, testbed: str, section: Section, figures: Path
+) -> None:
+    """The figures a testbed draws from its runs' summaries (``report_figures``, optional:
+    the trash task draws its learned policies, the paper's Figure 2)."""
+    import testbeds
+
+    try:
+        draw = getattr(testbeds.get(testbed), "report_figures", None)
+    except testbeds.TestbedError:
+        return  # runs of a testbed this version does not know: its measures only
+    if not callable(draw):
+        return
+    records = [r for r in runs.records if r.get("scenario") == scenario]
+    for name, figure, caption in draw(records):
+        path = figures / f"{_slug(scenario)}-{name}.png"
+        save(figure, path)
+        section.figures.append(Figure(path, caption))
 
 
 def _window(runs: RunSet, scenario: str) -> float | None:

@@ -407,6 +407,14 @@ class TrashWorld:
             code = code * 3 + seen
         return code
 
+    def at_can(self, can: int) -> bool:
+        """Whether can ``can``'s trash (0 for T1) is still at the can."""
+        return self.trash[can] == _AT_CAN
+
+    def carrying(self, robot: int) -> bool:
+        """Whether ``robot`` carries some can's trash."""
+        return robot in self.trash
+
     def idle(self, robot: int) -> bool:
         """Nothing is left for ``robot``: no trash at a can, none on it."""
         return all(status != _AT_CAN and status != robot for status in self.trash)

@@ -22,9 +22,9 @@ and optionally ``set_evaluation(on)`` with an ``evaluating`` property (the froze
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -32,6 +32,9 @@ from testbeds import trash_scenario
 from testbeds.base import Outcome, ProgressCallback, TestbedError
 from testbeds.trash import FIGURE_1, N_CANS, Episode, TrashWorld, run_episode
 from testbeds.trash_scenario import TrashScenario
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure as PlotFigure
 
 TIMESERIES_COLUMNS = (
     "t_steps",
@@ -53,9 +56,14 @@ CONTROLLERS: dict[str, tuple[str, dict[str, Any]]] = {
     "coop-hrl": ("learners.trash:TrashHRL", {"mode": "coop"}),
     "com-coop-hrl": ("learners.trash:TrashHRL", {"mode": "com-coop"}),
     "flat-q": ("learners.trash:TrashFlatQ", {}),
+    "nearest-can": ("dispatchers.trash:NearestCan", {}),
 }
 """Dispatcher name (its id without the version) -> the trash controller it names here, and
 the kwargs that replace the registry's plant-specific defaults (``mode``)."""
+
+
+PAPER_SPLIT = (2, 1)
+"""Figure 2's split: T1 served by A2, T2 by A1 (the robot nearer each can's room)."""
 
 
 def make_world(scenario: TrashScenario, *, single_robot: bool) -> TrashWorld:
@@ -100,12 +108,24 @@ def summarize(
         ]
         for k in range(N_CANS)
     }
+    split = (
+        sum(1 for e in done_tail if e.served == PAPER_SPLIT) / len(done_tail)
+        if done_tail and world.n_robots == 2
+        else None
+    )
     summary: dict[str, Any] = {
         "scenario": scenario.name,
         "testbed": "trash",
         "headline": "mean_steps_per_episode",
         "headline_value": mean,
         "headline_better": "lower",
+        "measures": [
+            "mean_steps_per_episode",
+            "episodes",
+            "mean_steps_per_episode_whole_run",
+            "paper_split_share",
+        ],
+        "learning_curves": [{"x": "episode", "y": "steps", "log": True}],
         "horizon_unit": "steps",
         "steps": steps,
         "robots": world.n_robots,
@@ -120,6 +140,7 @@ def summarize(
         ),
         "first_episode_steps": episodes[0].steps if episodes else None,
         "served_share": served_share,
+        "paper_split_share": split,
     }
     if policy is not None:
         summary["policy_episode"] = {
@@ -160,11 +181,11 @@ class TrashTestbed:
         """The robot count of ``robots.start``."""
         return len(scenario.robots.start)
 
-    def controller(
-        self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]
-    ) -> Any:
-        """The trash controller of ``CONTROLLERS`` for the dispatcher's name, with the user's
-        settings (the registry's plant defaults are replaced by the trash task's)."""
+    def factory_for(
+        self, dispatcher_id: str, factory: Callable[..., Any]
+    ) -> tuple[Callable[..., Any], dict[str, Any]]:
+        """The trash controller of ``CONTROLLERS`` for the dispatcher's name, and the kwargs
+        that replace the registry's plant defaults (``mode``)."""
         name = dispatcher_id.rsplit("-v", 1)[0]
         if name not in CONTROLLERS:
             allowed = ", ".join(sorted(CONTROLLERS))
@@ -173,7 +194,13 @@ class TrashTestbed:
             )
         entry, defaults = CONTROLLERS[name]
         module, _, attribute = entry.partition(":")
-        target = getattr(importlib.import_module(module), attribute)
+        return getattr(importlib.import_module(module), attribute), dict(defaults)
+
+    def controller(
+        self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]
+    ) -> Any:
+        """The trash controller for the dispatcher, with the user's settings."""
+        target, defaults = self.factory_for(dispatcher_id, factory)
         return target(**{**kwargs, **defaults})
 
     def simulate(
@@ -228,6 +255,54 @@ class TrashTestbed:
             scenario, world, episodes, steps=clock, behaviours=behaviours, policy=policy
         )
         return Outcome(summary=summary, columns=TIMESERIES_COLUMNS, rows=rows)
+
+    def report_figures(
+        self, records: Sequence[Mapping[str, Any]]
+    ) -> list[tuple[str, PlotFigure, str]]:
+        """The learned policies as the paper's Figure 2 draws them: per dispatcher, the frozen
+        episode of its lowest seed (``policy_episode``), each robot's route and cans."""
+        chosen: dict[str, Mapping[str, Any]] = {}
+        splits: dict[str, list[bool]] = {}
+        for record in sorted(records, key=lambda r: int(r.get("seed") or 0)):
+            episode = record.get("policy_episode")
+            if not isinstance(episode, Mapping):
+                continue
+            name = str(record.get("dispatcher"))
+            chosen.setdefault(name, record)
+            if len(episode.get("paths") or []) == 2:
+                splits.setdefault(name, []).append(tuple(episode["served"]) == PAPER_SPLIT)
+        if not chosen:
+            return []
+        import matplotlib.pyplot as plt
+
+        from testbeds.trash_drawing import draw_policy
+
+        n = len(chosen)
+        cols = min(3, n)
+        rows = -(-n // cols)
+        figure, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.9 * rows), squeeze=False)
+        for ax in axes.flat[n:]:
+            ax.set_visible(False)
+        for ax, (name, record) in zip(axes.flat, chosen.items(), strict=False):
+            episode = record["policy_episode"]
+            state = "steps" if episode["finished"] else "steps, cut"
+            draw_policy(
+                ax,
+                episode["paths"],
+                episode["served"],
+                title=f"{name}, seed {record.get('seed')}: {episode['steps']} {state}",
+            )
+        figure.tight_layout(h_pad=2.5)
+        counts = "; ".join(
+            f"{name}: {sum(found)} of {len(found)} seeds" for name, found in splits.items()
+        )
+        caption = (
+            "The learned policy as the paper's Figure 2 draws it: per learner, the episode "
+            "played frozen after its training run (lowest seed), each robot's route (A1 blue, "
+            "A2 red) and the cans it put in the Dump. The frozen episodes in which A1 served T2 "
+            f"and A2 served T1 (Figure 2's split): {counts or 'no two-robot learner'}."
+        )
+        return [("policy", figure, caption)]
 
 
 TESTBED = TrashTestbed()

@@ -108,7 +108,7 @@ def _check_pose(pose: Pose, key: str) -> None:
         raise _fail(
             key,
             f"is not a cell of the layout (got x = {pose.x}, y = {pose.y}; rooms and "
-            "corridor: docs/trash.md section 2)",
+            "corridor: docs/trash.md section 1)",
         )
 
 

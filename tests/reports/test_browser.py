@@ -79,6 +79,18 @@ def _taxi_report(folder: Path) -> Path:
     return build_report([folder], out=folder)
 
 
+def _trash_report(folder: Path) -> Path:
+    """A report of trash runs: measures, the steps-per-episode curve, the policy figure."""
+    import testbeds
+
+    scenario = testbeds.load_scenario("trash")
+    for dispatcher in ("coop-hrl", "nearest-can"):
+        for seed in (1, 2):
+            spec = RunSpec(scenario=scenario, dispatcher=dispatcher, seed=seed, horizon_s=8000)
+            assert execute(spec, folder)["status"] == "ok"
+    return build_report([folder], out=folder)
+
+
 def _example_report(folder: Path) -> Path:
     """The example report committed under docs/, as a reader of the repository opens it."""
     return ROOT / "docs" / "example-report" / "report.html"
@@ -87,6 +99,7 @@ def _example_report(folder: Path) -> Path:
 PAGES: dict[str, Callable[[Path], Path]] = {
     "report": _report,
     "taxi-report": _taxi_report,
+    "trash-report": _trash_report,
     "example-report": _example_report,
 }
 """Every kind of HTML page the project writes: name -> a function that writes one into the

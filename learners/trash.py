@@ -7,7 +7,7 @@ cooperative and U_root = {CollectT1, CollectT2}: a robot's completion values at 
 joint, over what the other robot is collecting now.
 
 The state is a robot's view, an int below 1,116 (``testbeds.trash.TrashWorld.view``):
-``location * 9 + T1 status * 3 + T2 status``. Abstractions (docs/trash.md section 4):
+``location * 9 + T1 status * 3 + T2 status``. Abstractions (docs/trash.md section 5):
 navigation keys on the location alone (124); CollectTk on the location and can k's status
 (124 x 3); Root on the two statuses (9), leaving out the location (result-distribution
 irrelevance: a CollectTk that runs to its end ends at the Dump wherever it started).
@@ -161,7 +161,9 @@ def build_graph(
             key_size=N_LOCATIONS,
             terminated=arrived,
             options=nav_options,
-            shares_with=tuple(other for other in nav_ids if other != nav_id),
+            shares_with=(
+                tuple(other for other in nav_ids if other != nav_id) if share_navigation else ()
+            ),
         )
 
     for can, collect_id in enumerate(collect_ids):

@@ -146,3 +146,11 @@ def test_the_two_robots_start_where_figure_1_draws_them() -> None:
     assert scenario.robots.start == PAPER_STARTS
     assert scenario.robots.single_start == SINGLE_START
     assert np.isclose(scenario.metrics.tail_share, 0.1)
+
+
+def test_all_goals_navigation_updates_can_be_switched_off() -> None:
+    world = TrashWorld()
+    shared = build_graph(world).graph
+    alone = build_graph(world, share_navigation=False).graph
+    assert [task.shares_with for task in shared.subtasks[3:6]] == [(4, 5), (3, 5), (3, 4)]
+    assert [task.shares_with for task in alone.subtasks[3:6]] == [(), (), ()]

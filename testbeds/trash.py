@@ -438,16 +438,15 @@ class TrashWorld:
 
         Its effect lands when it ends (``end``): a pick or put succeeds if it can act then.
         """
-        act = Action(action)
         pose = self.poses[robot]
-        if act == Action.PICK:
-            self._pending[robot] = (act, None)
+        if action == Action.PICK:
+            self._pending[robot] = (Action.PICK, None)
             return self.durations.pick
-        if act == Action.PUT:
-            self._pending[robot] = (act, None)
+        if action == Action.PUT:
+            self._pending[robot] = (Action.PUT, None)
             return self.durations.put
-        outcome = self._moves[(self._cell_index[(pose.x, pose.y)], pose.heading, act)]
-        self._pending[robot] = (act, outcome)
+        outcome = self._moves[(self._cell_index[(pose.x, pose.y)], pose.heading, action)]
+        self._pending[robot] = (Action.FIND_WALL_N, outcome)  # a move: its outcome says all
         return outcome.duration
 
     def end(self, robot: int) -> bool:
@@ -622,7 +621,7 @@ def run_episode(
         # Every behaviour ending now lands first; then the robots decide, in index order.
         landing = [robot for robot in range(n) if free[robot] == now]
         for robot in landing:
-            carried = [k for k in range(N_CANS) if world.trash[k] == robot]
+            carrying = robot in world.trash
             world.end(robot)
             if record_paths:
                 pose = world.poses[robot]
@@ -630,9 +629,10 @@ def run_episode(
                     paths[robot].append(world.last_via)
                 if paths[robot][-1] != (pose.x, pose.y):
                     paths[robot].append((pose.x, pose.y))
-            for k in carried:
-                if world.trash[k] == _IN_DUMP:
-                    served[k] = robot + 1
+            if carrying:  # a put may have landed: each can reaches the Dump once
+                for k in range(N_CANS):
+                    if world.trash[k] == _IN_DUMP and not served[k]:
+                        served[k] = robot + 1
         if world.done or now >= max_steps:
             done = world.done
             for robot in landing:

@@ -42,7 +42,7 @@ def test_an_unknown_testbed_is_refused_with_the_allowed_ones(tmp_path: Path) -> 
     path.write_text('testbed = "tram"\nname = "bad"\n')
     with pytest.raises(ScenarioError) as error:
         testbeds.load_scenario(path)
-    assert str(error.value) == f"{path}: testbed = 'tram' is not a testbed (allowed: fms, taxi)"
+    assert str(error.value) == f"{path}: testbed = 'tram' is not a testbed (allowed: fms, taxi, trash)"
 
 
 def test_taxi_scenario_keys_are_checked_by_name(tmp_path: Path) -> None:

@@ -96,11 +96,17 @@ def _example_report(folder: Path) -> Path:
     return ROOT / "docs" / "example-report" / "report.html"
 
 
+def _trash_example_report(folder: Path) -> Path:
+    """The trash task's example report committed under docs/ (its 10-seed experiment)."""
+    return ROOT / "docs" / "trash-report" / "report.html"
+
+
 PAGES: dict[str, Callable[[Path], Path]] = {
     "report": _report,
     "taxi-report": _taxi_report,
     "trash-report": _trash_report,
     "example-report": _example_report,
+    "trash-example-report": _trash_example_report,
 }
 """Every kind of HTML page the project writes: name -> a function that writes one into the
 given folder and returns its path."""

@@ -32,7 +32,7 @@ def test_a_run_writes_episodes_its_learning_curve_and_the_policy_figure(tmp_path
     ]  # fmt: skip
     assert main(argv) == 0
     summary = _summary(out, "coop-hrl-v0")
-    assert summary["steps"] >= 6000 - 5000 and summary["horizon_unit"] == "steps"
+    assert summary["steps"] == 6000 and summary["horizon_unit"] == "steps"
     assert isinstance(summary["episodes"], int) and summary["episodes"] >= 2
     assert isinstance(summary["mean_steps_per_episode"], float)
     policy = summary["policy_episode"]

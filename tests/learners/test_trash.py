@@ -154,3 +154,20 @@ def test_all_goals_navigation_updates_can_be_switched_off() -> None:
     alone = build_graph(world, share_navigation=False).graph
     assert [task.shares_with for task in shared.subtasks[3:6]] == [(4, 5), (3, 5), (3, 4)]
     assert [task.shares_with for task in alone.subtasks[3:6]] == [(), (), ()]
+
+
+def test_progress_reaches_the_horizon_and_debug_checks_the_world() -> None:
+    reached: list[float] = []
+    controller = TESTBED.controller("selfish-hrl-v0", lambda **_: None, {})
+    outcome = TESTBED.simulate(
+        load_scenario("trash"),
+        controller,
+        seed=2,
+        horizon=4000,
+        debug=True,
+        progress=reached.append,
+    )
+    assert reached == sorted(reached) and reached[-1] == 4000.0
+    assert outcome.summary["steps"] == 4000
+    # The episode the horizon cut is left out: the rows' last clock is before the horizon.
+    assert outcome.rows[-1][0] <= 4000 and len(outcome.rows) == outcome.summary["episodes"]

@@ -42,7 +42,6 @@ TESTBEDS: dict[str, str] = {
     "fms": "testbeds.plant:TESTBED",
     "taxi": "testbeds.taxi:TESTBED",
     "trash": "testbeds.trash_testbed:TESTBED",
-
 }
 """Testbed name -> ``"module:attribute"`` of its :class:`Testbed` (imported when needed)."""
 

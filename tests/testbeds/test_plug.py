@@ -42,7 +42,8 @@ def test_an_unknown_testbed_is_refused_with_the_allowed_ones(tmp_path: Path) -> 
     path.write_text('testbed = "tram"\nname = "bad"\n')
     with pytest.raises(ScenarioError) as error:
         testbeds.load_scenario(path)
-    assert str(error.value) == f"{path}: testbed = 'tram' is not a testbed (allowed: fms, taxi, trash)"
+    allowed = "fms, taxi, trash"
+    assert str(error.value) == f"{path}: testbed = 'tram' is not a testbed (allowed: {allowed})"
 
 
 def test_taxi_scenario_keys_are_checked_by_name(tmp_path: Path) -> None:

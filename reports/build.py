@@ -39,6 +39,7 @@ from reports.measures import (
     measures_table,
     testbed_of,
 )
+from reports.routes import routes_figure
 from reports.runs import RunSet, load_runs
 from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
 
@@ -468,19 +469,13 @@ def _testbed_section(
 def _testbed_figures(
     runs: RunSet, scenario: str, testbed: str, section: Section, figures: Path
 ) -> None:
-    """The figures a testbed draws from its runs' summaries (``report_figures``, optional:
-    the trash task draws its learned policies, the paper's Figure 2)."""
-    import testbeds
-
-    try:
-        draw = getattr(testbeds.get(testbed), "report_figures", None)
-    except testbeds.TestbedError:
-        return  # runs of a testbed this version does not know: its measures only
-    if not callable(draw):
-        return
+    """Figures drawn from what the runs' summaries carry (``routes``: agents' paths on a
+    floor plan; the trash task's learned policies, the paper's Figure 2)."""
     records = [r for r in runs.records if r.get("scenario") == scenario]
-    for name, figure, caption in draw(records):
-        path = figures / f"{_slug(scenario)}-{name}.png"
+    drawn = routes_figure(records)
+    if drawn is not None:
+        figure, caption = drawn
+        path = figures / f"{_slug(scenario)}-routes.png"
         save(figure, path)
         section.figures.append(Figure(path, caption))
 
@@ -594,7 +589,8 @@ body { font-family: Georgia, 'Times New Roman', serif; max-width: 64em; margin: 
        padding: 0 1em; color: #111; line-height: 1.4; }
 h1, h2, h3 { font-family: Helvetica, Arial, sans-serif; }
 h2 { border-bottom: 1px solid #999; padding-bottom: .2em; margin-top: 2em; }
-table { border-collapse: collapse; margin: .8em 0; font-size: .9em; }
+table { border-collapse: collapse; margin: .8em 0; font-size: .9em; display: block;
+        overflow-x: auto; max-width: 100%; }
 th, td { border: 1px solid #bbb; padding: .25em .6em; text-align: left; vertical-align: top; }
 th { background: #eee; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; }

@@ -533,6 +533,42 @@ def legal_moves_by_location(world: TrashWorld) -> tuple[tuple[int, ...], ...]:
     return tuple(table)
 
 
+def floor_plan(layout: TrashLayout = FIGURE_1) -> dict[str, list[dict[str, object]]]:
+    """The layout as plain data for a drawing (``reports.routes``): rooms and the corridor
+    as rectangles of cells, the doorways between them, the cans and the Dump as marks."""
+    low, high = layout.corridor_y
+    rooms: list[dict[str, object]] = [
+        {"x0": r.x0, "y0": r.y0, "x1": r.x1, "y1": r.y1, "label": r.name.replace("room", "Room ")}
+        for r in layout.rooms
+    ]
+    rooms.append(
+        {"x0": layout.corridor_x, "y0": low, "x1": layout.corridor_x, "y1": high, "label": ""}
+    )
+    doors: list[dict[str, object]] = [
+        {
+            "x0": min(room.door[0], cell[0]),
+            "y0": cell[1],
+            "x1": max(room.door[0], cell[0]),
+            "y1": cell[1],
+        }
+        for room, cell in zip(layout.rooms, layout.door_cells(), strict=True)
+    ]
+    marks: list[dict[str, object]] = [
+        {"x": x, "y": y, "label": f"T{k + 1}"} for k, (x, y) in enumerate(layout.cans)
+    ]
+    marks.append({"x": layout.dump[0], "y": layout.dump[1], "label": "Dump"})
+    return {"rooms": rooms, "doors": doors, "marks": marks}
+
+
+def served_labels(served: Sequence[int], robots: int) -> list[str]:
+    """Per robot, which cans it put in the Dump: ``"A1: T2"``, ``"A1: T1, T2"``, ``"A2: none"``."""
+    labels = []
+    for robot in range(1, robots + 1):
+        cans = [f"T{k + 1}" for k, who in enumerate(served) if who == robot]
+        labels.append(f"A{robot}: {', '.join(cans) if cans else 'none'}")
+    return labels
+
+
 # ------------------------------------------------------------------- episodes
 
 

@@ -7,7 +7,7 @@ row per episode (the learning curve, steps to finish per episode); the summary l
 ``mean_steps_per_episode`` over the last ``metrics.tail_share`` of the episodes. After the
 horizon, one more episode is run frozen (learning and exploration off, as evaluation runs)
 with every robot's path recorded: the learned policy as the paper's Figure 2 draws it
-(``policy_episode`` in ``summary.json``).
+(``policy_episode`` and ``routes`` in ``summary.json``, drawn by ``reports.routes``).
 
 The controller protocol (what a trash learner implements)::
 
@@ -22,19 +22,24 @@ and optionally ``set_evaluation(on)`` with an ``evaluating`` property (the froze
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from testbeds import trash_scenario
 from testbeds.base import Outcome, ProgressCallback, TestbedError
-from testbeds.trash import FIGURE_1, N_CANS, Episode, TrashWorld, run_episode
+from testbeds.trash import (
+    FIGURE_1,
+    N_CANS,
+    Episode,
+    TrashWorld,
+    floor_plan,
+    run_episode,
+    served_labels,
+)
 from testbeds.trash_scenario import TrashScenario
-
-if TYPE_CHECKING:
-    from matplotlib.figure import Figure as PlotFigure
 
 TIMESERIES_COLUMNS = (
     "t_steps",
@@ -147,7 +152,18 @@ def summarize(
             "steps": policy.steps,
             "finished": policy.finished,
             "served": list(policy.served),
+        }
+        # What the report draws (reports.routes): the learned policy as Figure 2 draws it.
+        summary["routes"] = {
+            "title": f"{policy.steps} steps" + ("" if policy.finished else ", cut"),
+            "caption": (
+                "The learned policy as the paper's Figure 2 draws it: the episode played "
+                "frozen after the run, each robot's route (A1 blue, A2 red) and the cans it "
+                "put in the Dump."
+            ),
+            "plan": floor_plan(world.layout),
             "paths": [[list(cell) for cell in path] for path in policy.paths],
+            "labels": served_labels(policy.served, world.n_robots),
         }
     return summary
 
@@ -255,54 +271,6 @@ class TrashTestbed:
             scenario, world, episodes, steps=clock, behaviours=behaviours, policy=policy
         )
         return Outcome(summary=summary, columns=TIMESERIES_COLUMNS, rows=rows)
-
-    def report_figures(
-        self, records: Sequence[Mapping[str, Any]]
-    ) -> list[tuple[str, PlotFigure, str]]:
-        """The learned policies as the paper's Figure 2 draws them: per dispatcher, the frozen
-        episode of its lowest seed (``policy_episode``), each robot's route and cans."""
-        chosen: dict[str, Mapping[str, Any]] = {}
-        splits: dict[str, list[bool]] = {}
-        for record in sorted(records, key=lambda r: int(r.get("seed") or 0)):
-            episode = record.get("policy_episode")
-            if not isinstance(episode, Mapping):
-                continue
-            name = str(record.get("dispatcher"))
-            chosen.setdefault(name, record)
-            if len(episode.get("paths") or []) == 2:
-                splits.setdefault(name, []).append(tuple(episode["served"]) == PAPER_SPLIT)
-        if not chosen:
-            return []
-        import matplotlib.pyplot as plt
-
-        from testbeds.trash_drawing import draw_policy
-
-        n = len(chosen)
-        cols = min(3, n)
-        rows = -(-n // cols)
-        figure, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.9 * rows), squeeze=False)
-        for ax in axes.flat[n:]:
-            ax.set_visible(False)
-        for ax, (name, record) in zip(axes.flat, chosen.items(), strict=False):
-            episode = record["policy_episode"]
-            state = "steps" if episode["finished"] else "steps, cut"
-            draw_policy(
-                ax,
-                episode["paths"],
-                episode["served"],
-                title=f"{name}, seed {record.get('seed')}: {episode['steps']} {state}",
-            )
-        figure.tight_layout(h_pad=2.5)
-        counts = "; ".join(
-            f"{name}: {sum(found)} of {len(found)} seeds" for name, found in splits.items()
-        )
-        caption = (
-            "The learned policy as the paper's Figure 2 draws it: per learner, the episode "
-            "played frozen after its training run (lowest seed), each robot's route (A1 blue, "
-            "A2 red) and the cans it put in the Dump. The frozen episodes in which A1 served T2 "
-            f"and A2 served T1 (Figure 2's split): {counts or 'no two-robot learner'}."
-        )
-        return [("policy", figure, caption)]
 
 
 TESTBED = TrashTestbed()

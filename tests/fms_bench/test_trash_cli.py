@@ -35,8 +35,10 @@ def test_a_run_writes_episodes_its_learning_curve_and_the_policy_figure(tmp_path
     assert summary["steps"] == 6000 and summary["horizon_unit"] == "steps"
     assert isinstance(summary["episodes"], int) and summary["episodes"] >= 2
     assert isinstance(summary["mean_steps_per_episode"], float)
-    policy = summary["policy_episode"]
-    assert isinstance(policy, dict) and len(policy["paths"]) == 2
+    routes = summary["routes"]
+    assert isinstance(routes, dict) and len(routes["paths"]) == 2
+    assert routes["paths"][0][0] == [6, 3] and routes["paths"][1][0] == [6, 7]  # the starts
+    assert len(routes["plan"]["rooms"]) == 4 and len(routes["plan"]["marks"]) == 3
     stats = summary["dispatcher_stats"]
     assert isinstance(stats, dict) and stats["values_per_agent"] == 8984
     rule = _summary(out, "nearest-can-v0", 2)
@@ -50,9 +52,9 @@ def test_a_run_writes_episodes_its_learning_curve_and_the_policy_figure(tmp_path
     report = (out / "report.md").read_text()
     assert "Testbed trash" in report
     assert "figures/trash-steps-per-episode.png" in report
-    assert "figures/trash-policy.png" in report
-    assert "coop-hrl-v0: " in report.split("Figure 2's split")[1]
-    assert (out / "figures" / "trash-policy.png").stat().st_size > 10_000
+    assert "figures/trash-routes.png" in report
+    assert "served as in the drawn one: coop-hrl-v0: " in report
+    assert (out / "figures" / "trash-routes.png").stat().st_size > 10_000
 
 
 def test_the_default_horizon_is_the_trash_tasks(tmp_path: Path) -> None:

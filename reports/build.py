@@ -462,13 +462,11 @@ def _testbed_section(
         slug=_slug(scenario),
         add=lambda path, caption: section.figures.append(Figure(path, caption)),
     )
-    _testbed_figures(runs, scenario, testbed, section, figures)
+    _routes(runs, scenario, section, figures)
     return section
 
 
-def _testbed_figures(
-    runs: RunSet, scenario: str, testbed: str, section: Section, figures: Path
-) -> None:
+def _routes(runs: RunSet, scenario: str, section: Section, figures: Path) -> None:
     """Figures drawn from what the runs' summaries carry (``routes``: agents' paths on a
     floor plan; the trash task's learned policies, the paper's Figure 2)."""
     records = [r for r in runs.records if r.get("scenario") == scenario]

@@ -152,9 +152,10 @@ def _what_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
     what.add_argument(
         "--horizon",
         type=_positive_float,
-        default=20_000.0,
+        default=None,
         metavar="SECONDS",
-        help="per run: simulated seconds on the plant, steps on the taxi (default: 20000)",
+        help="per run: simulated seconds on the plant, steps on the taxi and the trash task "
+        "(default: 20000; 200000 steps on the trash task)",
     )
     what.add_argument(
         "--debug", action="store_true", help="check the plant's invariants after every event"
@@ -799,6 +800,28 @@ def _default_scenarios(args: argparse.Namespace) -> list[str]:
     return list(FIRST_SCENARIOS) if bare else ["paper"]
 
 
+DEFAULT_HORIZON = 20_000.0
+"""``--horizon`` when the command line gives none and the testbed names no default."""
+
+
+def _horizon(args: argparse.Namespace, scenario: Any) -> float:
+    """``--horizon``, or the scenario's testbed's ``default_horizon`` if it has one (the
+    trash task's episodes need more steps than a plant needs seconds), else 20,000."""
+    if args.horizon is not None:
+        return float(args.horizon)
+    return float(getattr(testbeds.of(scenario), "default_horizon", DEFAULT_HORIZON))
+
+
+def _check_horizon_unit(scenario: Any, horizon: float) -> None:
+    """A testbed that counts steps refuses a fractional horizon before any run."""
+    testbed = testbeds.of(scenario)
+    if testbed.horizon_unit == "steps" and horizon != int(horizon):
+        raise UsageError(
+            f"--horizon {horizon:g}: scenario {scenario.name!r} counts whole steps "
+            f"(testbed {testbed.name!r})"
+        )
+
+
 def _command_run(args: argparse.Namespace) -> int:
     seeds = _seeds(args)
     _check_executor(args)
@@ -812,13 +835,14 @@ def _command_run(args: argparse.Namespace) -> int:
     checked: set[tuple[str, Path]] = set()
     specs = []
     for scenario in scenarios:
+        _check_horizon_unit(scenario, _horizon(args, scenario))
         for recipe in recipes:
             for seed in seeds:
                 spec = RunSpec(
                     scenario=scenario,
                     dispatcher=recipe,
                     seed=seed,
-                    horizon_s=args.horizon,
+                    horizon_s=_horizon(args, scenario),
                     debug=args.debug,
                     evaluation=args.evaluation,
                     allow_other_scenario=args.allow_other_scenario,
@@ -929,13 +953,14 @@ def _command_train(args: argparse.Namespace) -> int:
     context = _context(args)
     specs = []
     for scenario in scenarios:
+        _check_horizon_unit(scenario, _horizon(args, scenario))
         for recipe in recipes:
             for seed in seeds:
                 spec = RunSpec(
                     scenario=scenario,
                     dispatcher=recipe,
                     seed=seed,
-                    horizon_s=args.horizon,
+                    horizon_s=_horizon(args, scenario),
                     debug=args.debug,
                     context=context,
                 )

@@ -33,7 +33,13 @@ from reports.figures import (
     smoothing_windows,
     welch_plot,
 )
-from reports.measures import measure_figures, measures_table, testbed_of
+from reports.measures import (
+    declared_curve_figures,
+    measure_figures,
+    measures_table,
+    testbed_of,
+)
+from reports.routes import routes_figure
 from reports.runs import RunSet, load_runs
 from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
 
@@ -498,7 +504,30 @@ def _testbed_section(
         slug=_slug(scenario),
         add=lambda path, caption: section.figures.append(Figure(path, caption)),
     )
+    declared_curve_figures(
+        series,
+        runs.records,
+        scenario=scenario,
+        dispatchers=dispatchers,
+        palette=palette,
+        directory=figures,
+        slug=_slug(scenario),
+        add=lambda path, caption: section.figures.append(Figure(path, caption)),
+    )
+    _routes(runs, scenario, section, figures)
     return section
+
+
+def _routes(runs: RunSet, scenario: str, section: Section, figures: Path) -> None:
+    """Figures drawn from what the runs' summaries carry (``routes``: agents' paths on a
+    floor plan; the trash task's learned policies, the paper's Figure 2)."""
+    records = [r for r in runs.records if r.get("scenario") == scenario]
+    drawn = routes_figure(records)
+    if drawn is not None:
+        figure, caption = drawn
+        path = figures / f"{_slug(scenario)}-routes.png"
+        save(figure, path)
+        section.figures.append(Figure(path, caption))
 
 
 def _window(runs: RunSet, scenario: str) -> float | None:
@@ -610,7 +639,8 @@ body { font-family: Georgia, 'Times New Roman', serif; max-width: 64em; margin: 
        padding: 0 1em; color: #111; line-height: 1.4; }
 h1, h2, h3 { font-family: Helvetica, Arial, sans-serif; }
 h2 { border-bottom: 1px solid #999; padding-bottom: .2em; margin-top: 2em; }
-table { border-collapse: collapse; margin: .8em 0; font-size: .9em; }
+table { border-collapse: collapse; margin: .8em 0; font-size: .9em; display: block;
+        overflow-x: auto; max-width: 100%; }
 th, td { border: 1px solid #bbb; padding: .25em .6em; text-align: left; vertical-align: top; }
 th { background: #eee; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; }

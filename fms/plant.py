@@ -13,7 +13,7 @@ left the warehouse. Both feed the flow-time metrics.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from enum import IntEnum
 from typing import Any
 
@@ -795,12 +795,21 @@ class Plant:
 
     # ------------------------------------------------------------------ running
 
-    def run(self, until: float) -> None:
-        """Advance the simulation to time ``until`` (seconds), events at ``until`` included."""
+    def run(self, until: float, observer: Callable[[], None] | None = None) -> None:
+        """Advance the simulation to time ``until`` (seconds), events at ``until`` included.
+
+        Args:
+            until: simulated time to run to.
+            observer: called after every event (``fms.trace.TraceRecorder.observe``). With
+                none, SimPy's own loop runs the events: no per-event hook, no cost.
+        """
         # Rule: a run covers [0, until]. SimPy's run(until) stops before the events at exactly
         # ``until``, which would drop the last throughput window whenever the horizon is a
         # multiple of the window, so those are stepped here.
         env = self.env
+        if observer is not None:
+            self._run_observed(until, observer)
+            return
         if not self.debug:
             if env.now < until:
                 env.run(until=until)
@@ -813,6 +822,20 @@ class Plant:
         if env.now < until:
             env.run(until=until)
         self.check_invariants()
+
+    def _run_observed(self, until: float, observer: Callable[[], None]) -> None:
+        # The same events in the same order as run(): stepping one at a time changes no
+        # result, only who gets control between events.
+        env = self.env
+        step, peek = env.step, env.peek
+        check = self.check_invariants if self.debug else None
+        while peek() <= until:
+            step()
+            observer()
+            if check is not None:
+                check()
+        if env.now < until:
+            env.run(until=until)
 
     def parts_in_system(self) -> dict[str, int]:
         """Where every arrived part is now; the values add up to ``parts_arrived``."""

@@ -19,6 +19,7 @@ from fms.layout import Layout, load_layout
 from fms.metrics import TimeseriesRecorder, summarize
 from fms.plant import Plant
 from fms.scenario import Scenario
+from fms.trace import Trace, TraceRecorder
 
 
 @dataclass
@@ -29,11 +30,13 @@ class RunResult:
         summary: the figures of ``fms.metrics.summarize``.
         timeseries: one row of ``fms.metrics.TIMESERIES_COLUMNS`` per window.
         plant: the plant at the end of the run, for inspection.
+        trace: the run's trace (``fms.trace``) if it was traced, else None.
     """
 
     summary: dict[str, object]
     timeseries: list[tuple[float, ...]]
     plant: Plant
+    trace: Trace | None = None
 
 
 def layout_for(scenario: Scenario, layout: Layout | None = None) -> Layout:
@@ -54,6 +57,7 @@ def simulate(
     horizon_s: float,
     layout: Layout | None = None,
     debug: bool = False,
+    trace: bool = False,
 ) -> RunResult:
     """Run ``scenario`` for ``horizon_s`` simulated seconds with ``controller`` deciding.
 
@@ -64,16 +68,22 @@ def simulate(
         horizon_s: simulated seconds to run.
         layout: the scenario's layout if already loaded (saves reloading in sweeps).
         debug: check the plant's invariants after every event.
+        trace: record the AGVs and levels at every event (``fms.trace``); the results are
+            those of an untraced run.
     """
     _check_horizon(horizon_s)
     plant = Plant(scenario, layout_for(scenario, layout), controller, seed=seed, debug=debug)
     recorder = TimeseriesRecorder(plant, scenario.metrics.window_s)
     plant.env.process(recorder.process())
-    plant.run(until=horizon_s)
+    tracer = TraceRecorder(plant) if trace else None
+    plant.run(until=horizon_s, observer=tracer.observe if tracer is not None else None)
     plant.check_invariants()
     recorder.sample()
     return RunResult(
-        summary=summarize(plant, horizon_s=horizon_s), timeseries=recorder.rows, plant=plant
+        summary=summarize(plant, horizon_s=horizon_s),
+        timeseries=recorder.rows,
+        plant=plant,
+        trace=tracer.trace(horizon_s) if tracer is not None else None,
     )
 
 

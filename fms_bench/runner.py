@@ -29,6 +29,7 @@ from fms.layout import Layout, load_layout
 from fms.metrics import TIMESERIES_COLUMNS, TimeseriesRecorder, summarize
 from fms.plant import Plant
 from fms.scenario import Scenario, scenario_to_toml
+from fms.trace import TRACE_FILE, Trace, TraceRecorder, save_trace
 from fms_bench.workspace import (
     RESULT_COLUMNS,
     normalise_json,
@@ -127,6 +128,8 @@ class RunSpec:
         load_policy: a file to pass to the dispatcher's ``load_policy`` before the run.
         save_policy: a file to pass to the dispatcher's ``save_policy`` after the run.
         evaluation: call the dispatcher's ``set_evaluation(True)`` before the run.
+        trace: record the run's trace (``fms.trace``) into the run directory's
+            ``trace.npz``; the results are those of an untraced run.
         context: the sweep's provenance.
     """
 
@@ -138,6 +141,7 @@ class RunSpec:
     load_policy: Path | None = None
     save_policy: Path | None = None
     evaluation: bool = False
+    trace: bool = False
     context: RunContext = field(default_factory=RunContext)
 
     def __post_init__(self) -> None:
@@ -168,6 +172,7 @@ class RunSpec:
             "dispatcher_kwargs": normalise_json(dict(self.recipe.kwargs)),
             "load_policy": str(self.load_policy) if self.load_policy is not None else None,
             "evaluation": self.evaluation,
+            "trace": self.trace,
         }
 
 
@@ -177,8 +182,22 @@ def _layout(source: str) -> Layout:
     return load_layout(source)
 
 
+def _save_trace(trace: Trace, path: Path) -> None:
+    """Write the trace under a temporary name, then rename: a reader never sees half a file."""
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
+    try:
+        save_trace(trace, tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def simulate_in_chunks(
-    spec: RunSpec, dispatcher: Dispatcher, progress: ProgressCallback | None = None
+    spec: RunSpec,
+    dispatcher: Dispatcher,
+    progress: ProgressCallback | None = None,
+    *,
+    trace_path: Path | None = None,
 ) -> tuple[dict[str, object], list[tuple[float, ...]]]:
     """Run the plant as ``fms.run.simulate`` does, in chunks of simulated time.
 
@@ -186,6 +205,9 @@ def simulate_in_chunks(
     same however the horizon is cut, so the results are bit-identical to ``simulate``'s
     (the tests check it). With ``progress``, the horizon is cut into ``PROGRESS_CHUNKS``
     chunks and ``progress(t)`` is called after each.
+
+    With ``trace_path``, the run is traced (``fms.trace``) and its trace written there
+    (atomically) before the summary is made.
 
     Returns:
         The summary (``fms.metrics.summarize``) and the time-series rows.
@@ -197,15 +219,19 @@ def simulate_in_chunks(
     plant = Plant(scenario, _layout(scenario.layout), dispatcher, seed=spec.seed, debug=spec.debug)
     recorder = TimeseriesRecorder(plant, scenario.metrics.window_s)
     plant.env.process(recorder.process())
+    tracer = TraceRecorder(plant) if trace_path is not None else None
+    observer = tracer.observe if tracer is not None else None
     if progress is None:
-        plant.run(until=horizon)
+        plant.run(until=horizon, observer=observer)
     else:
         for k in range(1, PROGRESS_CHUNKS + 1):
             until = horizon if k == PROGRESS_CHUNKS else horizon * k / PROGRESS_CHUNKS
-            plant.run(until=until)
+            plant.run(until=until, observer=observer)
             progress(until)
     plant.check_invariants()
     recorder.sample()
+    if tracer is not None and trace_path is not None:
+        _save_trace(tracer.trace(horizon), trace_path)
     return summarize(plant, horizon_s=horizon), recorder.rows
 
 
@@ -276,7 +302,7 @@ def execute(
     directory = spec.directory(out_root)
     directory.mkdir(parents=True, exist_ok=True)
     # A directory holds one outcome: the previous one goes before the run starts.
-    for stale in ("summary.json", "error.json"):
+    for stale in ("summary.json", "error.json", TRACE_FILE):
         (directory / stale).unlink(missing_ok=True)
     started = datetime.now(UTC).isoformat(timespec="seconds")
     clock = time.perf_counter()
@@ -305,7 +331,10 @@ def execute(
             dispatcher.load_policy(spec.load_policy)
         if spec.evaluation:
             dispatcher.set_evaluation(True)
-        summary_part, timeseries = simulate_in_chunks(spec, dispatcher, progress)
+        trace_path = directory / TRACE_FILE if spec.trace else None
+        summary_part, timeseries = simulate_in_chunks(
+            spec, dispatcher, progress, trace_path=trace_path
+        )
         stats = dispatcher.stats() if callable(getattr(dispatcher, "stats", None)) else None
         if spec.save_policy is not None:
             _save_policy(dispatcher, spec.save_policy)

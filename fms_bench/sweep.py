@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from fms.scenario import scenario_to_toml
+from fms.trace import TRACE_FILE
 from fms_bench.executors import Executor
 from fms_bench.runner import RunSpec, row_from_error, row_from_summary
 from fms_bench.workspace import RESULT_COLUMNS, normalise_json, to_csv, write_atomic
@@ -52,6 +53,7 @@ _IDENTITY_DEFAULTS: dict[str, Any] = {
     "dispatcher_kwargs": {},
     "load_policy": None,
     "evaluation": False,
+    "trace": False,
 }
 
 
@@ -59,8 +61,8 @@ def is_complete(spec: RunSpec, out: Path) -> bool:
     """Whether ``spec``'s run directory holds a finished run of exactly this spec.
 
     The summary must exist and match the spec's dispatcher id, seed, horizon, dispatcher
-    kwargs, loaded policy and evaluation flag; the resolved scenario TOML must be identical;
-    a policy the spec saves must exist.
+    kwargs, loaded policy, evaluation and trace flags; the resolved scenario TOML must be
+    identical; a policy the spec saves must exist, and so must the trace of a traced spec.
     """
     directory = spec.directory(out)
     summary = _read_json(directory / "summary.json")
@@ -74,6 +76,8 @@ def is_complete(spec: RunSpec, out: Path) -> bool:
     except OSError:
         return False
     if scenario_text != scenario_to_toml(spec.scenario):
+        return False
+    if spec.trace and not (directory / TRACE_FILE).exists():
         return False
     return spec.save_policy is None or spec.save_policy.exists()
 

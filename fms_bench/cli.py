@@ -1,4 +1,5 @@
-"""The ``fms-bench`` command line: ``list``, ``run``, ``report``, ``bench``, ``bench-sweep``.
+"""The ``fms-bench`` command line: ``list``, ``run``, ``report``, ``animate``, ``bench``,
+``bench-sweep``.
 
 A user's mistake (unknown scenario or dispatcher, bad TOML, bad value, a setting a dispatcher
 does not take) gets one line on stderr and exit code 2, before any run starts; runs already
@@ -37,6 +38,7 @@ from fms_bench.settings import SettingsError, kwargs_for, load_config, parse_set
 from fms_bench.sweep import RESULTS, holds_results, is_complete, run_sweep
 from fms_bench.workspace import git_commit
 from reports import ReportError, build_report
+from reports.animation import AnimationError
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
@@ -126,6 +128,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     what.add_argument(
         "--debug", action="store_true", help="check the plant's invariants after every event"
+    )
+    what.add_argument(
+        "--trace",
+        action="store_true",
+        help="record AGV positions, loads and buffer levels at every event into each run's "
+        "trace.npz (for fms-bench animate)",
     )
     where = run.add_argument_group("where and how")
     where.add_argument(
@@ -218,6 +226,32 @@ def _parser() -> argparse.ArgumentParser:
     )
     rep.add_argument(
         "--out", type=Path, metavar="DIR", help="report folder (default: the first DIR)"
+    )
+
+    animate = commands.add_parser(
+        "animate",
+        help="write an animated GIF (and MP4 with ffmpeg) of a traced run",
+        description="Draw the plant of a run recorded with fms-bench run --trace, with its AGVs, "
+        "their loads, the buffer levels and the deliveries, one frame every --step simulated s.",
+    )
+    animate.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a traced run directory")
+    animate.add_argument(
+        "--start", type=float, default=0.0, metavar="S", help="first frame's time (default 0)"
+    )
+    animate.add_argument(
+        "--end",
+        type=float,
+        metavar="S",
+        help="the window's end (default: 60 steps after --start, or the horizon)",
+    )
+    animate.add_argument(
+        "--step", type=float, default=1.0, metavar="S", help="simulated s per frame (default 1)"
+    )
+    animate.add_argument(
+        "--fps", type=int, default=10, metavar="N", help="frames per second (default 10)"
+    )
+    animate.add_argument(
+        "--out", type=Path, metavar="FILE", help="the GIF (default: RUN_DIR/animation.gif)"
     )
 
     bench = commands.add_parser("bench", help="measure the model's speed against bare SimPy")
@@ -416,6 +450,7 @@ def _command_run(args: argparse.Namespace) -> int:
                     horizon_s=args.horizon,
                     debug=args.debug,
                     evaluation=args.evaluation,
+                    trace=args.trace,
                     context=context,
                 )
                 load = save = None
@@ -490,6 +525,24 @@ def _command_report(args: argparse.Namespace) -> int:
     path = build_report(args.dirs, out=args.out or args.dirs[0], baseline=args.baseline)
     print(f"report: {path}")
     print(f"        {path.with_suffix('.md')}")
+    return 0
+
+
+def _command_animate(args: argparse.Namespace) -> int:
+    from reports.animation import animate_run
+
+    written = animate_run(
+        args.run_dir,
+        out=args.out,
+        start_s=args.start,
+        end_s=args.end,
+        step_s=args.step,
+        fps=args.fps,
+    )
+    for path in written:
+        print(f"animation: {path}")
+    if len(written) == 1:
+        print("(no ffmpeg on the PATH: GIF only)")
     return 0
 
 
@@ -586,12 +639,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         "list": lambda: _command_list(),
         "run": lambda: _command_run(args),
         "report": lambda: _command_report(args),
+        "animate": lambda: _command_animate(args),
         "bench": lambda: _command_bench(args),
         "bench-sweep": lambda: _command_bench_sweep(args),
     }
     try:
         return commands[args.command]()
-    except (*USER_ERRORS, UsageError, SettingsError, ReportError, ExecutorUnavailable) as error:
+    except (
+        *USER_ERRORS,
+        UsageError,
+        SettingsError,
+        ReportError,
+        ExecutorUnavailable,
+        AnimationError,
+    ) as error:
         print(f"fms-bench: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

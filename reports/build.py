@@ -13,6 +13,7 @@ import html
 import math
 import re
 import shlex
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -325,9 +326,51 @@ def scenario_section(
                     "their time: share of all AGV time at each location, mean over seeds.",
                 )
             )
+        animation = _animation(runs, scenario, baseline, layout, figures / f"{slug}-run.gif")
+        if animation is not None:
+            section.figures.append(animation)
     else:
         section.intro.append(f"Plant figure left out: {problem}")
     return section
+
+
+REPORT_FRAMES = 30
+"""Frames of the report's animation: half a minute of simulated time, one frame a second."""
+
+
+def _animation(
+    runs: RunSet, scenario: str, baseline: str, layout: Layout, path: Path
+) -> Figure | None:
+    """A short animation of one traced run of ``scenario`` (the baseline's if traced)."""
+    from fms.trace import TRACE_FILE
+    from reports.animation import AnimationError, animate_trace, load_run_trace
+
+    frame = runs.summaries[runs.summaries["scenario"] == scenario]
+    traced = [
+        (str(row.dispatcher), int(row.seed), Path(str(row.directory)))
+        for row in frame.itertuples()
+        if (Path(str(row.directory)) / TRACE_FILE).exists()
+    ]
+    if not traced:
+        return None
+    dispatcher, seed, directory = min(traced, key=lambda run: (run[0] != baseline, run[1]))
+    try:
+        trace = load_run_trace(directory)
+        warmup = float(frame["warmup_s"].dropna().min()) if frame["warmup_s"].notna().any() else 0.0
+        # Start after the warm-up, where the plant has filled, if the run lasts that long.
+        start = warmup if warmup + REPORT_FRAMES <= trace.horizon_s else 0.0
+        end = min(start + REPORT_FRAMES, trace.horizon_s)
+        animate_trace(trace, layout, path, start_s=start, end_s=end, mp4=False)
+    except AnimationError as error:
+        warnings.warn(f"{directory}: animation left out: {error}", stacklevel=2)
+        return None
+    return Figure(
+        path,
+        f"The run {dispatcher}, seed {seed}, from its trace, {start:g} to {end:g} simulated s, "
+        "one frame a second: AGVs (white empty, blue a part i, orange an assembly Ai), buffer "
+        "levels [in brackets; Load: parts in the warehouse] and the deliveries so far. "
+        "fms-bench animate RUN_DIR makes a longer one.",
+    )
 
 
 def _window(runs: RunSet, scenario: str) -> float | None:
@@ -476,7 +519,8 @@ def _md_table(table: Table) -> str:
 
 
 def _data_uri(path: Path) -> str:
-    return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
+    mime = "image/gif" if path.suffix == ".gif" else "image/png"
+    return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode("ascii")
 
 
 @dataclass

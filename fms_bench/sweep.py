@@ -53,7 +53,6 @@ _IDENTITY_DEFAULTS: dict[str, Any] = {
     "dispatcher_kwargs": {},
     "load_policy": None,
     "evaluation": False,
-    "trace": False,
 }
 
 
@@ -61,14 +60,16 @@ def is_complete(spec: RunSpec, out: Path) -> bool:
     """Whether ``spec``'s run directory holds a finished run of exactly this spec.
 
     The summary must exist and match the spec's dispatcher id, seed, horizon, dispatcher
-    kwargs, loaded policy, evaluation and trace flags; the resolved scenario TOML must be
-    identical; a policy the spec saves must exist, and so must the trace of a traced spec.
+    kwargs, loaded policy and evaluation flag; the resolved scenario TOML must be identical;
+    a policy the spec saves must exist, and so must the ``trace.npz`` of a traced spec.
     """
     directory = spec.directory(out)
     summary = _read_json(directory / "summary.json")
     if summary is None:
         return False
     for key, wanted in spec.identity().items():
+        if key == "trace":
+            continue  # a trace changes no result: a traced run is also a complete untraced one
         if summary.get(key, _IDENTITY_DEFAULTS.get(key)) != wanted:
             return False
     try:

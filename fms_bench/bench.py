@@ -2,15 +2,18 @@
 
 ``bench`` times the model and a bare SimPy loop in the same process, alternately, best of
 ``repeat``: the ratio of the two costs is what to read on a noisy machine; the absolute rates
-move with the machine. ``bench-sweep`` times one sweep end to end (executor start-up and
-shut-down included) with each executor configuration, so the speed-up from more workers is
-what a user gets, not what the runs alone would give.
+move with the machine. ``bench --trace`` times the same run untraced and traced the same way
+and reports the ratio and the trace's size per simulated hour. ``bench-sweep`` times one
+sweep end to end (executor start-up and shut-down included) with each executor
+configuration, so the speed-up from more workers is what a user gets, not what the runs
+alone would give.
 """
 
 from __future__ import annotations
 
 import os
 import resource
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +24,7 @@ from dispatchers import make, resolve
 from fms.control import ProcessGenerator
 from fms.run import simulate
 from fms.scenario import Scenario
+from fms.trace import TRACE_FILE, save_trace
 from fms_bench.executors import make_executor
 from fms_bench.runner import RunSpec
 from fms_bench.sweep import run_sweep
@@ -106,6 +110,80 @@ def run_bench(
         throughput_per_min=throughput,
         peak_rss_mib=peak,
         dispatcher_stats=stats,
+    )
+
+
+@dataclass(frozen=True)
+class TraceBenchResult:
+    """What tracing costs: one run untraced and traced, alternately, best of ``repeat``.
+
+    Attributes:
+        untraced_s: best wall time of the untraced run.
+        traced_s: best wall time of the traced run, recording only.
+        traced_saved_s: best wall time of the traced run with its ``trace.npz`` written.
+        agv_rows: rows of the trace's AGV table.
+        levels_rows: rows of its levels table.
+        file_bytes: size of ``trace.npz``.
+        horizon_s: simulated seconds of the run.
+    """
+
+    untraced_s: float
+    traced_s: float
+    traced_saved_s: float
+    agv_rows: int
+    levels_rows: int
+    file_bytes: int
+    horizon_s: float
+
+    @property
+    def ratio(self) -> float:
+        """Wall time of a traced run, trace written, over an untraced run's."""
+        return self.traced_saved_s / self.untraced_s
+
+    @property
+    def bytes_per_hour(self) -> float:
+        """Size of ``trace.npz`` per simulated hour."""
+        return self.file_bytes * 3600.0 / self.horizon_s
+
+
+def run_trace_bench(
+    scenario: Scenario, *, dispatcher: str, seed: int, horizon_s: float, repeat: int
+) -> TraceBenchResult:
+    """Time the run untraced and traced ``repeat`` times each, alternately; keep the best.
+
+    Both go through ``fms.run.simulate``; the traced one also writes its trace to a
+    temporary ``trace.npz``, as ``fms-bench run --trace`` does.
+    """
+    dispatcher_id = resolve(dispatcher).id
+    plain: list[float] = []
+    traced: list[float] = []
+    saved: list[float] = []
+    agv_rows = levels_rows = size = 0
+    with tempfile.TemporaryDirectory(prefix="fms-bench-trace-") as tmp:
+        path = Path(tmp) / TRACE_FILE
+        for _ in range(repeat):
+            start = time.perf_counter()
+            simulate(scenario, make(dispatcher_id), seed=seed, horizon_s=horizon_s)
+            plain.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            result = simulate(
+                scenario, make(dispatcher_id), seed=seed, horizon_s=horizon_s, trace=True
+            )
+            traced.append(time.perf_counter() - start)
+            assert result.trace is not None
+            save_trace(result.trace, path)
+            saved.append(time.perf_counter() - start)
+            agv_rows, levels_rows = len(result.trace.agv_time_s), len(result.trace.levels_time_s)
+            size = path.stat().st_size
+            del result
+    return TraceBenchResult(
+        untraced_s=min(plain),
+        traced_s=min(traced),
+        traced_saved_s=min(saved),
+        agv_rows=agv_rows,
+        levels_rows=levels_rows,
+        file_bytes=size,
+        horizon_s=horizon_s,
     )
 
 

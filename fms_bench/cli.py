@@ -26,7 +26,7 @@ from dispatchers.registry import INDUSTRIAL_RULES
 from fms.layout import LayoutError, load_layout
 from fms.metrics import ceiling
 from fms.scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
-from fms_bench.bench import run_bench, time_sweep
+from fms_bench.bench import run_bench, run_trace_bench, time_sweep
 from fms_bench.executors import (
     DASK_MISSING,
     ExecutorUnavailable,
@@ -260,6 +260,12 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=_seed, default=1, metavar="N")
     bench.add_argument("--horizon", type=_positive_float, default=20_000.0, metavar="SECONDS")
     bench.add_argument("--repeat", type=int, default=3, metavar="N", help="best of N (default 3)")
+    bench.add_argument(
+        "--trace",
+        action="store_true",
+        help="also time the run traced (fms-bench run --trace) and print the ratio and the "
+        "trace's size per simulated hour",
+    )
 
     sweep = commands.add_parser(
         "bench-sweep",
@@ -620,6 +626,24 @@ def _command_bench(args: argparse.Namespace) -> int:
     if stats and "table_entries" in stats:
         print(f"learned table entries:       {stats['table_entries']:,}")
         print(f"learned table bytes:         {stats.get('table_bytes', 0):,}")
+    if args.trace:
+        traced = run_trace_bench(
+            scenario,
+            dispatcher=args.dispatcher,
+            seed=args.seed,
+            horizon_s=args.horizon,
+            repeat=args.repeat,
+        )
+        print(f"tracing, best of {args.repeat}, untraced and traced runs alternately:")
+        print(f"  untraced run:              {traced.untraced_s:.3f} s")
+        print(f"  traced run:                {traced.traced_s:.3f} s")
+        print(f"  traced, trace.npz written: {traced.traced_saved_s:.3f} s")
+        print(f"  traced / untraced:         {traced.ratio:.2f}x")
+        print(f"  trace rows (AGVs, levels): {traced.agv_rows:,}, {traced.levels_rows:,}")
+        print(
+            f"  trace.npz:                 {traced.file_bytes / 1e6:,.2f} MB, "
+            f"{traced.bytes_per_hour / 1e6:,.3f} MB per simulated hour"
+        )
     return 0
 
 

@@ -146,3 +146,18 @@ def test_the_report_embeds_an_animation_of_a_traced_run(
     untraced = tmp_path / "untraced"
     assert main([*RUN, "--seed", "1", "--out", str(untraced)]) == 0
     assert "image/gif" not in (untraced / "report.html").read_text()
+
+
+def test_bench_trace_prints_the_ratio_and_the_size_per_hour(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    argv = ["bench", "--scenario", "paper-slow", "--horizon", "360", "--repeat", "1", "--trace"]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "traced / untraced:" in printed
+    rows = next(line for line in printed.splitlines() if "trace rows (AGVs, levels)" in line)
+    size = next(line for line in printed.splitlines() if line.strip().startswith("trace.npz:"))
+    agv_rows, levels_rows = (int(x.replace(",", "")) for x in rows.split(":")[1].split(", "))
+    assert agv_rows > levels_rows > 1
+    megabytes, per_hour = (float(part.split()[0]) for part in size.split(":")[1].split(", "))
+    assert per_hour == pytest.approx(10 * megabytes, abs=0.01)  # 360 s is a tenth of an hour

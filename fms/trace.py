@@ -54,6 +54,9 @@ TRACE_FILE = "trace.npz"
 TRACE_FORMAT = 1
 """Version of the archive layout above; a reader refuses other versions."""
 
+CHUNK_ROWS = 65_536
+"""AGV rows a recorder keeps in Python lists before moving them into typed arrays."""
+
 _ARRAYS = (
     "agv_time_s",
     "agv_location",
@@ -87,16 +90,18 @@ class TraceRecorder:
 
     def __init__(self, plant: Plant) -> None:
         self.plant = plant
-        # array.array of fixed C types: an append allocates only when the buffer grows, and
-        # the buffer becomes a numpy array in one copy.
-        self._agv_time = array("d")
-        self._location = array("h")
-        self._load = array("h")
-        self._levels_time = array("d")
-        self._warehouse = array("i")
-        self._input = array("h")
-        self._output = array("h")
-        self._delivered = array("i")
+        # Rows go into plain lists first (a list extend copies references; an array's
+        # converts every element, five times slower) and into typed arrays every CHUNK_ROWS
+        # rows, which bounds the lists' memory.
+        self._agv_time: list[float] = []
+        self._agv_state: list[int] = []  # per row: every AGV's location, then every load
+        self._agv_time_done = array("d")
+        self._agv_state_done = array("h")
+        self._levels_time: list[float] = []
+        # per row: the warehouse per type, every Di, every Pi, the deliveries
+        self._levels_state: list[int] = []
+        self._levels_time_done = array("d")
+        self._levels_state_done = array("i")
         self.observe = self._observer()
         self.observe()
 
@@ -107,43 +112,63 @@ class TraceRecorder:
         env = plant.env
         location, load = plant.agv_location, plant.agv_load
         warehouse, inputs, outputs = plant.warehouse, plant.input_buffer, plant.output_buffer
-        agv_time, levels_time = self._agv_time.append, self._levels_time.append
-        add_location, add_load = self._location.extend, self._load.extend
-        add_warehouse, add_input = self._warehouse.extend, self._input.extend
-        add_output, add_delivered = self._output.extend, self._delivered.append
+        agv_times = self._agv_time
+        agv_time, add_state = agv_times.append, self._agv_state.extend
+        levels_times = self._levels_time
+        levels_time, add_levels = levels_times.append, self._levels_state.extend
+        add_delivered = self._levels_state.append
+        flush = self._flush
         # What the last rows hold. Rule: every change of a warehouse, Di or Pi level moves
         # plant.levels_version; a delivery moves assemblies_delivered (and an AGV's load).
-        last_location: list[int] = []
-        last_load: list[int] = []
+        # The copies are updated in place (slice assignment): no allocation per event.
+        last_location = [-1] * len(location)
+        last_load = [-1] * len(load)
         last_version = -1
         last_delivered = -1
 
         def observe() -> None:
-            nonlocal last_location, last_load, last_version, last_delivered
+            nonlocal last_version, last_delivered
             if location != last_location or load != last_load:
-                last_location = location.copy()
-                last_load = load.copy()
+                last_location[:] = location
+                last_load[:] = load
                 agv_time(env.now)
-                add_location(location)
-                add_load(load)
+                add_state(location)
+                add_state(load)
+                if len(agv_times) >= CHUNK_ROWS:
+                    flush()
             version, delivered = plant.levels_version, plant.assemblies_delivered
             if version != last_version or delivered != last_delivered:
                 last_version, last_delivered = version, delivered
                 levels_time(env.now)
-                add_warehouse(map(len, warehouse))
-                add_input(map(len, inputs))
-                add_output(map(len, outputs))
+                add_levels(map(len, warehouse))
+                add_levels(map(len, inputs))
+                add_levels(map(len, outputs))
                 add_delivered(delivered)
+                if len(levels_times) >= CHUNK_ROWS:
+                    flush()
 
         return observe
+
+    def _flush(self) -> None:
+        """Move the rows from the lists into the typed arrays."""
+        for done, rows in (
+            (self._agv_time_done, self._agv_time),
+            (self._agv_state_done, self._agv_state),
+            (self._levels_time_done, self._levels_time),
+            (self._levels_state_done, self._levels_state),
+        ):
+            done.fromlist(rows)  # type: ignore[arg-type]
+            rows.clear()
 
     @property
     def rows(self) -> int:
         """Rows recorded so far, both tables."""
-        return len(self._agv_time) + len(self._levels_time)
+        agv = len(self._agv_time_done) + len(self._agv_time)
+        return agv + len(self._levels_time_done) + len(self._levels_time)
 
     def trace(self, horizon_s: float) -> Trace:
         """The rows so far as a :class:`Trace` of a run of ``horizon_s`` simulated seconds."""
+        self._flush()
         plant = self.plant
         scenario = plant.scenario
         n, agvs = plant.n_types, plant.n_agvs
@@ -158,15 +183,17 @@ class TraceRecorder:
             "input_capacity": plant.input_capacity,
             "output_capacity": plant.output_capacity,
         }
+        state = _matrix(self._agv_state_done, np.int16, 2 * agvs)
+        levels = _matrix(self._levels_state_done, np.int32, 3 * n + 1)
         return Trace(
-            agv_time_s=np.frombuffer(self._agv_time, dtype=np.float64).copy(),
-            agv_location=_matrix(self._location, np.int16, agvs),
-            agv_load=_matrix(self._load, np.int16, agvs),
-            levels_time_s=np.frombuffer(self._levels_time, dtype=np.float64).copy(),
-            warehouse=_matrix(self._warehouse, np.int32, n),
-            input_buffer=_matrix(self._input, np.int16, n),
-            output_buffer=_matrix(self._output, np.int16, n),
-            delivered=np.frombuffer(self._delivered, dtype=np.int32).copy(),
+            agv_time_s=np.frombuffer(self._agv_time_done, dtype=np.float64).copy(),
+            agv_location=state[:, :agvs].copy(),
+            agv_load=state[:, agvs:].copy(),
+            levels_time_s=np.frombuffer(self._levels_time_done, dtype=np.float64).copy(),
+            warehouse=levels[:, :n].copy(),
+            input_buffer=levels[:, n : 2 * n].copy(),
+            output_buffer=levels[:, 2 * n : 3 * n].copy(),
+            delivered=levels[:, 3 * n].copy(),
             meta=meta,
         )
 

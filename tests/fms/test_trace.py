@@ -217,3 +217,17 @@ def test_load_refuses_what_is_not_a_trace(traced: RunResult, tmp_path: Path) -> 
     _archive(pickled, {**members, "meta": np.array([{"format": 1}], dtype=object)})
     with pytest.raises(TraceError):
         load_trace(pickled)
+
+
+def test_rows_moved_into_arrays_in_chunks_are_the_same_rows(
+    traced: RunResult, slow: Scenario, layout: Layout, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import fms.trace
+
+    monkeypatch.setattr(fms.trace, "CHUNK_ROWS", 7)
+    chunked = simulate(
+        slow, dispatchers.make("nsf"), seed=4, horizon_s=HORIZON, layout=layout, trace=True
+    )
+    assert chunked.trace is not None and traced.trace is not None
+    for name in ("agv_time_s", "agv_location", "agv_load", "levels_time_s", "warehouse"):
+        assert np.array_equal(getattr(chunked.trace, name), getattr(traced.trace, name)), name

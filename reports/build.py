@@ -1,9 +1,9 @@
 """Assembling the report: tables per scenario, figures, provenance; HTML and Markdown.
 
 ``report.html`` is one self-contained file: the figures are embedded as base64 PNG data
-URIs, the CSS is inline, and there are no scripts, fonts or links to anything outside it, so
-it opens offline and can be mailed. ``report.md`` has the same tables and links to
-``figures/*.png``.
+URIs (a traced run's animation as a GIF one), the CSS is inline, and there are no scripts,
+fonts or links to anything outside it, so it opens offline and can be mailed. ``report.md``
+has the same tables and links to ``figures/*.png`` (and ``*.gif``).
 """
 
 from __future__ import annotations

@@ -213,9 +213,12 @@ def test_load_refuses_what_is_not_a_trace(traced: RunResult, tmp_path: Path) -> 
     with pytest.raises(TraceError, match="trace format 99, this version reads 1"):
         load_trace(future)
     pickled = tmp_path / "pickled.npz"
-    members = {name: getattr(trace, name) for name in ("agv_time_s", "agv_location")}
+    names = ("agv_time_s", "agv_location", "agv_load", "levels_time_s", "warehouse")
+    members = {name: getattr(trace, name) for name in names}
+    members |= {name: getattr(trace, name) for name in ("input_buffer", "output_buffer")}
+    members["delivered"] = trace.delivered
     _archive(pickled, {**members, "meta": np.array([{"format": 1}], dtype=object)})
-    with pytest.raises(TraceError):
+    with pytest.raises(TraceError, match=r"not a readable trace .*allow_pickle=False"):
         load_trace(pickled)
 
 

@@ -172,7 +172,6 @@ class RunSpec:
             "dispatcher_kwargs": normalise_json(dict(self.recipe.kwargs)),
             "load_policy": str(self.load_policy) if self.load_policy is not None else None,
             "evaluation": self.evaluation,
-            "trace": self.trace,
         }
 
 
@@ -352,6 +351,7 @@ def execute(
     wall_s = time.perf_counter() - clock
     summary: dict[str, Any] = {"dispatcher": recipe.id, **summary_part}
     summary.update({key: value for key, value in spec.identity().items() if key not in summary})
+    summary["trace"] = spec.trace  # whether trace.npz is beside it; no result depends on it
     if spec.save_policy is not None:
         summary["saved_policy"] = str(spec.save_policy)
     if stats is not None:

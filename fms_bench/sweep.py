@@ -61,15 +61,14 @@ def is_complete(spec: RunSpec, out: Path) -> bool:
 
     The summary must exist and match the spec's dispatcher id, seed, horizon, dispatcher
     kwargs, loaded policy and evaluation flag; the resolved scenario TOML must be identical;
-    a policy the spec saves must exist, and so must the ``trace.npz`` of a traced spec.
+    a policy the spec saves must exist, and so must the ``trace.npz`` of a traced spec (a
+    trace changes no result, so a traced run is also a complete untraced one).
     """
     directory = spec.directory(out)
     summary = _read_json(directory / "summary.json")
     if summary is None:
         return False
     for key, wanted in spec.identity().items():
-        if key == "trace":
-            continue  # a trace changes no result: a traced run is also a complete untraced one
         if summary.get(key, _IDENTITY_DEFAULTS.get(key)) != wanted:
             return False
     try:

@@ -161,3 +161,13 @@ def test_bench_trace_prints_the_ratio_and_the_size_per_hour(
     assert agv_rows > levels_rows > 1
     megabytes, per_hour = (float(part.split()[0]) for part in size.split(":")[1].split(", "))
     assert per_hour == pytest.approx(10 * megabytes, abs=0.01)  # 360 s is a tenth of an hour
+
+
+def test_a_broken_trace_leaves_the_animation_out_of_the_report(tmp_path: Path) -> None:
+    out = tmp_path / "broken"
+    assert main([*RUN, "--seed", "1", "--trace", "--out", str(out), "--no-report"]) == 0
+    (_run_dir(out) / "trace.npz").write_bytes(b"PK\x03\x04 truncated")
+    with pytest.warns(UserWarning, match="animation left out: .*not a readable trace"):
+        assert main(["report", str(out)]) == 0
+    html = (out / "report.html").read_text()
+    assert "image/gif" not in html and "data:image/png;base64," in html

@@ -4,6 +4,7 @@ expected frames, and the window and rate checks."""
 from __future__ import annotations
 
 import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -119,3 +120,13 @@ def test_an_mp4_is_written_beside_the_gif_with_ffmpeg(
     written = animate_trace(trace, layout, tmp_path / "a.gif", end_s=3.0)
     assert written == [tmp_path / "a.gif", tmp_path / "a.mp4"]
     assert (tmp_path / "a.mp4").stat().st_size > 0
+    if shutil.which("ffprobe") is not None:
+        probe = subprocess.run(
+            [
+                "ffprobe", "-v", "error", "-count_frames", "-select_streams", "v:0",
+                "-show_entries", "stream=nb_read_frames,r_frame_rate", "-of", "csv=p=0",
+                str(tmp_path / "a.mp4"),
+            ],
+            capture_output=True, text=True, check=True,
+        )  # fmt: skip
+        assert probe.stdout.strip() == "10/1,3"

@@ -55,7 +55,7 @@ TRACE_FORMAT = 1
 """Version of the archive layout above; a reader refuses other versions."""
 
 CHUNK_ROWS = 65_536
-"""AGV rows a recorder keeps in Python lists before moving them into typed arrays."""
+"""Rows of a table a recorder keeps in Python lists before moving them into typed arrays."""
 
 _ARRAYS = (
     "agv_time_s",
@@ -199,7 +199,8 @@ class TraceRecorder:
 
 
 def _matrix(values: array[int], dtype: type[np.generic], columns: int) -> np.ndarray:
-    return np.frombuffer(values, dtype=dtype).reshape(-1, columns).copy()
+    """A view of ``values`` as rows of ``columns``; the caller copies what it keeps."""
+    return np.frombuffer(values, dtype=dtype).reshape(-1, columns)
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ from fms.trace import TRACE_FILE, Trace, TraceError, load_trace
 __all__ = [
     "ANIMATION_FILE",
     "DEFAULT_FRAMES",
+    "MAX_FRAMES",
     "AnimationError",
     "Frames",
     "animate_run",
@@ -38,6 +39,9 @@ ANIMATION_FILE = "animation.gif"
 
 DEFAULT_FRAMES = 60
 """Frames of the default window: the first minute of simulated time at one frame a second."""
+
+MAX_FRAMES = 10_000
+"""The most frames one animation may have (at about 0.1 s a frame, some 20 minutes' work)."""
 
 _DPI = 72
 _SIZE_IN = (6.4, 4.4)
@@ -104,6 +108,11 @@ def frames(
     # Frame k at start + k * step for every such time before the end (a whole number of
     # steps, computed without accumulating rounding errors).
     count = max(1, math.ceil((end_s - start_s) / step_s - 1e-9))
+    if count > MAX_FRAMES:
+        raise AnimationError(
+            f"{start_s:g} to {end_s:g} s every {step_s:g} s is {count:,} frames, more than "
+            f"{MAX_FRAMES:,}; take a larger --step or a shorter window"
+        )
     times = start_s + step_s * np.arange(count, dtype=np.float64)
     agv = _rows(trace.agv_time_s, times)
     levels = _rows(trace.levels_time_s, times)

@@ -65,6 +65,10 @@ def test_each_frame_shows_the_row_in_force_at_its_time(trace: Trace) -> None:
         ({"start_s": 400.0}, "--start 400 is outside the run, which covers 0 to 400 s"),
         ({"end_s": 401.0}, r"--end 401 is after the run's horizon \(400 s\)"),
         ({"step_s": 0.0}, r"the step between frames must be positive \(got 0 s\)"),
+        (
+            {"end_s": 400.0, "step_s": 0.01},
+            "0 to 400 s every 0.01 s is 40,000 frames, more than 10,000; take a larger --step",
+        ),
     ],
 )
 def test_windows_out_of_range_are_refused(

@@ -51,6 +51,13 @@ def test_the_trace_goes_through_the_process_pool(tmp_path: Path) -> None:
         assert load_trace(_run_dir(tmp_path, seed) / "trace.npz").meta["seed"] == seed
 
 
+def test_the_trace_goes_through_dask(tmp_path: Path) -> None:
+    pytest.importorskip("distributed")
+    argv = [*RUN, "--seed", "3", "--executor", "dask", "--workers", "1", "--trace"]
+    assert main([*argv, "--out", str(tmp_path), "--no-report"]) == 0
+    assert load_trace(_run_dir(tmp_path, 3) / "trace.npz").meta["seed"] == 3
+
+
 def test_resume_respects_the_trace_flag(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     base = [*RUN, "--seed", "1", "--out", str(tmp_path), "--no-report"]
     assert main(base) == 0

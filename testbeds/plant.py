@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -11,6 +12,7 @@ from fms.layout import Layout, load_layout
 from fms.metrics import TIMESERIES_COLUMNS, TimeseriesRecorder, summarize
 from fms.plant import Plant
 from fms.scenario import Scenario, builtin_scenarios, check_layout, load_scenario, scenario_to_toml
+from fms.trace import Trace, TraceRecorder, save_trace
 from testbeds.base import Outcome, ProgressCallback, TestbedError
 
 PROGRESS_CHUNKS = 50
@@ -23,12 +25,24 @@ def _layout(source: str) -> Layout:
     return load_layout(source)
 
 
+def _save_trace(trace: Trace, path: Path) -> None:
+    """Write the trace under a temporary name, then rename: a reader never sees half a file."""
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
+    try:
+        save_trace(trace, tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 class PlantTestbed:
     """The plant of ``docs/model.md``: horizons in simulated seconds, AGVs as agents."""
 
     name = "fms"
     horizon_unit = "s"
     baselines: tuple[str, ...] = ()
+    traces = True
+    """``simulate`` takes ``trace_path`` (``fms-bench run --trace``, ``fms.trace``)."""
 
     def builtin_scenarios(self) -> list[str]:
         """``fms/data/scenarios/*.toml``."""
@@ -84,6 +98,7 @@ class PlantTestbed:
         horizon: float,
         debug: bool = False,
         progress: ProgressCallback | None = None,
+        trace_path: Path | None = None,
     ) -> Outcome:
         """Run the plant as ``fms.run.simulate`` does, in chunks of simulated time.
 
@@ -91,21 +106,28 @@ class PlantTestbed:
         same however the horizon is cut, so the results are bit-identical to ``simulate``'s
         (the tests check it). With ``progress``, the horizon is cut into ``PROGRESS_CHUNKS``
         chunks and ``progress(t)`` is called after each.
+
+        With ``trace_path``, the run is traced (``fms.trace``: the same events and draws, so
+        the same results) and its trace written there atomically before the summary is made.
         """
         if not horizon > 0:
             raise ValueError(f"horizon must be a positive number of seconds (got {horizon})")
         plant = Plant(scenario, _layout(scenario.layout), controller, seed=seed, debug=debug)
         recorder = TimeseriesRecorder(plant, scenario.metrics.window_s)
         plant.env.process(recorder.process())
+        tracer = TraceRecorder(plant) if trace_path is not None else None
+        observer = tracer.observe if tracer is not None else None
         if progress is None:
-            plant.run(until=horizon)
+            plant.run(until=horizon, observer=observer)
         else:
             for k in range(1, PROGRESS_CHUNKS + 1):
                 until = horizon if k == PROGRESS_CHUNKS else horizon * k / PROGRESS_CHUNKS
-                plant.run(until=until)
+                plant.run(until=until, observer=observer)
                 progress(until)
         plant.check_invariants()
         recorder.sample()
+        if tracer is not None and trace_path is not None:
+            _save_trace(tracer.trace(horizon), trace_path)
         summary: dict[str, Any] = {"testbed": self.name, "horizon_unit": self.horizon_unit}
         summary.update(summarize(plant, horizon_s=horizon))
         summary["headline"] = "throughput_per_min"

@@ -36,13 +36,51 @@ def traced(slow: Scenario, layout: Layout) -> RunResult:
     )
 
 
+BREAKDOWNS = ("paper-breakdowns", "mod-sttf", 3, 5000.0)
+"""Failing machines and AGVs, timed travel, and a rule that diverts AGVs (Plant.divert)."""
+
+
+@pytest.fixture(scope="module")
+def broken() -> RunResult:
+    name, rule, seed, horizon = BREAKDOWNS
+    return simulate(
+        load_scenario(name), dispatchers.make(rule), seed=seed, horizon_s=horizon, trace=True
+    )
+
+
+@pytest.fixture(scope="module", params=["paper-slow", "paper-breakdowns"])
+def observed(request: pytest.FixtureRequest) -> RunResult:
+    """A traced run of the paper's model, and one with breakdowns, speeds and diversions."""
+    result: RunResult = request.getfixturevalue(
+        "traced" if request.param == "paper-slow" else "broken"
+    )
+    return result
+
+
+def test_the_breakdowns_run_has_failures_and_diversions(broken: RunResult) -> None:
+    # What makes it a test of the breakdowns-era plant: without these it would be vacuous.
+    plant = broken.plant
+    assert sum(plant.agv_failures) > 0 and sum(plant.machine_failures) > 0
+    assert plant.travel_timed
+    assert plant.controller.stats()["diversions"] > 0
+
+
 @pytest.mark.parametrize(
-    ("scenario", "rule"), [("paper", "nsf"), ("paper-slow", "hqf"), ("paper-cap1", "random")]
+    ("scenario", "rule"),
+    [
+        ("paper", "nsf"),
+        ("paper-slow", "hqf"),
+        ("paper-cap1", "random"),
+        ("paper-fleet", "sttf-reassign"),
+        ("paper-breakdowns", "mod-sttf"),
+        ("paper-rush", "multi-attribute"),
+        ("plant8", "nv"),
+        ("plant8-zones", "nsf"),
+    ],
 )
-def test_a_traced_run_has_the_results_of_an_untraced_one(
-    scenario: str, rule: str, layout: Layout
-) -> None:
+def test_a_traced_run_has_the_results_of_an_untraced_one(scenario: str, rule: str) -> None:
     loaded = load_scenario(scenario)
+    layout = load_layout(loaded.layout)
     plain = simulate(loaded, dispatchers.make(rule), seed=2, horizon_s=900, layout=layout)
     traced = simulate(
         loaded, dispatchers.make(rule), seed=2, horizon_s=900, layout=layout, trace=True
@@ -69,15 +107,16 @@ def test_debug_checks_still_run_while_tracing(slow: Scenario, layout: Layout) ->
     assert result.trace is not None
 
 
-def test_the_last_rows_are_the_plant_at_the_end(traced: RunResult) -> None:
-    trace, plant = traced.trace, traced.plant
+def test_the_last_rows_are_the_plant_at_the_end(observed: RunResult) -> None:
+    trace, plant = observed.trace, observed.plant
     assert trace is not None
     assert trace.agv_location[-1].tolist() == plant.agv_location
     assert trace.agv_load[-1].tolist() == plant.agv_load
     assert trace.warehouse[-1].tolist() == [len(q) for q in plant.warehouse]
     assert trace.input_buffer[-1].tolist() == [len(q) for q in plant.input_buffer]
     assert trace.output_buffer[-1].tolist() == [len(q) for q in plant.output_buffer]
-    assert int(trace.delivered[-1]) == traced.summary["assemblies_delivered"] == 29
+    delivered = {"paper-slow": 29, "paper-breakdowns": 31}[plant.scenario.name]
+    assert int(trace.delivered[-1]) == observed.summary["assemblies_delivered"] == delivered
 
 
 def test_the_trace_starts_at_zero_with_the_start_positions(
@@ -92,8 +131,8 @@ def test_the_trace_starts_at_zero_with_the_start_positions(
     assert int(trace.delivered[0]) == 0 and int(trace.warehouse[0].sum()) == 0
 
 
-def test_levels_stay_within_capacity_and_match_the_plants_maxima(traced: RunResult) -> None:
-    trace, plant = traced.trace, traced.plant
+def test_levels_stay_within_capacity_and_match_the_plants_maxima(observed: RunResult) -> None:
+    trace, plant = observed.trace, observed.plant
     assert trace is not None
     assert trace.input_buffer.min() >= 0 and trace.output_buffer.min() >= 0
     assert trace.input_buffer.max() <= plant.input_capacity
@@ -105,19 +144,17 @@ def test_levels_stay_within_capacity_and_match_the_plants_maxima(traced: RunResu
     assert np.all(np.diff(trace.delivered) >= 0)
 
 
-def test_times_ascend_and_rows_differ(traced: RunResult) -> None:
-    trace = traced.trace
+def test_times_ascend_and_rows_differ(observed: RunResult) -> None:
+    trace = observed.trace
     assert trace is not None
     for times in (trace.agv_time_s, trace.levels_time_s):
-        assert np.all(np.diff(times) >= 0) and times[-1] <= HORIZON
+        assert np.all(np.diff(times) >= 0) and times[-1] <= trace.horizon_s
     agv_state = np.hstack([trace.agv_location, trace.agv_load])
     assert not np.any(np.all(agv_state[1:] == agv_state[:-1], axis=1))
 
 
-def test_agvs_are_on_layout_nodes_and_move_one_edge_at_a_time(
-    traced: RunResult, layout: Layout
-) -> None:
-    trace = traced.trace
+def test_agvs_are_on_layout_nodes_and_move_one_edge_at_a_time(observed: RunResult) -> None:
+    trace, layout = observed.trace, observed.plant.layout
     assert trace is not None
     location = trace.agv_location
     assert location.min() >= 0 and location.max() < len(layout.node_ids)
@@ -130,8 +167,8 @@ def test_agvs_are_on_layout_nodes_and_move_one_edge_at_a_time(
     assert moves > 100
 
 
-def test_loads_change_only_at_their_stations(traced: RunResult, layout: Layout) -> None:
-    trace = traced.trace
+def test_loads_change_only_at_their_stations(observed: RunResult) -> None:
+    trace, layout = observed.trace, observed.plant.layout
     assert trace is not None
     n = layout.n_types
     stations = layout.stations

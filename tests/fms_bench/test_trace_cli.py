@@ -178,3 +178,51 @@ def test_a_broken_trace_leaves_the_animation_out_of_the_report(tmp_path: Path) -
         assert main(["report", str(out)]) == 0
     html = (out / "report.html").read_text()
     assert "image/gif" not in html and "data:image/png;base64," in html
+
+
+def test_another_testbed_refuses_trace_before_any_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "taxi"
+    argv = ["run", "--scenario", "paper-slow", "--scenario", "taxi-rate5", "--horizon", "50"]
+    argv += ["--dispatcher", "coop-hrl", "--seed", "1", "--trace", "--out", str(out), "--quiet"]
+    assert _user_error(argv, capsys) == (
+        "fms-bench: error: scenario 'taxi-rate5' (testbed 'taxi') cannot be traced: --trace "
+        "records the plant's AGVs and buffers (testbed 'fms' only)"
+    )
+    assert not out.exists()  # not even the plant scenario's runs started
+
+
+def test_a_traced_spec_of_another_testbed_fails_as_a_run_not_a_crash(tmp_path: Path) -> None:
+    from fms_bench.runner import DispatcherRecipe, RunSpec, execute
+    from testbeds import load_scenario
+
+    taxi = load_scenario("taxi-rate5")
+    recipe = DispatcherRecipe.resolve("nearest-passenger")
+    spec = RunSpec(scenario=taxi, dispatcher=recipe, seed=1, horizon_s=50, trace=True)
+    row = execute(spec, tmp_path)
+    assert row["status"] == "failed"
+    assert row["error"] == (
+        "TestbedError: scenario 'taxi-rate5' (testbed 'taxi') cannot be traced: --trace "
+        "records the plant's AGVs and buffers (testbed 'fms' only)"
+    )
+    assert not (spec.directory(tmp_path) / "trace.npz").exists()
+
+
+def test_the_plant_testbed_traces_through_its_plug(tmp_path: Path) -> None:
+    import dispatchers
+    from fms.scenario import load_scenario
+    from testbeds import get
+
+    plant = get("fms")
+    scenario = load_scenario("paper-breakdowns")
+    path = tmp_path / "trace.npz"
+    plain = plant.simulate(scenario, dispatchers.make("mod-sttf"), seed=3, horizon=900)
+    traced = plant.simulate(
+        scenario, dispatchers.make("mod-sttf"), seed=3, horizon=900, trace_path=path
+    )
+    assert traced == plain
+    trace = load_trace(path)
+    assert int(trace.delivered[-1]) == plain.summary["assemblies_delivered"]
+    assert trace.meta["scenario"] == "paper-breakdowns" and trace.meta["n_agvs"] == 6
+    assert not list(tmp_path.glob(".trace.tmp-*"))  # written under a temporary name, renamed

@@ -45,6 +45,9 @@ class Testbed(Protocol):
         horizon_unit: what ``--horizon`` counts (``"s"`` of simulated time, ``"steps"``).
         baselines: the non-learning dispatcher ids ``fms-bench evaluate`` compares frozen
             learners with by default (empty: the registry's industrial rules, the plant's).
+
+    Optional: ``default_horizon``, and ``traces = True`` for a testbed whose ``simulate``
+    also takes ``trace_path`` (``fms-bench run --trace``; the runner passes it only then).
     """
 
     name: str

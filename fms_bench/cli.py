@@ -1,5 +1,5 @@
 """The ``fms-bench`` command line: ``list``, ``run``, ``train``, ``evaluate``, ``suite``,
-``report``, ``bench``, ``bench-sweep``.
+``report``, ``animate``, ``bench``, ``bench-sweep``.
 
 A user's mistake (unknown scenario or dispatcher, bad TOML, bad value, a setting a dispatcher
 does not take) gets one line on stderr and exit code 2, before any run starts; runs already
@@ -34,7 +34,7 @@ from fms.scenario import (
     suite_scenarios,
 )
 from fms.streams import MAX_SEED
-from fms_bench.bench import run_bench, time_sweep
+from fms_bench.bench import run_bench, run_trace_bench, time_sweep
 from fms_bench.executors import (
     DASK_MISSING,
     ExecutorUnavailable,
@@ -51,7 +51,7 @@ from fms_bench.protocol import (
     find_trained,
     pair_policies,
 )
-from fms_bench.runner import DispatcherRecipe, RunContext, RunSpec
+from fms_bench.runner import DispatcherRecipe, RunContext, RunSpec, check_traceable
 from fms_bench.settings import (
     SettingsError,
     kwargs_for,
@@ -78,6 +78,7 @@ from fms_bench.sweep import RESULTS, differs, holds_results, is_complete, run_sw
 from fms_bench.workspace import git_commit, to_json, write_atomic
 from learners.policy import PolicyError
 from reports import ReportError, build_report
+from reports.animation import AnimationError
 from reports.leaderboard import leaderboard_markdown, write_runs_csv
 
 EXIT_FAILED = 1
@@ -402,7 +403,12 @@ def _parser() -> argparse.ArgumentParser:
         description="Run every combination of --scenario, --dispatcher and seed; write each "
         "run's files, OUT/results.csv and the report (OUT/report.html).",
     )
-    _what_arguments(run)
+    _what_arguments(run).add_argument(
+        "--trace",
+        action="store_true",
+        help="record AGV positions, loads and buffer levels at every event into each run's "
+        "trace.npz (for fms-bench animate; plant scenarios only)",
+    )
     _where_arguments(run)
     learn = _setting_arguments(run)
     learn.add_argument(
@@ -448,6 +454,32 @@ def _parser() -> argparse.ArgumentParser:
         "--out", type=Path, metavar="DIR", help="report folder (default: the first DIR)"
     )
 
+    animate = commands.add_parser(
+        "animate",
+        help="write an animated GIF (and MP4 with ffmpeg) of a traced run",
+        description="Draw the plant of a run recorded with fms-bench run --trace, with its AGVs, "
+        "their loads, the buffer levels and the deliveries, one frame every --step simulated s.",
+    )
+    animate.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a traced run directory")
+    animate.add_argument(
+        "--start", type=float, default=0.0, metavar="S", help="first frame's time (default 0)"
+    )
+    animate.add_argument(
+        "--end",
+        type=float,
+        metavar="S",
+        help="the window's end (default: 60 steps after --start, or the horizon)",
+    )
+    animate.add_argument(
+        "--step", type=float, default=1.0, metavar="S", help="simulated s per frame (default 1)"
+    )
+    animate.add_argument(
+        "--fps", type=int, default=10, metavar="N", help="frames per second (default 10)"
+    )
+    animate.add_argument(
+        "--out", type=Path, metavar="FILE", help="the GIF (default: RUN_DIR/animation.gif)"
+    )
+
     bench = commands.add_parser("bench", help="measure the model's speed against bare SimPy")
     bench.add_argument("--scenario", default="paper", metavar="NAME|FILE")
     bench.add_argument("--dispatcher", default="nsf", metavar="ID")
@@ -455,6 +487,12 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--horizon", type=_positive_float, default=20_000.0, metavar="SECONDS")
     bench.add_argument("--repeat", type=int, default=3, metavar="N", help="best of N (default 3)")
     bench.add_argument("--no-suite", action="store_true", help="skip the suite scenarios' speeds")
+    bench.add_argument(
+        "--trace",
+        action="store_true",
+        help="also time the run traced (fms-bench run --trace) and print the ratio and the "
+        "trace's size per simulated hour",
+    )
 
     sweep = commands.add_parser(
         "bench-sweep",
@@ -836,6 +874,8 @@ def _command_run(args: argparse.Namespace) -> int:
     specs = []
     for scenario in scenarios:
         _check_horizon_unit(scenario, _horizon(args, scenario))
+        if args.trace:
+            check_traceable(scenario)  # another testbed's scenario: refused before any run
         for recipe in recipes:
             for seed in seeds:
                 spec = RunSpec(
@@ -846,6 +886,7 @@ def _command_run(args: argparse.Namespace) -> int:
                     debug=args.debug,
                     evaluation=args.evaluation,
                     allow_other_scenario=args.allow_other_scenario,
+                    trace=args.trace,
                     context=context,
                 )
                 load = save = None
@@ -1297,6 +1338,24 @@ def _command_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _command_animate(args: argparse.Namespace) -> int:
+    from reports.animation import animate_run
+
+    written = animate_run(
+        args.run_dir,
+        out=args.out,
+        start_s=args.start,
+        end_s=args.end,
+        step_s=args.step,
+        fps=args.fps,
+    )
+    for path in written:
+        print(f"animation: {path}")
+    if len(written) == 1:
+        print("(no ffmpeg on the PATH: GIF only)")
+    return 0
+
+
 def _command_bench_sweep(args: argparse.Namespace) -> int:
     scenario = _load_scenarios([args.scenario])[0]
     names = args.dispatcher or ["fcfs", "hqf", "nsf", "mroqs"]
@@ -1371,6 +1430,25 @@ def _command_bench(args: argparse.Namespace) -> int:
     if stats and "table_entries" in stats:
         print(f"learned table entries:       {stats['table_entries']:,}")
         print(f"learned table bytes:         {stats.get('table_bytes', 0):,}")
+    if args.trace:
+        check_traceable(scenario)
+        traced = run_trace_bench(
+            scenario,
+            dispatcher=args.dispatcher,
+            seed=args.seed,
+            horizon_s=args.horizon,
+            repeat=args.repeat,
+        )
+        print(f"tracing, best of {args.repeat}, untraced and traced runs alternately:")
+        print(f"  untraced run:              {traced.untraced_s:.3f} s")
+        print(f"  traced run:                {traced.traced_s:.3f} s")
+        print(f"  traced, trace.npz written: {traced.traced_saved_s:.3f} s")
+        print(f"  traced / untraced:         {traced.ratio:.2f}x")
+        print(f"  trace rows (AGVs, levels): {traced.agv_rows:,}, {traced.levels_rows:,}")
+        print(
+            f"  trace.npz:                 {traced.file_bytes / 1e6:,.2f} MB, "
+            f"{traced.bytes_per_hour / 1e6:,.3f} MB per simulated hour"
+        )
     if not args.no_suite:
         _bench_suite(args)
     return 0
@@ -1419,6 +1497,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "evaluate": lambda: _command_evaluate(args),
         "suite": lambda: _command_suite(args),
         "report": lambda: _command_report(args),
+        "animate": lambda: _command_animate(args),
         "bench": lambda: _command_bench(args),
         "bench-sweep": lambda: _command_bench_sweep(args),
         "reproduce": lambda: _command_reproduce(args),
@@ -1432,6 +1511,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         ReportError,
         ExecutorUnavailable,
         ExperimentError,
+        AnimationError,
     ) as error:
         print(f"fms-bench: error: {error}", file=sys.stderr)
         return EXIT_USAGE

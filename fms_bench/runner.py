@@ -26,6 +26,7 @@ import testbeds
 from dispatchers import Dispatcher, resolve
 from dispatchers.registry import DispatcherSpec
 from fms.scenario import Scenario
+from fms.trace import TRACE_FILE
 from fms_bench.protocol import check_fit, trained_on
 from fms_bench.workspace import (
     RESULT_COLUMNS,
@@ -140,6 +141,9 @@ class RunSpec:
         evaluation: call the dispatcher's ``set_evaluation(True)`` before the run.
         allow_other_scenario: a loaded policy may come from another scenario (a transfer
             study; the run is marked ``"transfer": true``); see ``fms_bench.protocol``.
+        trace: record the run's trace into the run directory's ``trace.npz`` (``fms.trace``,
+            the plant's testbed only: see :func:`check_traceable`); the results are those of
+            an untraced run.
         context: the sweep's provenance.
     """
 
@@ -152,6 +156,7 @@ class RunSpec:
     save_policy: Path | None = None
     evaluation: bool = False
     allow_other_scenario: bool = False
+    trace: bool = False
     context: RunContext = field(default_factory=RunContext)
 
     def __post_init__(self) -> None:
@@ -185,8 +190,27 @@ class RunSpec:
         }
 
 
+def traceable(scenario: Any) -> bool:
+    """Whether runs of ``scenario``'s testbed can be traced (its optional ``traces`` flag)."""
+    return bool(getattr(testbeds.of(scenario), "traces", False))
+
+
+def check_traceable(scenario: Any) -> None:
+    """``TestbedError`` (one line) if ``scenario``'s testbed cannot trace its runs."""
+    if not traceable(scenario):
+        name = testbeds.of(scenario).name
+        raise testbeds.TestbedError(
+            f"scenario {scenario.name!r} (testbed {name!r}) cannot be traced: --trace "
+            "records the plant's AGVs and buffers (testbed 'fms' only)"
+        )
+
+
 def simulate_in_chunks(
-    spec: RunSpec, dispatcher: Dispatcher, progress: ProgressCallback | None = None
+    spec: RunSpec,
+    dispatcher: Dispatcher,
+    progress: ProgressCallback | None = None,
+    *,
+    trace_path: Path | None = None,
 ) -> Outcome:
     """Simulate ``spec`` with ``dispatcher`` on its scenario's testbed (``testbeds``).
 
@@ -194,16 +218,26 @@ def simulate_in_chunks(
     event or random draw (the tests check the plant's runs are bit-identical to
     ``fms.run.simulate``'s).
 
+    With ``trace_path``, the run is traced (``fms.trace``) and its trace written there
+    (atomically) before the summary is made.
+
     Returns:
         The testbed's outcome: summary, time-series columns and rows.
     """
-    return testbeds.of(spec.scenario).simulate(
+    testbed = testbeds.of(spec.scenario)
+    # Only a traced run passes trace_path: a testbed without tracing keeps its signature.
+    extra: dict[str, Any] = {}
+    if trace_path is not None:
+        check_traceable(spec.scenario)
+        extra["trace_path"] = trace_path
+    return testbed.simulate(
         spec.scenario,
         dispatcher,
         seed=spec.seed,
         horizon=spec.horizon_s,
         debug=spec.debug,
         progress=progress,
+        **extra,
     )
 
 
@@ -280,7 +314,7 @@ def execute(
     directory = spec.directory(out_root)
     directory.mkdir(parents=True, exist_ok=True)
     # A directory holds one outcome: the previous one goes before the run starts.
-    for stale in ("summary.json", "error.json"):
+    for stale in ("summary.json", "error.json", TRACE_FILE):
         (directory / stale).unlink(missing_ok=True)
     started = datetime.now(UTC).isoformat(timespec="seconds")
     clock = time.perf_counter()
@@ -320,7 +354,8 @@ def execute(
             dispatcher.load_policy(spec.load_policy)
         if spec.evaluation:
             dispatcher.set_evaluation(True)
-        outcome = simulate_in_chunks(spec, dispatcher, progress)
+        trace_path = directory / TRACE_FILE if spec.trace else None
+        outcome = simulate_in_chunks(spec, dispatcher, progress, trace_path=trace_path)
         stats = dispatcher.stats() if callable(getattr(dispatcher, "stats", None)) else None
     except Exception as error:
         wall_s = time.perf_counter() - clock
@@ -343,6 +378,7 @@ def execute(
     summary["transfer"] = transfer
     if spec.load_policy is not None:
         summary["policy_trained_on"] = dict(loaded)
+    summary["trace"] = spec.trace  # whether trace.npz is beside it; no result depends on it
     if stats is not None:
         summary["dispatcher_stats"] = dict(stats)
     summary["wall_s"] = wall_s

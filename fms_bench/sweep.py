@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import testbeds
+from fms.trace import TRACE_FILE
 from fms_bench.executors import Executor
 from fms_bench.runner import RunSpec, row_from_error, row_from_summary
 from fms_bench.workspace import RESULT_COLUMNS, normalise_json, to_csv, write_atomic
@@ -91,9 +92,14 @@ def is_complete(spec: RunSpec, out: Path) -> bool:
 
     The summary must exist and match the spec's dispatcher id, seed, horizon, dispatcher
     kwargs, loaded policy and evaluation flag (see :func:`differs`); the resolved scenario
-    TOML must be identical; a policy the spec saves must exist.
+    TOML must be identical; a policy the spec saves must exist, and so must the ``trace.npz``
+    of a traced spec (a trace changes no result, so a traced run is also a complete untraced
+    one).
     """
-    if not (spec.directory(out) / "summary.json").is_file() or differs(spec, out) is not None:
+    directory = spec.directory(out)
+    if not (directory / "summary.json").is_file() or differs(spec, out) is not None:
+        return False
+    if spec.trace and not (directory / TRACE_FILE).exists():
         return False
     return spec.save_policy is None or spec.save_policy.exists()
 

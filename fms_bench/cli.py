@@ -500,6 +500,12 @@ def _reproduce_parser(commands: Any) -> None:
     rep.add_argument(
         "--quick", action="store_true", help="every experiment reduced (verdicts marked quick)"
     )
+    rep.add_argument(
+        "--experiments",
+        type=Path,
+        metavar="DIR",
+        help="the experiment definitions DIR/*.toml instead of the built-in ones",
+    )
     _where_arguments(rep, out_default="none, it is required")
 
 
@@ -1251,7 +1257,7 @@ def _command_report(args: argparse.Namespace) -> int:
 
 
 def _command_reproduce(args: argparse.Namespace) -> int:
-    from fms_bench.experiments import builtin_experiments, select
+    from fms_bench.experiments import builtin_experiments, load_experiments, select
     from fms_bench.reproduce import holds_reproduction, plan, reproduce
     from reports.reproduction import write_reproduction
 
@@ -1263,8 +1269,11 @@ def _command_reproduce(args: argparse.Namespace) -> int:
             f"--out {args.out} already holds a reproduction; add --resume to complete it, "
             "or choose another --out"
         )
+    definitions = (
+        builtin_experiments() if args.experiments is None else load_experiments(args.experiments)
+    )
     planned = plan(
-        select(builtin_experiments(), args.only),
+        select(definitions, args.only),
         quick=args.quick,
         seeds=args.seeds,
         context=_context(args),

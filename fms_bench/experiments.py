@@ -4,7 +4,8 @@ Each experiment is a TOML file in ``fms_bench/experiments/`` (one per figure or 
 paper). Keys, all checked on loading (an unknown key is refused by name):
 
 - ``title``, ``claim`` (the paper's words, quoted), ``figure``, ``section``, ``note``;
-- ``testbed``: ``"agv"`` (default), ``"taxi"`` or ``"trash"``;
+- ``testbed``: ``"agv"`` (default, the plant), ``"taxi"``, ``"trash"``, or any other testbed
+  plug's name: an experiment on a testbed this installation lacks is "not yet runnable";
 - ``horizon_s`` (default 30,000), ``seeds`` (default 5, the paper's five repetitions),
   ``quick_horizon_s`` (default a tenth of ``horizon_s``), ``quick_seeds`` (default 3);
 - ``[[runs]]``: ``scenario``, ``dispatchers``, ``settings`` (kwargs for every dispatcher of the
@@ -29,10 +30,11 @@ import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib.resources import files
+from pathlib import Path
 from typing import Any
 
 TESTBEDS = ("agv", "taxi", "trash")
-"""The testbeds an experiment may name."""
+"""The testbeds the built-in experiments name (``agv`` is the plant, plug ``fms``)."""
 
 TEST_KINDS = ("greater", "lower", "not-greater", "value")
 """What a test asks of its paired differences (``value``: of one dispatcher's level)."""
@@ -199,10 +201,9 @@ def parse_experiment(name: str, data: Mapping[str, Any], *, source: str) -> Expe
         if key not in top:
             raise ExperimentError(f"{source}: key {key!r} is required")
     testbed = top.get("testbed", "agv")
-    if testbed not in TESTBEDS:
-        raise ExperimentError(
-            f"{source}: key 'testbed' is {testbed!r}; allowed: {', '.join(TESTBEDS)}"
-        )
+    if not testbed.isidentifier():
+        # Any name: whether its testbed is installed is the plan's question, not the file's.
+        raise ExperimentError(f"{source}: key 'testbed' is {testbed!r}; a testbed's name")
     groups = []
     for k, raw in enumerate(top.pop("runs", [])):
         where = f"{source}: runs[{k}]"
@@ -267,6 +268,29 @@ def builtin_experiments() -> list[Experiment]:
             name = resource.name.removesuffix(".toml")
             data = tomllib.loads(resource.read_text(encoding="utf-8"))
             found.append(parse_experiment(name, data, source=f"experiments/{resource.name}"))
+    return found
+
+
+def load_experiments(folder: Path) -> list[Experiment]:
+    """Every ``*.toml`` definition in ``folder``, in file-name order (each named by its file).
+
+    Raises:
+        ExperimentError: ``folder`` is no folder or holds no definition, or a file cannot be
+            read, is not TOML, or is a wrong definition (naming file and key).
+    """
+    try:
+        paths = sorted(p for p in folder.iterdir() if p.suffix == ".toml")
+    except OSError as error:
+        raise ExperimentError(f"--experiments {folder}: {error.strerror or error}") from None
+    if not paths:
+        raise ExperimentError(f"--experiments {folder}: no experiment definition (*.toml) there")
+    found = []
+    for path in paths:
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
+            raise ExperimentError(f"{path}: {error}") from None
+        found.append(parse_experiment(path.stem, data, source=str(path)))
     return found
 
 

@@ -25,10 +25,11 @@ from typing import Any
 
 import numpy as np
 
+import testbeds
 from dispatchers import UnknownDispatcherError
 from fms.layout import LayoutError, load_layout
 from fms.plant import Plant
-from fms.scenario import Scenario, ScenarioError, load_scenario
+from fms.scenario import Scenario, ScenarioError
 from fms_bench.experiments import Experiment, ExperimentError
 from fms_bench.runner import DispatcherRecipe, RunContext, RunSpec
 from fms_bench.settings import SettingsError, validate
@@ -91,28 +92,73 @@ def _agv_counts(scenario: Scenario) -> dict[str, int]:
     }
 
 
-COUNTERS: dict[str, Callable[[Scenario], dict[str, int]]] = {"agv": _agv_counts}
-"""Testbed -> the function that gives its counts by name (for ``[[counts]]`` experiments)."""
+def _taxi_counts(scenario: Any) -> dict[str, int]:
+    """The values one taxi can hold (``learners.taxi_team.value_count``, the learners' own
+    abstractions), with the default Root state and with ``root_state = "paper"``, and the
+    flat state space of the testbed's variables (docs/testbeds.md)."""
+    from learners.taxi_team import taxi_graph, value_count
+    from testbeds.taxi import CELLS, STATIONS
 
-COUNT_SCENARIOS = {"agv": "paper"}
+    n = scenario.taxis
+    counts = {}
+    for root_state, suffix in (("waiting", ""), ("paper", ", root_state paper")):
+        selfish = taxi_graph(cooperative=False, root_state=root_state)
+        coop = taxi_graph(cooperative=True, root_state=root_state)
+        counts[f"selfish HRL values per agent{suffix}"] = value_count(
+            selfish, n, communication=False
+        )
+        counts[f"Cooperative HRL values per agent{suffix}"] = value_count(
+            coop, n, communication=False
+        )
+        counts[f"COM-Cooperative HRL values per agent{suffix}"] = value_count(
+            coop, n, communication=True
+        )
+    # A taxi: its cell and empty or carrying to one of the stations; a station: empty or
+    # holding a passenger for one of the stations.
+    destinations = len(STATIONS) + 1
+    counts["flat state space"] = (CELLS * destinations) ** n * destinations ** len(STATIONS)
+    return counts
+
+
+def _trash_counts(scenario: Any) -> dict[str, int]:
+    """A robot's locations and views as the trash learners see them (``testbeds.trash``,
+    docs/trash.md), and the flat state of every robot of the scenario."""
+    from testbeds.trash import N_CANS, N_LOCATIONS, N_VIEWS
+
+    robots = len(scenario.robots.start)
+    return {
+        "robot locations": N_LOCATIONS,
+        "single-agent states": N_VIEWS,
+        # Flat: every robot's location, and each can's trash at the can, on one of the
+        # robots, or in the Dump.
+        "two-robot flat states": N_LOCATIONS**robots * (robots + 2) ** N_CANS,
+    }
+
+
+COUNTERS: dict[str, Callable[[Any], dict[str, int]]] = {
+    "agv": _agv_counts,
+    "taxi": _taxi_counts,
+    "trash": _trash_counts,
+}
+"""Testbed -> the function that gives its counts by name (for ``[[counts]]`` experiments);
+the testbeds have no count functions of their own, so these ask the learners' code."""
+
+COUNT_SCENARIOS = {"agv": "paper", "taxi": "taxi-rate10", "trash": "trash"}
 """Testbed -> the scenario its counts are computed on."""
 
+PLUGS = {"agv": testbeds.DEFAULT}
+"""An experiment's testbed -> the name of its plug in ``testbeds.TESTBEDS`` (if not the same)."""
 
-def _scenario(name: str, cache: dict[str, Scenario]) -> Scenario:
+
+def installed(testbed: str) -> bool:
+    """Whether this installation has the testbed an experiment names."""
+    return PLUGS.get(testbed, testbed) in testbeds.TESTBEDS
+
+
+def _scenario(name: str, cache: dict[str, Any]) -> Any:
     if name not in cache:
-        cache[name] = _load_any(name)
+        cache[name] = testbeds.load_scenario(name)
     return cache[name]
-
-
-def _load_any(name: str) -> Scenario:
-    # Any testbed's scenario once the testbed plug (the ``testbeds`` package) is installed;
-    # until then only the plant's, so other testbeds' experiments are "not yet runnable".
-    try:
-        import testbeds  # type: ignore[import-not-found,unused-ignore]
-    except ImportError:
-        return load_scenario(name)
-    loaded: Scenario = testbeds.load_scenario(name)
-    return loaded
 
 
 def plan(
@@ -130,7 +176,7 @@ def plan(
             experiments needing one run folder with different kwargs.
     """
     context = context or RunContext()
-    scenarios: dict[str, Scenario] = {}
+    scenarios: dict[str, Any] = {}
     planned = []
     owners: dict[tuple[str, str, str], tuple[str, dict[str, Any]]] = {}
     for experiment in experiments:
@@ -138,6 +184,13 @@ def plan(
         planned.append(entry)
         horizon = experiment.horizon(quick=quick)
         n_seeds = experiment.n_seeds(quick=quick, override=seeds)
+        if not installed(experiment.testbed):
+            entry.runnable = False
+            entry.reason = (
+                f"the {experiment.testbed} testbed is not here yet: this installation has "
+                f"{', '.join(sorted(_installed_names()))}"
+            )
+            continue
         try:
             if experiment.counts:
                 entry.counts = _counts(experiment, scenarios)
@@ -156,6 +209,7 @@ def plan(
                             "root": root,
                             "seeds": list(range(1, n_seeds + 1)),
                             "horizon_s": horizon,
+                            "horizon_unit": testbeds.of(scenario).horizon_unit,
                         }
                     )
                     key = (root, scenario.name, recipe.id)
@@ -177,27 +231,29 @@ def plan(
                         )
                         entry.specs.append((root, spec))
         except (ScenarioError, LayoutError, UnknownDispatcherError, SettingsError) as error:
-            if experiment.testbed == "agv":
-                raise ExperimentError(f"experiment {experiment.name}: {error}") from error
-            entry.runnable = False
-            entry.reason = f"the {experiment.testbed} testbed is not here yet: {error}"
-            entry.runs, entry.specs = [], []
+            # The testbed is here: a scenario or dispatcher it refuses is a definition error.
+            raise ExperimentError(f"experiment {experiment.name}: {error}") from error
         except _NoCounter as error:
             entry.runnable = False
             entry.reason = str(error)
     return planned
 
 
+def _installed_names() -> list[str]:
+    plugs = {plug: name for name, plug in PLUGS.items()}
+    return [plugs.get(plug, plug) for plug in testbeds.TESTBEDS]
+
+
 class _NoCounter(Exception):
     pass
 
 
-def _counts(experiment: Experiment, scenarios: dict[str, Scenario]) -> list[dict[str, Any]]:
+def _counts(experiment: Experiment, scenarios: dict[str, Any]) -> list[dict[str, Any]]:
     counter = COUNTERS.get(experiment.testbed)
     if counter is None:
         raise _NoCounter(
-            f"the {experiment.testbed} testbed is not here yet: no counts for it "
-            f"(fms_bench.reproduce.COUNTERS has {', '.join(sorted(COUNTERS))})"
+            f"no counts for the {experiment.testbed} testbed (fms_bench.reproduce.COUNTERS "
+            f"has {', '.join(sorted(COUNTERS))})"
         )
     ours = counter(_scenario(COUNT_SCENARIOS[experiment.testbed], scenarios))
     rows = []

@@ -50,8 +50,16 @@ from reports.build import (
     to_markdown,
 )
 from reports.figures import Palette, learning_curves, save, smoothing_windows
+from reports.measures import declared_curve, declared_curves, measure_curves
 from reports.runs import RunSet, load_runs
 from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
+
+COUNT_DOCS = {
+    "agv": "docs/model.md section 9",
+    "taxi": "docs/testbeds.md section 6",
+    "trash": "docs/trash.md sections 2 and 5",
+}
+"""Where each testbed's counts are explained."""
 
 PLAN_FILE = "reproduction.json"
 LOWER_IS_BETTER = frozenset({"mean_wait_steps", "steps", "flow_time_mean_s", "wip"})
@@ -160,6 +168,11 @@ class _Levels:
             int(seed): level(group, metric, over, share) for seed, group in frame.groupby("seed")
         }
 
+    def records(self, root: str) -> list[dict[str, Any]]:
+        """The ``summary.json`` of every finished run in ``root``."""
+        runs = self.runset(root)
+        return runs.records if runs is not None else []
+
     def ceiling(self, scenario: str, label: str) -> float:
         entry = self.entries[scenario, label]
         runs = self.runset(entry["root"])
@@ -175,12 +188,23 @@ def _what(test: Mapping[str, Any]) -> str:
     return f"{test['metric']}, {span}"
 
 
-def evaluate(test: Mapping[str, Any], levels: _Levels) -> Outcome:
-    """The verdict of one test (see the module docstring)."""
+def _qualifier(test: Mapping[str, Any], *, scenarios: int) -> str:
+    """What tells a test's figure from its neighbours' in the summary: the scenario when the
+    experiment runs several, the metric when it is not the plant's throughput."""
+    parts = [test["scenario"]] if scenarios > 1 else []
+    if test["metric"] != "throughput_per_min":
+        parts.append(test["metric"])
+    return ", ".join(parts) + ": " if parts else ""
+
+
+def evaluate(test: Mapping[str, Any], levels: _Levels, *, scenarios: int = 1) -> Outcome:
+    """The verdict of one test (see the module docstring); ``scenarios``: how many scenarios
+    its experiment runs (its figure then names the test's)."""
     scenario, kind, a, b = test["scenario"], test["kind"], test["a"], test["b"]
     args = (test["metric"], test["over"], test["share"])
     ours_a = levels.per_seed(scenario, a, *args)
     what = _what(test)
+    qualifier = _qualifier(test, scenarios=scenarios)
     beyond = bool(test.get("beyond_paper"))
     if kind == "value":
         interval = t_interval([ours_a[s] for s in sorted(ours_a)])
@@ -200,13 +224,19 @@ def evaluate(test: Mapping[str, Any], levels: _Levels) -> Outcome:
         else:
             verdict = CONTRADICTED
         return Outcome(
-            verdict, f"{a}: {_ci(interval)}", f"{paper:g}", f"{ratio:.3g}", note, beyond, what
+            verdict,
+            f"{qualifier}{a}: {_ci(interval)}",
+            f"{paper:g}",
+            f"{ratio:.3g}",
+            note,
+            beyond,
+            what,
         )
     ours_b = levels.per_seed(scenario, b, *args)
     diff = paired_difference(ours_a, ours_b)
     relation = {"greater": ">", "lower": "<", "not-greater": "≤"}[kind]
     claimed = f"{a} {relation} {b}"
-    ours = f"{a} − {b}: {_ci(diff, signed=True)}"
+    ours = f"{qualifier}{a} − {b}: {_ci(diff, signed=True)}"
     if diff.n < 2 or math.isnan(diff.low):
         return Outcome(
             INCONCLUSIVE,
@@ -319,8 +349,9 @@ def _section(
         ]
         if planned:
             section.intro.append(
-                f"Runs it needs: {'; '.join(planned)}; {definition['seeds']} seeds, "
-                f"{definition['horizon_s']:g} s."
+                f"Runs it needs: {'; '.join(planned)}; {definition['seeds']} seeds, horizon "
+                f"{definition['horizon_s']:g}"
+                + (" s." if definition.get("testbed", "agv") == "agv" else ".")
             )
         return section, NOT_RUNNABLE, []
     if entry["counts"]:
@@ -345,7 +376,8 @@ def _section(
                     ["count", "paper", "ours", "ratio", "verdict"],
                     rows,
                     f"Ours from the learners' own abstractions on scenario "
-                    f"{entry['counts'][0]['scenario']} (docs/model.md section 9).",
+                    f"{entry['counts'][0]['scenario']} "
+                    f"({COUNT_DOCS.get(definition.get('testbed', 'agv'), 'docs/testbeds.md')}).",
                 ),
             )
         )
@@ -353,13 +385,16 @@ def _section(
         return section, verdict, []
     runs = entry["runs"]
     seeds = runs[0]["seeds"] if runs else []
+    unit = runs[0].get("horizon_unit", "s") if runs else "s"
+    plant = unit == "s"
     section.intro.append(
         f"Runs: {len(seeds)} seeds (1..{len(seeds)}, common to every dispatcher), "
-        f"{entry['horizon_s']:g} simulated s each"
+        f"{entry['horizon_s']:g} {'simulated s' if plant else unit} each"
         + (" (quick: reduced seeds and horizon)" if quick else "")
-        + "; learners, if any, learn online from the first second, as the paper plots them."
+        + "; learners, if any, learn online from the start, as the paper plots them."
     )
-    outcomes = [evaluate(test, levels) for test in definition["tests"]]
+    n_scenarios = len({run["scenario"] for run in runs})
+    outcomes = [evaluate(test, levels, scenarios=n_scenarios) for test in definition["tests"]]
     rows = []
     for test, outcome in zip(definition["tests"], outcomes, strict=True):
         mark = " (quick)" if quick else ""
@@ -380,61 +415,101 @@ def _section(
             Table(
                 ["test", "statistic", "ours (95% t-interval)", "paper", "ratio", "verdict", "note"],
                 rows,
-                "Paired differences over common seeds (same arrivals, part types and assembly "
-                f"times for every dispatcher); {CONFIDENCE:.0%} two-sided Student-t intervals.",
+                "Paired differences over common seeds ("
+                + (
+                    "same arrivals, part types and assembly times for every dispatcher"
+                    if plant
+                    else "the same seed gives every dispatcher the same random streams"
+                )
+                + f"); {CONFIDENCE:.0%} two-sided Student-t intervals.",
             ),
         )
     )
-    first = definition["tests"][0] if definition["tests"] else {}
-    metric = first.get("metric", "throughput_per_min")
+    metrics = list(
+        dict.fromkeys(t.get("metric", "throughput_per_min") for t in definition["tests"])
+    )
+    for metric in metrics or ["throughput_per_min"]:
+        _levels_table(section, runs, levels, metric, titled=len(metrics) > 1)
+    if "throughput_per_min" in metrics:
+        _throughput_figures(section, runs, levels, figures, name, figure)
+    for metric in metrics:
+        if metric != "throughput_per_min":
+            _metric_figures(section, runs, levels, figures, name, figure, metric)
+    section.tables.append(
+        (
+            "Commands to re-run it",
+            Table(["command"], [[c] for c in _commands(entry, quick)], "DIR: any new folder."),
+        )
+    )
+    verdict = combine([o.verdict for o in outcomes if not o.beyond_paper])
+    return section, verdict, outcomes
+
+
+def _levels_table(
+    section: Section,
+    runs: Sequence[Mapping[str, Any]],
+    levels: _Levels,
+    metric: str,
+    *,
+    titled: bool,
+) -> None:
+    """Each dispatcher's level of ``metric`` (with the ceiling for the plant's throughput),
+    and the ordering, into ``section``."""
     throughput = metric == "throughput_per_min"
     level_rows = []
     for run in runs:
         per = levels.per_seed(run["scenario"], run["label"], metric, "last", 0.1)
         interval = t_interval([per[s] for s in sorted(per)])
-        bound = levels.ceiling(run["scenario"], run["label"]) if throughput else math.nan
-        share = interval.mean / bound if bound else math.nan
-        level_rows.append(
-            [
-                run["label"],
-                run["scenario"],
-                _ci(interval),
-                _fmt(bound),
-                "—" if math.isnan(share) else f"{share:.1%}",
-            ]
-        )
+        row = [run["label"], run["scenario"], _ci(interval)]
+        if throughput:
+            bound = levels.ceiling(run["scenario"], run["label"])
+            share = interval.mean / bound if bound else math.nan
+            row += [_fmt(bound), "—" if math.isnan(share) else f"{share:.1%}"]
+        level_rows.append(row)
     section.intro.append(_ordering(runs, levels, metric, metric in LOWER_IS_BETTER))
-    section.tables.append(
-        (
-            "Levels",
-            Table(
-                [
-                    "dispatcher",
-                    "scenario",
-                    f"{metric}, last 10% of windows",
-                    "ceiling",
-                    "share",
-                ],
-                level_rows,
-                "The ceiling is the scenario's throughput bound for the AGVs the dispatcher "
-                "works with (docs/model.md section 8).",
-            ),
+    header = ["dispatcher", "scenario", f"{metric}, last 10% of windows"]
+    note = "A level is the mean of a run's last tenth of time-series rows."
+    if throughput:
+        header += ["ceiling", "share"]
+        note = (
+            "The ceiling is the scenario's throughput bound for the AGVs the dispatcher "
+            "works with (docs/model.md section 8)."
         )
-    )
-    for scenario in dict.fromkeys(run["scenario"] for run in runs if throughput):
-        frames = []
-        labels = []
-        for run in runs:
-            if run["scenario"] != scenario:
-                continue
-            frame = levels.series(scenario, run["label"])
-            if frame.empty:
-                continue
-            frames.append(frame.assign(dispatcher=run["label"]))
-            labels.append(run["label"])
-        if not frames:
+    title = f"Levels: {metric}" if titled else "Levels"
+    section.tables.append((title, Table(header, level_rows, note)))
+
+
+def _frames(
+    runs: Sequence[Mapping[str, Any]], levels: _Levels, scenario: str
+) -> tuple[pd.DataFrame, list[str]]:
+    """The time series of ``scenario``'s runs, labelled as the tests name them."""
+    frames = []
+    labels = []
+    for run in runs:
+        if run["scenario"] != scenario:
             continue
-        series = pd.concat(frames, ignore_index=True)
+        frame = levels.series(scenario, run["label"])
+        if frame.empty:
+            continue
+        frames.append(frame.assign(dispatcher=run["label"]))
+        labels.append(run["label"])
+    if not frames:
+        return pd.DataFrame(), []
+    return pd.concat(frames, ignore_index=True), labels
+
+
+def _throughput_figures(
+    section: Section,
+    runs: Sequence[Mapping[str, Any]],
+    levels: _Levels,
+    figures: Path,
+    name: str,
+    figure: str,
+) -> None:
+    for scenario in dict.fromkeys(run["scenario"] for run in runs):
+        series, labels = _frames(runs, levels, scenario)
+        if not labels:
+            continue
         n_windows = int(series.groupby(["dispatcher", "seed"]).size().max())
         smooth = smoothing_windows(n_windows)
         ceiling = max(levels.ceiling(scenario, label) for label in labels)
@@ -457,14 +532,61 @@ def _section(
                 "as the paper draws its learning curves.",
             )
         )
-    section.tables.append(
-        (
-            "Commands to re-run it",
-            Table(["command"], [[c] for c in _commands(entry, quick)], "DIR: any new folder."),
-        )
-    )
-    verdict = combine([o.verdict for o in outcomes if not o.beyond_paper])
-    return section, verdict, outcomes
+
+
+def _metric_figures(
+    section: Section,
+    runs: Sequence[Mapping[str, Any]],
+    levels: _Levels,
+    figures: Path,
+    name: str,
+    figure: str,
+    metric: str,
+) -> None:
+    """Another testbed's ``metric`` per scenario: against the x its runs declare for it
+    (the trash task's steps against the episode, log scale, as Figure 3), else against the
+    run's clock (the taxi's throughput and waiting time against steps, as Figures 13-16)."""
+    for scenario in dict.fromkeys(run["scenario"] for run in runs):
+        series, labels = _frames(runs, levels, scenario)
+        if not labels or metric not in series:
+            continue
+        records = [r for root in {run["root"] for run in runs} for r in levels.records(root)]
+        declared = [c for c in declared_curves(records, scenario) if c["y"] == metric]
+        palette = Palette(labels)
+        slug = f"{name}-{scenario}-{metric}"
+        if declared and declared[0]["x"] in series:
+            x, log = declared[0]["x"], bool(declared[0].get("log"))
+            fig, widest = declared_curve(
+                series,
+                x=x,
+                y=metric,
+                log=log,
+                dispatchers=labels,
+                palette=palette,
+                scenario=scenario,
+            )
+            caption = (
+                f"{figure}: {metric} against {x}{', log scale' if log else ''}, each seed's "
+                f"rolling mean over up to {widest} {x}s, then the mean over seeds with its "
+                f"{CONFIDENCE:.0%} band, as the paper draws it."
+            )
+        else:
+            clock_column = clock(series)
+            fig = measure_curves(
+                series,
+                clock=clock_column,
+                measure=metric,
+                dispatchers=labels,
+                palette=palette,
+                scenario=scenario,
+            )
+            caption = (
+                f"{figure}: {metric} per time-series window against {clock_column}, mean "
+                f"over seeds with its {CONFIDENCE:.0%} band, as the paper draws it."
+            )
+        path = figures / f"{slug}.png"
+        save(fig, path)
+        section.figures.append(Figure(path, caption))
 
 
 def write_reproduction(directory: Path) -> Path:

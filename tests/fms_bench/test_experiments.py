@@ -3,11 +3,14 @@ data, checked on loading, resolved into runs, and the testbeds not here yet list
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from fms_bench.experiments import (
     ExperimentError,
     builtin_experiments,
+    load_experiments,
     parse_experiment,
     select,
 )
@@ -66,7 +69,7 @@ def test_defaults_full_and_quick() -> None:
             "quick_horizon_s, quick_seeds, runs, section, seeds, testbed, tests, title",
         ),
         ({"seeds": "5"}, "x.toml: key 'seeds' must be a int, not '5'"),
-        ({"testbed": "robots"}, "x.toml: key 'testbed' is 'robots'; allowed: agv, taxi, trash"),
+        ({"testbed": "my robots"}, "x.toml: key 'testbed' is 'my robots'; a testbed's name"),
         (
             {"tests": [{"kind": "bigger", "a": "fcfs", "b": "nsf"}]},
             "x.toml: tests[0]: key 'kind' is 'bigger'; allowed: greater, lower, not-greater, value",
@@ -100,13 +103,13 @@ def test_only_names_an_experiment() -> None:
         select(experiments, ["fig99"])
 
 
-def test_the_plan_runs_every_agv_experiment_and_lists_the_others() -> None:
+def test_the_plan_runs_every_builtin_experiment() -> None:
     planned = {p.experiment.name: p for p in plan(builtin_experiments(), quick=True)}
     for name, entry in planned.items():
-        if entry.experiment.testbed == "agv":
-            assert entry.runnable, (name, entry.reason)
-        elif not entry.runnable:
-            assert entry.reason.startswith(f"the {entry.experiment.testbed} testbed is not here")
+        assert entry.runnable, (name, entry.reason)
+        assert entry.specs or entry.counts, name
+    units = {r["scenario"]: r["horizon_unit"] for e in planned.values() for r in e.runs}
+    assert (units["paper"], units["taxi-rate5"], units["trash"]) == ("s", "steps", "steps")
     fig9 = planned["fig09-coop-vs-rules"]
     assert [r["dispatcher"] for r in fig9.runs] == [
         "coop-hrl-v0",
@@ -134,6 +137,73 @@ def test_the_agv_counts_are_the_learners() -> None:
         ("DMi states", 7_200, 7_200),
         ("DAi states", 3_600, 3_600),
     ]
+
+
+def test_the_taxi_and_trash_counts_are_the_learners() -> None:
+    taxi, trash = plan(select(builtin_experiments(), ["counts-taxi", "counts-trash"]), quick=False)
+    assert [(c["name"], c["paper"], c["ours"]) for c in taxi.counts] == [
+        ("selfish HRL values per agent", 135_895, 5_370),
+        ("Cooperative HRL values per agent", 729_815, 34_170),
+        ("COM-Cooperative HRL values per agent", 934_615, 38_970),
+        ("selfish HRL values per agent, root_state paper", 135_895, 188_070),
+        ("Cooperative HRL values per agent, root_state paper", 729_815, 1_313_070),
+        ("COM-Cooperative HRL values per agent, root_state paper", 934_615, 1_500_570),
+        ("flat state space", 256_000_000, 125**2 * 5**4),
+    ]
+    assert {c["scenario"] for c in taxi.counts} == {"taxi-rate10"}
+    assert [(c["name"], c["paper"], c["ours"]) for c in trash.counts] == [
+        ("robot locations", 124, 124),
+        ("single-agent states", 1_116, 1_116),
+        ("two-robot flat states", 246_016, 246_016),
+    ]
+
+
+def test_an_experiment_on_a_testbed_not_installed_is_not_yet_runnable() -> None:
+    data = {
+        **MINIMAL,
+        "testbed": "warehouse",
+        "runs": [{"scenario": "warehouse-1", "dispatchers": ["fcfs", "nsf"]}],
+    }
+    (entry,) = plan([parse_experiment("w", data, source="w.toml")], quick=True)
+    assert not entry.runnable
+    assert entry.reason == (
+        "the warehouse testbed is not here yet: this installation has agv, taxi, trash"
+    )
+    assert entry.runs == entry.specs == []
+
+
+def test_a_scenario_an_installed_testbed_lacks_is_a_definition_error() -> None:
+    data = {
+        **MINIMAL,
+        "testbed": "taxi",
+        "runs": [{"scenario": "taxi-rate99", "dispatchers": ["fcfs", "nsf"]}],
+    }
+    with pytest.raises(ExperimentError, match=r"^experiment w: .*taxi-rate99"):
+        plan([parse_experiment("w", data, source="w.toml")], quick=True)
+
+
+def test_a_definitions_folder_loads_in_file_name_order(tmp_path: Path) -> None:
+    (tmp_path / "b.toml").write_text('title = "b"\nclaim = "c"\n', encoding="utf-8")
+    (tmp_path / "a.toml").write_text(
+        'title = "a"\nclaim = "c"\ntestbed = "warehouse"\n', encoding="utf-8"
+    )
+    (tmp_path / "notes.txt").write_text("not a definition", encoding="utf-8")
+    assert [(e.name, e.testbed) for e in load_experiments(tmp_path)] == [
+        ("a", "warehouse"),
+        ("b", "agv"),
+    ]
+    (tmp_path / "c.toml").write_text("title = ", encoding="utf-8")
+    with pytest.raises(ExperimentError, match=rf"^{tmp_path / 'c.toml'}: Invalid value"):
+        load_experiments(tmp_path)
+    with pytest.raises(ExperimentError) as info:
+        load_experiments(tmp_path / "none")
+    assert str(info.value) == f"--experiments {tmp_path / 'none'}: No such file or directory"
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ExperimentError) as info:
+        load_experiments(tmp_path / "empty")
+    assert str(info.value) == (
+        f"--experiments {tmp_path / 'empty'}: no experiment definition (*.toml) there"
+    )
 
 
 def test_two_experiments_may_not_share_a_run_folder_with_other_settings() -> None:

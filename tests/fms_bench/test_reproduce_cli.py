@@ -3,33 +3,53 @@
 from __future__ import annotations
 
 import json
+from importlib.resources import files
 from pathlib import Path
 
 import pytest
 
 from fms_bench.cli import main
 
-SMALL = [
-    "reproduce",
-    "--only",
-    "rules-no-room-check",
-    "--only",
-    "counts-agv",
-    "--only",
-    "fig03-trash",
-    "--quick",
-    "--seeds",
-    "2",
-    "--workers",
-    "1",
-    "--quiet",
-]
+SMALL = ["reproduce", "--quick", "--seeds", "2", "--workers", "1", "--quiet"]
+
+WAREHOUSE = """
+title = "A warehouse: two robots against one"
+claim = "Two robots clear the warehouse in fewer steps."
+figure = "Figure 99"
+testbed = "warehouse"
+
+[[runs]]
+scenario = "warehouse-1"
+dispatchers = ["coop-hrl", "single-hrl"]
+
+[[tests]]
+kind = "lower"
+a = "coop-hrl"
+b = "single-hrl"
+metric = "steps"
+"""
+"""An experiment on a testbed this installation does not have: listed "not yet runnable"."""
 
 
 @pytest.fixture(scope="module")
-def reproduced(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def definitions(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("experiments")
+    for name in ("rules-no-room-check", "counts-agv", "counts-trash"):
+        shipped = files("fms_bench") / "experiments" / f"{name}.toml"
+        (folder / f"{name}.toml").write_text(shipped.read_text(encoding="utf-8"), "utf-8")
+    (folder / "fig99-warehouse.toml").write_text(WAREHOUSE, encoding="utf-8")
+    return folder
+
+
+@pytest.fixture(scope="module")
+def small(definitions: Path) -> list[str]:
+    return [*SMALL, "--experiments", str(definitions)]
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory: pytest.TempPathFactory, small: list[str]) -> Path:
     out = tmp_path_factory.mktemp("repro") / "r"
-    assert main([*SMALL, "--out", str(out)]) == 0
+    assert main([*small, "--out", str(out)]) == 0
     return out
 
 
@@ -55,9 +75,10 @@ def test_the_report_has_a_verdict_per_claim_and_lists_what_cannot_run(reproduced
     ]
     md = (reproduced / "reproduction.md").read_text(encoding="utf-8")
     rows = _summary_rows(md)
-    assert sorted(rows) == ["counts-agv", "fig03-trash", "rules-no-room-check"]
-    assert rows["fig03-trash"][3] == "not yet runnable"
+    assert sorted(rows) == ["counts-agv", "counts-trash", "fig99-warehouse", "rules-no-room-check"]
+    assert rows["fig99-warehouse"][3] == "not yet runnable"
     assert rows["counts-agv"][3] == "contradicted"  # navigation: 400 values, not 100
+    assert rows["counts-trash"][3] == "reproduced"
     assert rows["rules-no-room-check"][3] == "inconclusive (quick)"  # NSF, 2 seeds
     # Seeded figures: FCFS locks the shop on both seeds without the room check.
     assert rows["rules-no-room-check"][4] == (
@@ -66,29 +87,36 @@ def test_the_report_has_a_verdict_per_claim_and_lists_what_cannot_run(reproduced
         "nsf@no-room-check − nsf: -3.050 [-11.309, +5.209] (n=2)"
     )
     assert "QUICK RUN" in md
-    assert "Not yet runnable: the trash testbed is not here yet" in md
+    assert (
+        "Not yet runnable: the warehouse testbed is not here yet: this installation has agv, "
+        "taxi, trash.\n" in md
+    )
+    assert "Runs it needs: warehouse-1: coop-hrl, single-hrl; 5 seeds, horizon 30000.\n" in md
     assert "fms-bench run --scenario paper --dispatcher fcfs-v0 --dispatcher hqf-v0" in md
     assert "--set check_room=false" in md
     plan = json.loads((reproduced / "reproduction.json").read_text(encoding="utf-8"))
     assert plan["quick"] is True
     assert [e["definition"]["name"] for e in plan["experiments"]] == [
         "counts-agv",
-        "fig03-trash",
+        "counts-trash",
+        "fig99-warehouse",
         "rules-no-room-check",
     ]
 
 
-def test_resume_runs_nothing_twice(reproduced: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_resume_runs_nothing_twice(
+    reproduced: Path, small: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
     capsys.readouterr()
-    assert main([*SMALL, "--out", str(reproduced), "--resume"]) == 0
+    assert main([*small, "--out", str(reproduced), "--resume"]) == 0
     assert capsys.readouterr().out.startswith("0 run(s), 16 already complete; reproduction: ")
 
 
 def test_an_output_holding_a_reproduction_is_refused_without_resume(
-    reproduced: Path, capsys: pytest.CaptureFixture[str]
+    reproduced: Path, small: list[str], capsys: pytest.CaptureFixture[str]
 ) -> None:
     capsys.readouterr()
-    assert main([*SMALL, "--out", str(reproduced)]) == 2
+    assert main([*small, "--out", str(reproduced)]) == 2
     assert capsys.readouterr().err == (
         f"fms-bench: error: --out {reproduced} already holds a reproduction; add --resume to "
         "complete it, or choose another --out\n"
@@ -100,6 +128,10 @@ def test_an_output_holding_a_reproduction_is_refused_without_resume(
     [
         (["--only", "fig99", "--out", "x"], "fms-bench: error: --only fig99: no such experiment; "),
         ([], "fms-bench: error: reproduce needs --out DIR\n"),
+        (
+            ["--experiments", "defs", "--out", "x"],
+            "fms-bench: error: --experiments defs: No such file or directory\n",
+        ),
     ],
 )
 def test_user_errors_exit_2_in_one_line(
@@ -117,20 +149,19 @@ def test_user_errors_exit_2_in_one_line(
 
 
 @pytest.mark.slow
-def test_the_quick_reproduction_decides_every_agv_experiment(tmp_path: Path) -> None:
+def test_the_quick_reproduction_decides_every_experiment(tmp_path: Path) -> None:
     # What CI runs (.ci/run): every experiment reduced, a few minutes on 2 cores.
     out = tmp_path / "quick"
     assert main(["reproduce", "--quick", "--quiet", "--out", str(out)]) == 0
     rows = _summary_rows((out / "reproduction.md").read_text(encoding="utf-8"))
     plan = json.loads((out / "reproduction.json").read_text(encoding="utf-8"))
+    assert len(rows) == len(plan["experiments"]) == 13
+    decided = ("reproduced", "contradicted", "inconclusive")
     for entry in plan["experiments"]:
         name = entry["definition"]["name"]
-        if entry["definition"]["testbed"] == "agv":
-            assert rows[name][3] != "not yet runnable", name
+        assert entry["runnable"], name
+        if entry["counts"]:  # counts are exact, not reduced
+            assert rows[name][3] in decided, name
         else:
-            assert rows[name][3] in (
-                "not yet runnable",
-                "reproduced (quick)",
-                "contradicted (quick)",
-                "inconclusive (quick)",
-            ), name
+            assert rows[name][3] in [f"{v} (quick)" for v in decided], name
+    assert (rows["counts-taxi"][3], rows["counts-trash"][3]) == ("contradicted", "reproduced")

@@ -38,6 +38,9 @@ def definitions(tmp_path_factory: pytest.TempPathFactory) -> Path:
         shipped = files("fms_bench") / "experiments" / f"{name}.toml"
         (folder / f"{name}.toml").write_text(shipped.read_text(encoding="utf-8"), "utf-8")
     (folder / "fig99-warehouse.toml").write_text(WAREHOUSE, encoding="utf-8")
+    # Figure 3 on a shorter quick horizon: a few episodes, to keep this test fast.
+    fig03 = (files("fms_bench") / "experiments" / "fig03-trash.toml").read_text(encoding="utf-8")
+    (folder / "fig03-trash.toml").write_text(f"quick_horizon_s = 6000\n{fig03}", "utf-8")
     return folder
 
 
@@ -71,11 +74,24 @@ def test_the_report_has_a_verdict_per_claim_and_lists_what_cannot_run(reproduced
     ]
     assert sorted(p.name for p in (reproduced / "runs").iterdir()) == [
         "default-3000s",
+        "default-6000s",
         "no-room-check-3000s",
     ]
     md = (reproduced / "reproduction.md").read_text(encoding="utf-8")
     rows = _summary_rows(md)
-    assert sorted(rows) == ["counts-agv", "counts-trash", "fig99-warehouse", "rules-no-room-check"]
+    assert sorted(rows) == [
+        "counts-agv",
+        "counts-trash",
+        "fig03-trash",
+        "fig99-warehouse",
+        "rules-no-room-check",
+    ]
+    assert rows["fig03-trash"][3].endswith(" (quick)")
+    assert rows["fig03-trash"][4].startswith("steps: coop-hrl − single-hrl: ")
+    assert "Runs: 2 seeds (1..2, common to every dispatcher), 6000 steps each (quick" in md
+    # Figure 3 as the paper draws it: steps per episode against the episode.
+    assert (reproduced / "figures" / "fig03-trash-trash-steps.png").stat().st_size > 0
+    assert "Figure 3: steps against episode, log scale" in md
     assert rows["fig99-warehouse"][3] == "not yet runnable"
     assert rows["counts-agv"][3] == "contradicted"  # navigation: 400 values, not 100
     assert rows["counts-trash"][3] == "reproduced"
@@ -99,6 +115,7 @@ def test_the_report_has_a_verdict_per_claim_and_lists_what_cannot_run(reproduced
     assert [e["definition"]["name"] for e in plan["experiments"]] == [
         "counts-agv",
         "counts-trash",
+        "fig03-trash",
         "fig99-warehouse",
         "rules-no-room-check",
     ]
@@ -109,7 +126,7 @@ def test_resume_runs_nothing_twice(
 ) -> None:
     capsys.readouterr()
     assert main([*small, "--out", str(reproduced), "--resume"]) == 0
-    assert capsys.readouterr().out.startswith("0 run(s), 16 already complete; reproduction: ")
+    assert capsys.readouterr().out.startswith("0 run(s), 20 already complete; reproduction: ")
 
 
 def test_an_output_holding_a_reproduction_is_refused_without_resume(

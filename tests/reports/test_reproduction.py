@@ -131,3 +131,14 @@ def test_another_testbed_s_clock_orders_its_windows() -> None:
     frame = pd.DataFrame({"t_steps": [10000, 5000], "mean_wait_steps": [3.0, 9.0]})
     assert clock(frame) == "t_steps"
     assert level(frame, "mean_wait_steps", "first", 0.5) == 9.0
+
+
+def test_a_figure_names_its_scenario_and_metric_when_neighbours_could_be_confused() -> None:
+    # Figure 15 tests one pair on three scenarios, Figure 13 on two metrics.
+    stub = _Stub({"a": {1: 2.0, 2: 4.0}, "b": {1: 3.0, 2: 4.0}})
+    test = _test("lower", scenario="taxi-rate5", metric="mean_wait_steps")
+    assert evaluate(test, stub, scenarios=3).ours.startswith(  # type: ignore[arg-type]
+        "taxi-rate5, mean_wait_steps: a − b: -0.500 ["
+    )
+    assert evaluate(test, stub).ours.startswith("mean_wait_steps: a − b: ")  # type: ignore[arg-type]
+    assert evaluate(_test("lower"), stub).ours.startswith("a − b: ")  # type: ignore[arg-type]

@@ -2,12 +2,13 @@
 
 The experiments are data (:mod:`fms_bench.experiments`). For each one this module resolves the
 runs it needs into run specs, decides whether it can run here (an experiment on a testbed this
-installation lacks is "not yet runnable", with the reason), computes the counts the paper
-states from the learners' own abstractions, and runs every spec with the executors of
-``fms-bench run`` (local pool or Dask, resumable). The runs of one horizon and one settings
-variant share a folder, ``DIR/runs/<variant>-<horizon>s/``, laid out like any sweep, so
-experiments asking for the same run share it. ``DIR/reproduction.json`` records the plan;
-the report (``reports.reproduction``) reads only that file and the run files.
+installation lacks, one not in ``testbeds.TESTBEDS``, is "not yet runnable", with the reason),
+computes the counts the paper states from the learners' own abstractions, and runs every spec
+with the executors of ``fms-bench run`` (local pool or Dask, resumable). The runs of one
+horizon and one settings variant share a folder, ``DIR/runs/<variant>-<horizon>s/``, laid out
+like any sweep, so experiments asking for the same run share it. ``DIR/reproduction.json``
+records the plan; the report (``reports.reproduction``) reads only that file and the run
+files.
 
 Learned policies are run online, learning from the first second, as the paper's Figures 3 and
 6-16 plot them (throughput during learning against time); no claim of the paper is about a
@@ -171,8 +172,8 @@ def plan(
     """Resolve each experiment into its runs (or the reason it cannot run here).
 
     Raises:
-        ExperimentError: an AGV experiment whose scenario, dispatcher or setting this
-            package refuses (a definition error, never "not yet runnable"), or two
+        ExperimentError: an experiment on an installed testbed whose scenario, dispatcher or
+            setting it refuses (a definition error, never "not yet runnable"), or two
             experiments needing one run folder with different kwargs.
     """
     context = context or RunContext()

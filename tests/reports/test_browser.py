@@ -97,8 +97,8 @@ def _example_report(folder: Path) -> Path:
 
 
 def _reproduction(folder: Path) -> Path:
-    """A quick reproduction of three experiments: counts, runs with a learning-curve figure
-    per experiment, and one experiment not yet runnable."""
+    """A quick reproduction of three experiments: counts, and runs on the plant and on the
+    taxi, each with its figures."""
     from fms_bench.cli import main
 
     out = folder / "reproduction"

@@ -6,7 +6,8 @@ paper). Keys, all checked on loading (an unknown key is refused by name):
 - ``title``, ``claim`` (the paper's words, quoted), ``figure``, ``section``, ``note``;
 - ``testbed``: ``"agv"`` (default, the plant), ``"taxi"``, ``"trash"``, or any other testbed
   plug's name: an experiment on a testbed this installation lacks is "not yet runnable";
-- ``horizon_s`` (default 30,000), ``seeds`` (default 5, the paper's five repetitions),
+- ``horizon_s`` (default 30,000; in the testbed's unit: seconds on the plant, steps on the
+  taxi and trash testbeds), ``seeds`` (default 5, the paper's five repetitions),
   ``quick_horizon_s`` (default a tenth of ``horizon_s``), ``quick_seeds`` (default 3);
 - ``[[runs]]``: ``scenario``, ``dispatchers``, ``settings`` (kwargs for every dispatcher of the
   group), ``variant`` (a label naming those settings; required with settings);
@@ -119,7 +120,7 @@ class Experiment:
     counts: tuple[Count, ...] = ()
 
     def horizon(self, *, quick: bool) -> float:
-        """The simulated seconds of every run, full or quick."""
+        """The horizon of every run, full or quick, in its testbed's unit (seconds, steps)."""
         if not quick:
             return self.horizon_s
         return self.quick_horizon_s if self.quick_horizon_s is not None else self.horizon_s / 10

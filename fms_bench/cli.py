@@ -1157,6 +1157,8 @@ def _suite_recipes(args: argparse.Namespace) -> tuple[list[DispatcherRecipe], di
             if spec.family == "plugin" and _plugin_health(spec).startswith("BROKEN"):
                 print(f"fms-bench: warning: leaving out {_plugin_health(spec)}", file=sys.stderr)
                 continue
+            if getattr(spec.load(), "testbed", "fms") != "fms":
+                continue  # a controller of another testbed (the taxi's, the trash task's)
             names.append(spec.id)
     args.dispatcher = list(dict.fromkeys(names))
     args.save_policy = args.load_policy = None

@@ -155,3 +155,17 @@ def test_a_dispatcher_of_another_testbed_is_refused_by_name() -> None:
     assert refused == {
         ("paper-fleet", "other-v0"): "it runs on testbed 'taxi', this scenario is of 'plant'"
     }
+
+
+def test_the_default_suite_leaves_out_other_testbeds_controllers() -> None:
+    # Every registered dispatcher is on the leaderboard, but the taxi's and the trash task's
+    # rules drive other testbeds: the plant's suite would refuse them in every run.
+    import argparse
+
+    from fms_bench.cli import _suite_recipes
+
+    args = argparse.Namespace(dispatcher=None, config=[], settings=[])
+    recipes, _ = _suite_recipes(args)
+    ids = {recipe.id for recipe in recipes}
+    assert "nsf-v0" in ids and "coop-hrl-v0" in ids
+    assert not ids & {"nearest-passenger-v0", "nearest-can-v0"}

@@ -45,6 +45,15 @@ PAPER_EPSILON: dict[str, Any] = {
 MODES = ("single", "selfish", "coop", "coop-nav", "com-coop")
 """The hierarchical learners' modes."""
 
+_LEARNER_IDS = {
+    "single": "single-hrl",
+    "selfish": "selfish-hrl",
+    "coop": "coop-hrl",
+    "coop-nav": "coop-hrl-nav",
+    "com-coop": "com-coop-hrl",
+}
+"""Each mode's registered name, for messages."""
+
 _IDLE = int(Primitive.IDLE)
 
 
@@ -219,8 +228,8 @@ class HierarchicalLearner:
             # in 50,000 s on a paper-slow variant). Refused until they can see and act on
             # a blocked location.
             raise ValueError(
-                f"{self.mode}-hrl cannot run under zone control with several AGVs: an AGV "
-                "waiting for a taken location gets no decision point, and the learners "
+                f"{_LEARNER_IDS[self.mode]} cannot run under zone control with several AGVs: "
+                "an AGV waiting for a taken location gets no decision point, and the learners "
                 "gridlock; use agvs.zone_control = false"
             )
         agv_graph = build_graph(

@@ -30,7 +30,13 @@ from learners.agv import (
 )
 from learners.flatq import FlatQ
 from learners.maxq import COMMUNICATION, HierarchicalAgent, Settings, Tables, Team
-from learners.policy import PolicyError, read_policy, write_policy
+from learners.policy import (
+    PolicyError,
+    load_team_tables,
+    read_policy,
+    save_team_tables,
+    write_policy,
+)
 from learners.schedules import Schedule, make_schedule
 
 PAPER_EPSILON: dict[str, Any] = {
@@ -320,10 +326,7 @@ class HierarchicalLearner:
 
     def save_policy(self, path: Path) -> None:
         """Write every agent's tables to ``path`` (numpy ``.npz``, no pickle)."""
-        arrays: dict[str, np.ndarray] = {}
-        for k, agent in enumerate(self.agents):
-            arrays.update(agent.tables.to_arrays(f"agent{k}/"))
-        write_policy(path, arrays, {**self._signature(), "config": self.config})
+        save_team_tables(path, self.agents, {**self._signature(), "config": self.config})
 
     def load_policy(self, path: Path) -> None:
         """Continue from the tables in ``path`` (applied when the run binds the plant)."""
@@ -333,19 +336,7 @@ class HierarchicalLearner:
             self._apply_policy(self._loaded)
 
     def _apply_policy(self, arrays: dict[str, np.ndarray]) -> None:
-        meta = json.loads(str(arrays["__meta__"]))
-        expected = self._signature()
-        for field_name in ("learner", "tasks", "agents"):
-            if meta.get(field_name) != expected[field_name]:
-                raise PolicyError(
-                    f"{self._policy_path}: policy is for {field_name} {meta.get(field_name)!r}, "
-                    f"this run has {expected[field_name]!r}"
-                )
-        for k, agent in enumerate(self.agents):
-            try:
-                agent.tables.load_arrays(arrays, f"agent{k}/")
-            except (ValueError, KeyError) as error:
-                raise PolicyError(f"{self._policy_path}: {error}") from None
+        load_team_tables(arrays, self.agents, self._signature(), self._policy_path)
 
 
 class FlatQLearner:

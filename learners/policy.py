@@ -16,10 +16,14 @@ import json
 import os
 import secrets
 import zipfile
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from learners.maxq import HierarchicalAgent
 
 META = "__meta__"
 """The archive member holding the metadata, a JSON string."""
@@ -121,3 +125,32 @@ def stamp_policy(path: Path, trained_on: dict[str, Any]) -> None:
     meta[TRAINED_ON] = trained_on
     del arrays[META]
     write_policy(path, arrays, meta)
+
+
+def save_team_tables(path: Path, agents: Sequence[HierarchicalAgent], meta: dict[str, Any]) -> None:
+    """Write every agent's tables (``agent{k}/`` prefixes) and ``meta`` to ``path``."""
+    arrays: dict[str, np.ndarray] = {}
+    for k, agent in enumerate(agents):
+        arrays.update(agent.tables.to_arrays(f"agent{k}/"))
+    write_policy(path, arrays, meta)
+
+
+def load_team_tables(
+    arrays: dict[str, np.ndarray],
+    agents: Sequence[HierarchicalAgent],
+    expected: dict[str, Any],
+    path: Path | None,
+) -> None:
+    """Fill every agent's tables from ``arrays`` (read from ``path``), after checking that
+    the file's learner, subtasks and agent count are ``expected``'s."""
+    meta = json.loads(str(arrays[META]))
+    for name in ("learner", "tasks", "agents"):
+        if meta.get(name) != expected[name]:
+            raise PolicyError(
+                f"{path}: policy is for {name} {meta.get(name)!r}, this run has {expected[name]!r}"
+            )
+    for k, agent in enumerate(agents):
+        try:
+            agent.tables.load_arrays(arrays, f"agent{k}/")
+        except (ValueError, KeyError) as error:
+            raise PolicyError(f"{path}: {error}") from None

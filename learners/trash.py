@@ -40,7 +40,13 @@ from learners.maxq import (
     TaskGraph,
     Team,
 )
-from learners.policy import PolicyError, read_policy, write_policy
+from learners.policy import (
+    PolicyError,
+    load_team_tables,
+    read_policy,
+    save_team_tables,
+    write_policy,
+)
 from learners.schedules import Schedule, make_schedule
 from testbeds.trash import (
     ACTION_NAMES,
@@ -439,10 +445,7 @@ class TrashHRL:
 
     def save_policy(self, path: Path) -> None:
         """Write every agent's tables to ``path`` (numpy ``.npz``, no pickle)."""
-        arrays: dict[str, np.ndarray] = {}
-        for k, agent in enumerate(self.agents):
-            arrays.update(agent.tables.to_arrays(f"agent{k}/"))
-        write_policy(path, arrays, {**self._signature(), "config": self.config})
+        save_team_tables(path, self.agents, {**self._signature(), "config": self.config})
 
     def load_policy(self, path: Path) -> None:
         """Continue from the tables in ``path`` (applied when the run binds the world)."""
@@ -452,19 +455,7 @@ class TrashHRL:
             self._apply_policy(self._loaded)
 
     def _apply_policy(self, arrays: dict[str, np.ndarray]) -> None:
-        meta = json.loads(str(arrays["__meta__"]))
-        expected = self._signature()
-        for name in ("learner", "tasks", "agents"):
-            if meta.get(name) != expected[name]:
-                raise PolicyError(
-                    f"{self._policy_path}: policy is for {name} {meta.get(name)!r}, "
-                    f"this run has {expected[name]!r}"
-                )
-        for k, agent in enumerate(self.agents):
-            try:
-                agent.tables.load_arrays(arrays, f"agent{k}/")
-            except (ValueError, KeyError) as error:
-                raise PolicyError(f"{self._policy_path}: {error}") from None
+        load_team_tables(arrays, self.agents, self._signature(), self._policy_path)
 
 
 def flat_options(world: TrashWorld) -> tuple[frozenset[int], ...]:

@@ -29,7 +29,14 @@ from learners.agv import (
     legal_primitive,
 )
 from learners.flatq import FlatQ
-from learners.maxq import COMMUNICATION, HierarchicalAgent, Settings, Tables, Team
+from learners.maxq import (
+    COMMUNICATION,
+    HierarchicalAgent,
+    Settings,
+    Tables,
+    Team,
+    communication_stats,
+)
 from learners.policy import (
     PolicyError,
     load_team_tables,
@@ -305,16 +312,7 @@ class HierarchicalLearner:
             "table_bytes": sum(agent.tables.nbytes() for agent in self.agents),
             "primitive_steps": sum(agent.primitive_steps for agent in self.agents),
         }
-        if self.settings.communication != "free":
-            decisions = sum(agent.com_decisions for agent in self.agents)
-            communications = sum(agent.communications for agent in self.agents)
-            stats.update(
-                communication_decisions=decisions,
-                communications=communications,
-                messages=sum(agent.messages for agent in self.agents),
-                communication_share=communications / decisions if decisions else None,
-                communication_cost_paid=communications * self.settings.comm_cost,
-            )
+        stats.update(communication_stats(self.agents, self.settings))
         return stats
 
     def _signature(self) -> dict[str, Any]:

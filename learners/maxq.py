@@ -1507,3 +1507,20 @@ class HierarchicalAgent:
         if not self._root_level[task_id]:
             self.tables.version += 1
         self._fresh_qs = (task_id, state, qs) if qs is not None else None
+
+
+def communication_stats(agents: Sequence[HierarchicalAgent], settings: Settings) -> dict[str, Any]:
+    """What a team of COM-Cooperative agents communicated, for a run's summary (empty under
+    free communication): decisions at a communication level, communications, messages, the
+    share of decisions that communicated and the cost paid."""
+    if settings.communication == "free":
+        return {}
+    decisions = sum(agent.com_decisions for agent in agents)
+    communications = sum(agent.communications for agent in agents)
+    return {
+        "communication_decisions": decisions,
+        "communications": communications,
+        "messages": sum(agent.messages for agent in agents),
+        "communication_share": communications / decisions if decisions else None,
+        "communication_cost_paid": communications * settings.comm_cost,
+    }

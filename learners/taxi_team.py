@@ -37,6 +37,7 @@ from learners.maxq import (
     Tables,
     TaskGraph,
     Team,
+    communication_stats,
 )
 from learners.policy import (
     load_team_tables,
@@ -380,16 +381,7 @@ class TaxiHRL:
             "table_entries_per_agent": entries,
             "primitive_steps": sum(agent.primitive_steps for agent in self.agents),
         }
-        if self.settings.communication != "free":
-            decisions = sum(agent.com_decisions for agent in self.agents)
-            communications = sum(agent.communications for agent in self.agents)
-            stats.update(
-                communication_decisions=decisions,
-                communications=communications,
-                messages=sum(agent.messages for agent in self.agents),
-                communication_share=communications / decisions if decisions else None,
-                communication_cost_paid=communications * self.settings.comm_cost,
-            )
+        stats.update(communication_stats(self.agents, self.settings))
         return stats
 
     def _signature(self) -> dict[str, Any]:

@@ -39,6 +39,7 @@ from learners.maxq import (
     Tables,
     TaskGraph,
     Team,
+    communication_stats,
 )
 from learners.policy import (
     PolicyError,
@@ -426,14 +427,7 @@ class TrashHRL:
             "table_entries_per_agent": entries,
             "primitive_steps": sum(agent.primitive_steps for agent in self.agents),
         }
-        if self.settings.communication != "free":
-            decisions = sum(agent.com_decisions for agent in self.agents)
-            communications = sum(agent.communications for agent in self.agents)
-            stats.update(
-                communication_decisions=decisions,
-                communications=communications,
-                communication_share=communications / decisions if decisions else None,
-            )
+        stats.update(communication_stats(self.agents, self.settings))
         return stats
 
     def _signature(self) -> dict[str, Any]:

@@ -356,6 +356,11 @@ def execute(
             dispatcher.set_evaluation(True)
         trace_path = directory / TRACE_FILE if spec.trace else None
         outcome = simulate_in_chunks(spec, dispatcher, progress, trace_path=trace_path)
+        end_training = getattr(dispatcher, "end_training", None)
+        if spec.save_policy is not None and not spec.evaluation and callable(end_training):
+            # A learner's last word on its tables before they are saved (its stats say
+            # what it did): the AGV learners plan on what they saw (learners.maxq).
+            end_training()
         stats = dispatcher.stats() if callable(getattr(dispatcher, "stats", None)) else None
     except Exception as error:
         wall_s = time.perf_counter() - clock

@@ -117,6 +117,9 @@ JOINT_CONTEXTS = ("same-task", "full")
 ROOT_ABSTRACTIONS = ("paper", "located", "buffers")
 """What Root's completion values key on (``build_graph``)."""
 
+TASK_ABSTRACTIONS = ("located", "end-state")
+"""What the completion values of DMi and DAi key on (``build_graph``)."""
+
 
 def legal_primitive(plant: Plant) -> Callable[[AgvState, int], bool]:
     """``legal(s, action)``: whether a primitive can act in s at all (as ``legal_only``)."""
@@ -152,6 +155,7 @@ def build_graph(
     legal_only: bool = True,
     share_navigation: bool = True,
     root_abstraction: str = "paper",
+    task_abstraction: str = "located",
 ) -> AgvGraph:
     """The Figure 5 graph for ``plant``'s layout and capacities.
 
@@ -177,6 +181,12 @@ def build_graph(
             f"root_abstraction must be one of {', '.join(ROOT_ABSTRACTIONS)} "
             f"(got {root_abstraction!r})"
         )
+    if task_abstraction not in TASK_ABSTRACTIONS:
+        raise ValueError(
+            f"task_abstraction must be one of {', '.join(TASK_ABSTRACTIONS)} "
+            f"(got {task_abstraction!r})"
+        )
+    located = task_abstraction == "located"
     same_task = joint == "same-task"
     n_agents = plant.n_agvs
     # Filled once the graph exists: subtask id -> index in its level's U set.
@@ -330,12 +340,17 @@ def build_graph(
         def key(s: AgvState, pos: int) -> int:
             return ((s[0] * statuses + s[2]) * (cap_in + 1) + s[D + i]) * 2 + s[W + i]
 
+        def end_state_key(s: AgvState, pos: int) -> int:
+            # Every child of DMi ends at a fixed place (Load, Di), so what follows it does
+            # not depend on where it started: the location is dropped.
+            return (s[2] * (cap_in + 1) + s[D + i]) * 2 + s[W + i]
+
         return add(
             Subtask(
                 name=f"DM{part}",
                 children=(nav["NavLoad"], loads[i], nav[f"NavPut{part}"], unload),
-                key=key,
-                key_size=n_nodes * statuses * (cap_in + 1) * 2,
+                key=key if located else end_state_key,
+                key_size=(n_nodes if located else 1) * statuses * (cap_in + 1) * 2,
                 terminated=terminated,
                 initiable=can_go_on,
                 available=dm_available if legal_only else None,
@@ -366,12 +381,16 @@ def build_graph(
         def key(s: AgvState, pos: int) -> int:
             return (s[0] * statuses + s[2]) * (cap_out + 1) + s[P + i]
 
+        def end_state_key(s: AgvState, pos: int) -> int:
+            # Every child of DAi ends at a fixed place (Pi, Unload): see make_dm.
+            return s[2] * (cap_out + 1) + s[P + i]
+
         return add(
             Subtask(
                 name=f"DA{i + 1}",
                 children=(nav[f"NavPick{i + 1}"], loads[i], nav["NavUnload"], unload),
-                key=key,
-                key_size=n_nodes * statuses * (cap_out + 1),
+                key=key if located else end_state_key,
+                key_size=(n_nodes if located else 1) * statuses * (cap_out + 1),
                 terminated=terminated,
                 initiable=can_go_on,
                 available=da_available if legal_only else None,

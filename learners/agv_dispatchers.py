@@ -23,6 +23,7 @@ from fms.plant import Plant
 from learners.agv import (
     JOINT_CONTEXTS,
     ROOT_ABSTRACTIONS,
+    TASK_ABSTRACTIONS,
     AgvState,
     Observer,
     build_graph,
@@ -144,6 +145,12 @@ class HierarchicalLearner:
             (``learners.agv.build_graph``).
         root_abstraction: ``"paper"``, ``"located"`` or ``"buffers"``
             (``learners.agv.build_graph``).
+        task_abstraction: ``"located"`` or ``"end-state"``: what DMi and DAi key their
+            completion values on (``learners.agv.build_graph``).
+        planning: ``"end"`` (default): when a training run ends, plan on the transitions
+            seen below the root until the tables agree with themselves
+            (``end_training``, ``learners.maxq.HierarchicalAgent.consolidate``); ``"none"``
+            saves the tables as online learning left them.
         comm_cost: com-coop only: the price of a communication, >= 0
             (``learners.maxq.Settings.comm_cost``).
         communicate: com-coop only: ``"learned"``, ``"always"`` or ``"never"``.
@@ -167,6 +174,8 @@ class HierarchicalLearner:
         frozen_unseen: str = "mean",
         share_navigation: bool = True,
         root_abstraction: str = "paper",
+        task_abstraction: str = "located",
+        planning: str = "end",
         comm_cost: float = 0.0,
         communicate: str = "learned",
     ) -> None:
@@ -196,6 +205,7 @@ class HierarchicalLearner:
             communication=communicate if mode == "com-coop" else "free",
             comm_cost=_number("comm_cost", comm_cost, 0.0, math.inf),
             frozen_unseen=frozen_unseen,
+            planning=planning,
         )
         self.config = {
             "mode": mode,
@@ -211,6 +221,8 @@ class HierarchicalLearner:
             "frozen_unseen": frozen_unseen,
             "share_navigation": share_navigation,
             "root_abstraction": root_abstraction,
+            "task_abstraction": task_abstraction,
+            "planning": planning,
         }
         if mode == "com-coop":
             self.config.update(comm_cost=comm_cost, communicate=communicate)
@@ -220,6 +232,12 @@ class HierarchicalLearner:
                 f"(got {root_abstraction!r})"
             )
         self.root_abstraction = root_abstraction
+        if task_abstraction not in TASK_ABSTRACTIONS:
+            raise ValueError(
+                f"task_abstraction must be one of {', '.join(TASK_ABSTRACTIONS)} "
+                f"(got {task_abstraction!r})"
+            )
+        self.task_abstraction = task_abstraction
         if not isinstance(share_navigation, bool):
             raise ValueError(f"share_navigation must be true or false (got {share_navigation!r})")
         self.share_navigation = share_navigation
@@ -228,6 +246,7 @@ class HierarchicalLearner:
         self.plant: Plant | None = None
         self.agents: list[HierarchicalAgent] = []
         self._loaded: dict[str, np.ndarray] | None = None
+        self._planning_sweeps: list[int] | None = None
 
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """Build the graph for ``plant`` and one learning agent per AGV it drives."""
@@ -253,6 +272,7 @@ class HierarchicalLearner:
             legal_only=self.legal_only,
             share_navigation=self.share_navigation,
             root_abstraction=self.root_abstraction,
+            task_abstraction=self.task_abstraction,
         )
         self.graph = agv_graph.graph
         learners = 1 if self.mode == "single" else plant.n_agvs
@@ -264,6 +284,7 @@ class HierarchicalLearner:
             )
             for k in range(learners)
         ]
+        self._planning_sweeps = None
         self._previous_status = [0] * plant.n_agvs
         self._observe = Observer(plant)
         # The fleet this learner works with: the run's ceiling is that fleet's.
@@ -301,6 +322,18 @@ class HierarchicalLearner:
         self.settings.learning = not on
         self.settings.exploring = not on
 
+    def end_training(self) -> None:
+        """The training run is over: with ``planning = "end"``, consolidate every agent's
+        tables once (``learners.maxq.HierarchicalAgent.consolidate``). ``save_policy``
+        calls it; calling it again, or in evaluation, does nothing."""
+        if (
+            self.settings.planning == "none"
+            or not self.settings.learning
+            or self._planning_sweeps is not None
+        ):
+            return
+        self._planning_sweeps = [agent.consolidate() for agent in self.agents]
+
     def stats(self) -> dict[str, Any]:
         """Table sizes, for ``summary.json``."""
         entries = [agent.tables.entries() for agent in self.agents]
@@ -313,6 +346,8 @@ class HierarchicalLearner:
             "primitive_steps": sum(agent.primitive_steps for agent in self.agents),
         }
         stats.update(communication_stats(self.agents, self.settings))
+        if self._planning_sweeps is not None:
+            stats["planning_sweeps"] = list(self._planning_sweeps)
         return stats
 
     def _signature(self) -> dict[str, Any]:
@@ -323,7 +358,9 @@ class HierarchicalLearner:
         }
 
     def save_policy(self, path: Path) -> None:
-        """Write every agent's tables to ``path`` (numpy ``.npz``, no pickle)."""
+        """Write every agent's tables to ``path`` (numpy ``.npz``, no pickle), after
+        ``end_training``."""
+        self.end_training()
         save_team_tables(path, self.agents, {**self._signature(), "config": self.config})
 
     def load_policy(self, path: Path) -> None:

@@ -190,6 +190,9 @@ FROZEN_UNSEEN = ("mean", "worst", "zero")
 FIRST_UPDATES = ("blend", "target")
 """How the first update of a value entry treats the entry's initial 0 (``Settings``)."""
 
+PLANNING = ("none", "end")
+"""Whether agents record a model for planning when training ends (``Settings``)."""
+
 
 @dataclass
 class Settings:
@@ -232,6 +235,10 @@ class Settings:
             had terminated itself, which teaches it that its goal is nearer than it is.
         frozen_unseen: how a frozen agent reads a completion value it never updated:
             ``"mean"``, ``"worst"`` or ``"zero"`` (``HierarchicalAgent._unseen_completion``).
+        planning: ``"none"``, or ``"end"``: while learning, record the last successor of
+            every completion entry (``Tables.model``), so that ``HierarchicalAgent.
+            consolidate`` can plan on it when training ends (Dyna-Q's deterministic model,
+            Sutton and Barto section 8.2, swept to a fixed point below the root).
     """
 
     alpha: Schedule = field(default_factory=lambda: Constant(0.2))
@@ -247,6 +254,7 @@ class Settings:
     comm_cost: float = 0.0
     frozen_unseen: str = "mean"
     abort_without_update: bool = True
+    planning: str = "none"
 
     def __post_init__(self) -> None:
         if self.discount not in ("step", "time"):
@@ -264,6 +272,10 @@ class Settings:
             raise ValueError(
                 f"first_update must be one of {', '.join(FIRST_UPDATES)} "
                 f"(got {self.first_update!r})"
+            )
+        if self.planning not in PLANNING:
+            raise ValueError(
+                f"planning must be one of {', '.join(PLANNING)} (got {self.planning!r})"
             )
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1] (got {self.gamma})")
@@ -291,6 +303,10 @@ class Tables:
         # COM-Cooperative HRL's Not-Communicate values of a cooperative subtask: its own,
         # selfish C(i, s, a), beside the joint ones in ``c`` (empty otherwise).
         self.n: list[dict[int, float]] = [{} for _ in graph.subtasks]
+        # The last successor seen of each completion entry of a non-cooperative subtask:
+        # model[i][entry] = (s', discount), for HierarchicalAgent.consolidate (Dyna's
+        # deterministic model). None when the agent's settings do not record it.
+        self.model: list[dict[int, tuple[State, float]]] | None = None
         # Bumped by every update below the root, so that agents may cache the values of
         # subtasks (which no root-level update changes) until it moves.
         self.version = 0
@@ -478,6 +494,8 @@ class HierarchicalAgent:
         self.rng = rng
         self.team = team
         self.index = index
+        if settings.planning != "none" and tables.model is None:
+            tables.model = [{} for _ in graph.subtasks]
         if team is not None:
             team.agents.append(self)
         elif graph.joint_values:
@@ -571,8 +589,8 @@ class HierarchicalAgent:
         ]
         # Per subtask, the (termination, completion table) of the subtasks it shares its
         # transitions with.
-        self._shared: list[tuple[tuple[Subtask, dict[int, float]], ...]] = [
-            tuple((self.tasks[o], tables.c[o]) for o in task.shares_with) for task in self.tasks
+        self._shared: list[tuple[tuple[Subtask, dict[int, float], int], ...]] = [
+            tuple((self.tasks[o], tables.c[o], o) for o in task.shares_with) for task in self.tasks
         ]
         self._plain_leaf: list[tuple[Any, ...] | None] = []
         for task_id, task in enumerate(self.tasks):
@@ -985,7 +1003,8 @@ class HierarchicalAgent:
             discount = settings.gamma
         alpha = self._alpha_now(now)
         replace = self._replace_first
-        for other, table in self._shared[task_id]:
+        model = self.tables.model
+        for other, table, other_id in self._shared[task_id]:
             if other.terminated is not None and other.terminated(state):
                 pseudo = other.pseudo_reward
                 target = pseudo(state) if pseudo is not None else 0.0
@@ -1003,6 +1022,8 @@ class HierarchicalAgent:
                 table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
             else:
                 table[key] = old + alpha * (discount * target - old)
+            if model is not None:
+                model[other_id][key] = (state, discount)
 
     def _aborted(self, depth: int, ended: int, state: State) -> bool:
         """Whether the frame at ``depth`` ends only because the frame at ``ended`` (below
@@ -1052,6 +1073,9 @@ class HierarchicalAgent:
             )
         else:
             table[key] = old + alpha * (discount * best - old)
+        model = self.tables.model
+        if model is not None:
+            model[task_id][key] = (state, discount)
         self.tables.version += 1
         if key == base + last and last in options:
             # The update changed an entry s' reads: choose from fresh values.
@@ -1213,6 +1237,9 @@ class HierarchicalAgent:
             )
         else:
             table[key] = old + alpha * (discount * best - old)
+        model = self.tables.model
+        if model is not None and not task.cooperative:
+            model[task_id][key] = (state, discount)
         self.tables.version += 1  # a leaf is never the root
         if key == own_entry and last in options:
             # The update changed an entry s' reads: choose from fresh values.
@@ -1336,6 +1363,14 @@ class HierarchicalAgent:
         last_code = 0
         stale = False
         get = table.get
+        model = self.tables.model
+        # Planning (consolidate) leaves the root and cooperative subtasks alone: their
+        # successors are not recorded.
+        task_model = (
+            model[task_id]
+            if model is not None and contexts is None and task_id != self.graph.root
+            else None
+        )
         if contexts is None and not by_time:
             # The common case, written out: step discounting, no joint context.
             for k in range(len(states) - 1, start - 1, -1):
@@ -1346,6 +1381,8 @@ class HierarchicalAgent:
                     table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
                 else:
                     table[key] = old + alpha * (discount * target - old)
+                if task_model is not None:
+                    task_model[key] = (state, discount)
                 if key == own_key:
                     stale = True
         else:
@@ -1368,6 +1405,8 @@ class HierarchicalAgent:
                     table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
                 else:
                     table[key] = old + alpha * (discount * target - old)
+                if task_model is not None:
+                    task_model[key] = (state, discount)
                 if key == own_key:
                     stale = True  # an entry s' reads has changed
         if stale and qs is not None and pos in qs:
@@ -1376,6 +1415,69 @@ class HierarchicalAgent:
         if not self._root_level[task_id]:
             self.tables.version += 1
         self._fresh_qs = (task_id, state, qs) if qs is not None else None
+
+    def consolidate(self, *, sweeps: int = 200, tolerance: float = 1e-6) -> int:
+        """Plan on the recorded model (Dyna-Q) until the values below the root stop moving.
+
+        Every completion entry of a non-cooperative subtask below the root whose last
+        successor the agent recorded (``Tables.model``, with ``Settings.planning = "end"``)
+        is set to its Bellman target under the present tables: the pseudo-reward if the
+        successor ends the subtask, else the recorded discount times the successor's best
+        Q. Sweeps go from the leaves up, until no entry moves by more than ``tolerance`` or
+        ``sweeps`` sweeps have run. Call it while the agent learns (unseen values read as
+        in learning).
+
+        Why: online learning updates an entry only when it is visited, so entries of rarely
+        visited states (the start of a run, a detour) keep targets from early in training,
+        and a frozen greedy policy follows them into loops (docs/model.md section 9.6).
+        Below the root the successors are nearly deterministic (a move's next location, the
+        station a navigation ends at), so the last one seen is a sound model. The root's
+        are not: which request comes next is random, and planning on one sample of it made
+        the frozen policies worse (measured), so the root is left as learned, as is every
+        cooperative subtask (its successor depends on what the teammates do). Returns the
+        number of sweeps run.
+        """
+        model = self.tables.model
+        if model is None:
+            raise RuntimeError("consolidate() needs a recorded model (Tables.model)")
+        height: dict[int, int] = {}
+
+        def height_of(task_id: int) -> int:
+            if task_id not in height:
+                children = self.tasks[task_id].children
+                height[task_id] = 1 + max(map(height_of, children)) if children else 0
+            return height[task_id]
+
+        # Leaves first, so that a parent's targets read its children's new values.
+        root = self.graph.root
+        order = sorted(
+            (task_id for task_id, entries in enumerate(model) if entries and task_id != root),
+            key=height_of,
+        )
+        done = 0
+        while done < sweeps:
+            done += 1
+            moved = 0.0
+            for task_id in order:
+                task = self.tasks[task_id]
+                table = self.tables.c[task_id]
+                terminated = task.terminated
+                pseudo = task.pseudo_reward
+                for key, (successor, discount) in model[task_id].items():
+                    if terminated is not None and terminated(successor):
+                        target = pseudo(successor) if pseudo is not None else 0.0
+                    else:
+                        qs = self._qs(task_id, successor)
+                        target = max(qs.values()) if qs else 0.0
+                    new = discount * target
+                    change = abs(new - table.get(key, new))
+                    if change > moved:
+                        moved = change
+                    table[key] = new
+                    self.tables.version += 1
+            if moved <= tolerance:
+                break
+        return done
 
     # --------------------------------------------------------------- communication
 

@@ -124,8 +124,11 @@ def test_cooperative_root_choices_depend_on_the_teammates_and_selfish_ones_do_no
     assert not choices(_team_after("selfish"))
 
 
-def _tables(learner: HierarchicalLearner) -> list[dict[int, float]]:
-    return [table for agent in learner.agents for table in (*agent.tables.v, *agent.tables.c)]
+def _tables(learner: HierarchicalLearner) -> list[object]:
+    tables: list[object] = []
+    for agent in learner.agents:
+        tables += [*agent.tables.v, *agent.tables.c, agent.tables.model]
+    return tables
 
 
 @pytest.mark.parametrize("mode", ["selfish", "coop", "coop-nav"])
@@ -184,3 +187,99 @@ def test_joint_full_keys_at_32_agvs_survive_a_policy_round_trip(tmp_path: Path) 
         for k in (0,)
         for key in root_table
     )
+
+
+def _greedy_navigation_loops(learner: HierarchicalLearner) -> tuple[int, int]:
+    """(walks that never arrive, walks): from every location and heading a navigation
+    subtask holds values for, follow its frozen greedy moves on the layout."""
+    plant = learner.plant
+    assert plant is not None
+    branch = plant.layout.branch
+    graph = learner.graph
+    loops = walks = 0
+    for agent in learner.agents:
+        for nav, task in enumerate(graph.subtasks):
+            if not task.name.startswith("Nav"):
+                continue
+            n_children = len(task.children)
+            for location, heading in {divmod(key // n_children, 4) for key in agent.tables.c[nav]}:
+                state = (location, heading, *[0] * 14)
+                visited: set[tuple[int, int]] = set()
+                while not task.terminated(state) and (state[0], state[1]) not in visited:
+                    visited.add((state[0], state[1]))
+                    qs = agent._qs(nav, state)
+                    move = max(qs, key=qs.__getitem__)
+                    state = (
+                        branch[state[0]][state[1]][move],
+                        (state[1] + move - 1) % 4,
+                        *state[2:],
+                    )
+                walks += 1
+                loops += not task.terminated(state)
+    return loops, walks
+
+
+def test_planning_at_the_end_of_training_removes_every_navigation_loop() -> None:
+    # Measured on main before planning: a frozen greedy policy circled for ever wherever a
+    # rarely visited state kept an early, optimistic value (issue 13's seed 1002).
+    counts = {}
+    for planning in ("none", "end"):
+        learner = HierarchicalLearner(mode="coop", planning=planning)
+        simulate(load_scenario("paper-slow"), learner, seed=2, horizon_s=20000.0)
+        learner.end_training()
+        learner.set_evaluation(True)
+        counts[planning] = _greedy_navigation_loops(learner)
+        if planning == "end":
+            assert learner.stats()["planning_sweeps"] == [74, 74, 75, 74]
+        else:
+            assert "planning_sweeps" not in learner.stats()
+    assert counts == {"none": (409, 4160), "end": (0, 4160)}
+
+
+def test_end_training_plans_once_and_the_saved_policy_holds_its_result(tmp_path: Path) -> None:
+    learner = HierarchicalLearner(mode="selfish")
+    simulate(load_scenario("paper-slow"), learner, seed=3, horizon_s=5000.0)
+    before = [dict(table) for table in learner.agents[0].tables.c]
+    learner.save_policy(tmp_path / "p.npz")  # plans first
+    after = [dict(table) for table in learner.agents[0].tables.c]
+    root = learner.graph.root
+    assert after[root] == before[root]  # the root is left as learned
+    assert after != before
+    learner.end_training()  # a second call changes nothing
+    assert [dict(table) for table in learner.agents[0].tables.c] == after
+    loaded = HierarchicalLearner(mode="selfish")
+    loaded.load_policy(tmp_path / "p.npz")
+    simulate(load_scenario("paper-slow"), loaded, seed=3, horizon_s=1.0)
+    assert (
+        loaded.agents[0].tables.c[learner.graph.index("NavLoad")]
+        == after[learner.graph.index("NavLoad")]
+    )
+
+
+def test_without_planning_no_model_is_recorded() -> None:
+    learner = HierarchicalLearner(mode="coop", planning="none")
+    simulate(load_scenario("paper-slow"), learner, seed=3, horizon_s=2000.0)
+    assert all(agent.tables.model is None for agent in learner.agents)
+    with pytest.raises(RuntimeError, match="needs a recorded model"):
+        learner.agents[0].consolidate()
+    with pytest.raises(ValueError, match="planning must be one of none, end"):
+        HierarchicalLearner(planning="dyna")
+
+
+def test_a_frozen_greedy_coop_policy_holds_its_training_level(tmp_path: Path) -> None:
+    # Issue 13: train 200,000 s on paper-slow, evaluate greedy on a held-out seed. Without
+    # planning the frozen policy falls to three quarters of its training level here.
+    scenario = load_scenario("paper-slow")
+    frozen = {}
+    for planning in ("none", "end"):
+        learner = HierarchicalLearner(mode="coop", planning=planning, evaluation_epsilon=0.0)
+        online = simulate(scenario, learner, seed=2, horizon_s=200000.0)
+        rows = online.timeseries[-len(online.timeseries) // 10 :]
+        level = float(np.mean([row[1] for row in rows]))
+        learner.save_policy(tmp_path / f"{planning}.npz")
+        evaluated = HierarchicalLearner(mode="coop", planning=planning, evaluation_epsilon=0.0)
+        evaluated.load_policy(tmp_path / f"{planning}.npz")
+        evaluated.set_evaluation(True)
+        result = simulate(scenario, evaluated, seed=1002, horizon_s=50000.0)
+        frozen[planning] = float(result.summary["throughput_per_min"]) / level  # type: ignore[arg-type]
+    assert frozen["end"] > 0.95 and frozen["none"] < 0.8, frozen

@@ -311,6 +311,8 @@ class Plant:
         if self.zone_control and max(self._occupancy) > 1:
             raise ValueError("zone control needs distinct AGV start locations (agvs.start)")
         self._vacated: list[simpy.Event | None] = [None] * len(layout.node_ids)
+        # Zone control: how many AGVs wait to enter each node (read by ``awaited``).
+        self._awaiting = [0] * len(layout.node_ids)
         # Breakdowns (docs/model.md §4.7): who is broken now, and how often each failed.
         self.agv_broken = [False] * agvs.count
         self._broken_since = [-1.0] * agvs.count
@@ -877,13 +879,27 @@ class Plant:
     def _wait_for_room(self, k: int, node: int) -> ProcessGenerator:
         """Zone control: wait until ``node`` is free, counting the time as waiting."""
         self._waiting_since[k] = self.env.now
+        self._awaiting[node] += 1
         while self._occupancy[node]:
             vacated = self._vacated[node]
             if vacated is None:
                 vacated = self._vacated[node] = self.env.event()
             yield vacated
+        self._awaiting[node] -= 1
         self.agv_time[k][AgvActivity.WAITING] += self.env.now - self._waiting_since[k]
         self._waiting_since[k] = -1.0
+
+    def awaited(self, node: int) -> bool:
+        """Whether an AGV waits to enter ``node`` now (zone control; always False when off).
+
+        What a decider may observe about congestion: an AGV standing on an awaited node
+        holds up the one waiting, so it can choose to make way (docs/model.md §4.5).
+        """
+        return self._awaiting[node] > 0
+
+    def occupied(self, node: int) -> bool:
+        """Whether an AGV stands on ``node`` or is moving onto it (zone control; else False)."""
+        return self.zone_control and self._occupancy[node] > 0
 
     def _agv_breakdown(self, k: int, repair_s: float) -> ProcessGenerator:
         """AGV ``k`` stands where it is, load and claims kept, for ``repair_s`` seconds."""

@@ -28,6 +28,7 @@ from learners.agv import (
     build_graph,
     legal_primitive,
 )
+from learners.agv_zones import MakeWay
 from learners.flatq import FlatQ
 from learners.maxq import (
     COMMUNICATION,
@@ -57,15 +58,6 @@ PAPER_EPSILON: dict[str, Any] = {
 
 MODES = ("single", "selfish", "coop", "coop-nav", "com-coop")
 """The hierarchical learners' modes."""
-
-_LEARNER_IDS = {
-    "single": "single-hrl",
-    "selfish": "selfish-hrl",
-    "coop": "coop-hrl",
-    "coop-nav": "coop-hrl-nav",
-    "com-coop": "com-coop-hrl",
-}
-"""Each mode's registered name, for messages."""
 
 _IDLE = int(Primitive.IDLE)
 
@@ -108,12 +100,9 @@ def _alpha_setting(spec: Any) -> Schedule:
     return schedule
 
 
-def _refuse_parking_under_zone_control(plant: Plant, learner: str) -> None:
-    if plant.zone_control and plant.n_agvs > 1:
-        raise ValueError(
-            f"{learner} drives AGV 0 and parks the others on the guide path, where zone "
-            "control makes them block it: use agvs.count = 1 or agvs.zone_control = false"
-        )
+def _make_way(plant: Plant) -> MakeWay | None:
+    """Under zone control with several AGVs, what turns a blocking idle into a move."""
+    return MakeWay(plant) if plant.zone_control and plant.n_agvs > 1 else None
 
 
 class HierarchicalLearner:
@@ -232,19 +221,6 @@ class HierarchicalLearner:
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """Build the graph for ``plant`` and one learning agent per AGV it drives."""
         self.plant = plant
-        if self.mode == "single":
-            _refuse_parking_under_zone_control(plant, "single-hrl")
-        elif plant.zone_control and plant.n_agvs > 1:
-            # Under zone control an AGV whose next location is taken waits without a
-            # decision point, and a learner's AGV that idles on the guide path holds up
-            # every AGV behind it: measured, the multi-AGV learners gridlock (no delivery
-            # in 50,000 s on a paper-slow variant). Refused until they can see and act on
-            # a blocked location.
-            raise ValueError(
-                f"{_LEARNER_IDS[self.mode]} cannot run under zone control with several AGVs: "
-                "an AGV waiting for a taken location gets no decision point, and the learners "
-                "gridlock; use agvs.zone_control = false"
-            )
         agv_graph = build_graph(
             plant,
             cooperative_root=self.mode in ("coop", "coop-nav", "com-coop"),
@@ -266,6 +242,7 @@ class HierarchicalLearner:
         ]
         self._previous_status = [0] * plant.n_agvs
         self._observe = Observer(plant)
+        self._make_way = _make_way(plant)
         # The fleet this learner works with: the run's ceiling is that fleet's.
         self.working_agvs = learners
         if self._loaded is not None:
@@ -276,7 +253,8 @@ class HierarchicalLearner:
         plant = self.plant
         assert plant is not None, "bind() first"
         if agv >= len(self.agents):
-            return _IDLE  # a parked AGV
+            # A parked AGV, which makes way under zone control.
+            return _IDLE if self._make_way is None else self._make_way(agv, _IDLE)
         status = plant.agv_load[agv]
         previous = self._previous_status[agv]
         event = previous if previous and not status else 0
@@ -292,7 +270,10 @@ class HierarchicalLearner:
             *observe.levels,
             event,
         )
-        return self.agents[agv].step(state, plant.last_reward[agv], plant.env.now)
+        action = self.agents[agv].step(state, plant.last_reward[agv], plant.env.now)
+        if action == _IDLE and self._make_way is not None:
+            return self._make_way(agv, action)  # learners.agv_zones: idle where none waits
+        return action
 
     # --------------------------------------------------------------- runner hooks
 
@@ -378,7 +359,6 @@ class FlatQLearner:
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """One flat learner for AGV 0."""
         self.plant = plant
-        _refuse_parking_under_zone_control(plant, "flat-q")
         self.q = FlatQ(
             n_actions=n_primitive_actions(plant.n_types),
             alpha=self.alpha,
@@ -388,6 +368,7 @@ class FlatQLearner:
             available=legal_primitive(plant) if self.legal_only else None,
         )
         self._observe = Observer(plant)
+        self._make_way = _make_way(plant)
         self.working_agvs = 1  # the others are parked: the run's ceiling is one AGV's
         self.q.learning = self.learning
         self.q.exploring = self.exploring
@@ -399,9 +380,13 @@ class FlatQLearner:
         plant = self.plant
         assert plant is not None, "bind() first"
         if agv:
-            return _IDLE
+            # A parked AGV, which makes way under zone control.
+            return _IDLE if self._make_way is None else self._make_way(agv, _IDLE)
         state = self._observe(0, 0)
-        return self.q.step(state, plant.last_reward[0], plant.env.now)
+        action = self.q.step(state, plant.last_reward[0], plant.env.now)
+        if action == _IDLE and self._make_way is not None:
+            return self._make_way(0, action)
+        return action
 
     def set_evaluation(self, on: bool) -> None:
         """Evaluation: act greedily, learn nothing."""

@@ -718,8 +718,8 @@ def _recipes(args: argparse.Namespace, scenarios: Sequence[Any] = ()) -> list[Di
 def _check_fits(scenarios: Sequence[Scenario], recipes: Sequence[DispatcherRecipe]) -> None:
     """Refuse, before any run, a dispatcher that refuses a scenario when bound to its plant.
 
-    A dispatcher says it cannot drive a plant by raising ValueError in ``bind`` (the
-    learners do for zone control with several AGVs, docs/model.md §10.1); binding costs no
+    A dispatcher says it cannot drive a plant by raising ValueError in ``bind`` (a plugin
+    that cannot drive zone control, say); binding costs no
     simulation, so every pair is tried once here and the refusal becomes one line, exit 2.
     """
     for scenario in scenarios:

@@ -94,7 +94,7 @@ def refusals(
     """(scenario, dispatcher id) -> the message of each dispatcher that refuses a scenario.
 
     A dispatcher refuses a scenario it cannot handle by raising when it is bound to the plant
-    (the single-agent learners under zone control, say); building the plant binds it, so a
+    (a plugin that cannot drive zone control, say); building the plant binds it, so a
     refusal is known before any run. Other errors are left for the runs to record.
     """
     refused = {}

@@ -101,6 +101,7 @@ def test_builtin_names() -> None:
         "paper-fleet",
         "paper-rush",
         "paper-slow",
+        "paper-slow-zones",
         "plant8",
         "plant8-zones",
     ]
@@ -121,6 +122,17 @@ def test_paper_slow_builtin() -> None:
     assert s.agvs.primitive_mean_s == 2.0
     assert s.agvs == dataclasses.replace(paper.agvs, primitive_mean_s=2.0)
     assert dataclasses.replace(s, name="paper", description="", agvs=paper.agvs) == Scenario()
+
+
+def test_paper_slow_zones_builtin() -> None:
+    s = load_scenario("paper-slow-zones")
+    slow = load_scenario("paper-slow")
+    assert s.name == "paper-slow-zones" and not s.suite
+    assert s.agvs == dataclasses.replace(slow.agvs, zone_control=True)
+    assert (
+        dataclasses.replace(s, name="paper-slow", description=slow.description, agvs=slow.agvs)
+        == slow
+    )
 
 
 def test_paper_cap1_builtin() -> None:

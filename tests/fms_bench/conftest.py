@@ -16,6 +16,7 @@ PLUGINS = {
     "dying-v0": "fms_bench_test_plugins:Dying",
     "tiny-learner-v0": "fms_bench_test_plugins:TinyLearner",
     "save-fails-v0": "fms_bench_test_plugins:SaveFails",
+    "no-zones-v0": "fms_bench_test_plugins:NoZones",
 }
 
 

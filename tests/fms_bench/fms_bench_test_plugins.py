@@ -3,7 +3,8 @@
 ``Boom`` raises mid-run, as a broken plugin would. ``Interrupting`` raises
 ``KeyboardInterrupt`` as Ctrl-C would. ``TinyLearner`` is a rule with the learner hooks the
 runner calls: kwargs, ``save_policy`` / ``load_policy`` / ``set_evaluation`` and ``stats``.
-``SaveFails`` is a TinyLearner whose ``save_policy`` raises.
+``SaveFails`` is a TinyLearner whose ``save_policy`` raises. ``NoZones`` refuses zone control
+when it is bound, as a dispatcher that cannot drive a plant says so.
 """
 
 from __future__ import annotations
@@ -13,7 +14,10 @@ import multiprocessing
 import os
 from pathlib import Path
 
+import numpy as np
+
 from dispatchers.rules import NearestStationFirst
+from fms.plant import Plant
 
 
 class Boom(NearestStationFirst):
@@ -79,3 +83,12 @@ class SaveFails(TinyLearner):
 
     def save_policy(self, path: Path) -> None:
         raise OSError("disk full")
+
+
+class NoZones(NearestStationFirst):
+    """NSF that refuses zone control when bound: a refusal before any run."""
+
+    def bind(self, plant: Plant, rng: np.random.Generator) -> None:
+        if plant.zone_control:
+            raise ValueError("no-zones cannot drive a plant under zone control")
+        super().bind(plant, rng)

@@ -337,18 +337,30 @@ def test_a_single_run_in_process_says_so_in_provenance_and_report(
     assert "in-process x1" in report and "local x2" not in report
 
 
-def test_a_learner_that_refuses_a_suite_scenario_exits_2_before_any_run(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+def test_a_dispatcher_that_refuses_a_suite_scenario_exits_2_before_any_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], test_plugins: list[str]
 ) -> None:
     out = tmp_path / "zones"
     argv = ["run", "--scenario", "plant8-zones", "--dispatcher", "nsf", "--dispatcher"]
-    line = _one_line_exit_2([*argv, "single-hrl", "--out", str(out)], capsys)
+    line = _one_line_exit_2([*argv, "no-zones", "--out", str(out)], capsys)
     assert line == (
-        "--dispatcher single-hrl-v0 cannot run scenario 'plant8-zones': "
-        "single-hrl drives AGV 0 and parks the others on the guide path, where zone control "
-        "makes them block it: use agvs.count = 1 or agvs.zone_control = false"
+        "--dispatcher no-zones-v0 cannot run scenario 'plant8-zones': "
+        "no-zones cannot drive a plant under zone control"
     )
     assert not out.exists()
+
+
+def test_every_learner_passes_the_fit_check_under_zone_control(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The learners refused zone control with several AGVs until they made way
+    # (learners.agv_zones); now none is refused, so a run starts and exits 0.
+    out = tmp_path / "zones"
+    argv = ["run", "--scenario", "paper-slow-zones", "--horizon", "50", "--quiet", "--no-report"]
+    for name in ("single-hrl", "flat-q", "selfish-hrl", "coop-hrl", "com-coop-hrl"):
+        argv += ["--dispatcher", name]
+    assert main([*argv, "--workers", "1", "--out", str(out)]) == 0
+    assert len(list(out.glob("paper-slow-zones/*/seed-1/summary.json"))) == 5
 
 
 def test_the_fit_check_leaves_other_errors_to_the_runs(

@@ -55,7 +55,7 @@ def test_a_registered_plugin_is_on_the_leaderboard_and_a_refusal_is_listed(
 ) -> None:
     # The suite's default is every registered dispatcher: keep a few, and the test plugins'
     # tiny learner as the installed plugin.
-    kept = {"nsf-v0", "random-v0", "flat-q-v0", "tiny-learner-v0"}
+    kept = {"nsf-v0", "random-v0", "no-zones-v0", "tiny-learner-v0"}
     monkeypatch.setattr(
         registry, "_registry", {k: v for k, v in registry._registry.items() if k in kept}
     )
@@ -66,11 +66,14 @@ def test_a_registered_plugin_is_on_the_leaderboard_and_a_refusal_is_listed(
     plugin = [r for r in rows if r["dispatcher"] == "tiny-learner-v0"]
     assert {r["family"] for r in plugin} == {"plugin"} and len(plugin) == 4
     refused = [r for r in rows if r["status"] == "refused"]
-    assert [(r["scenario"], r["dispatcher"]) for r in refused] == [("plant8-zones", "flat-q-v0")]
-    assert not (out / "train/plant8-zones/flat-q-v0").exists()
+    assert [(r["scenario"], r["dispatcher"]) for r in refused] == [("plant8-zones", "no-zones-v0")]
+    assert not (out / "eval/plant8-zones/no-zones-v0").exists()
     table = (out / "leaderboard.md").read_text()
     assert "`tiny-learner-v0` (plugin)" in table
-    assert "Not ranked: `flat-q-v0`: refuses this scenario: ValueError: flat-q drives" in table
+    assert (
+        "Not ranked: `no-zones-v0`: refuses this scenario: ValueError: no-zones cannot drive a "
+        "plant under zone control" in table
+    )
 
 
 def test_suite_refuses_an_out_that_holds_results(

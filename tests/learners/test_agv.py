@@ -225,16 +225,15 @@ def test_learner_settings_are_checked_when_made() -> None:
         HierarchicalLearner(epsilon={"kind": "paper", "start": 0.3, "hold": -1})
 
 
-def test_parked_agvs_under_zone_control_are_refused() -> None:
+def test_no_learner_refuses_zone_control_with_several_agvs() -> None:
+    # They did until they made way (learners.agv_zones; tests/learners/test_agv_zones.py).
     from fms.scenario import replace_in
 
     scenario = replace_in(load_scenario("paper"), **{"agvs.zone_control": True})
-    for name in ("single-hrl", "flat-q"):
-        with pytest.raises(ValueError, match="zone control makes them block it"):
-            simulate(scenario, make(name), seed=1, horizon_s=10.0)
-    for name in ("selfish-hrl", "coop-hrl", "coop-hrl-nav"):
-        with pytest.raises(ValueError, match="cannot run under zone control with several"):
-            simulate(scenario, make(name), seed=1, horizon_s=10.0)
+    for name in ("single-hrl", "flat-q", "selfish-hrl", "coop-hrl", "coop-hrl-nav"):
+        learner = make(name)
+        simulate(scenario, learner, seed=1, horizon_s=10.0, debug=True)
+        assert learner._make_way is not None  # type: ignore[attr-defined]
 
 
 def test_values_are_cached_only_where_no_cooperative_subtask_is_below() -> None:

@@ -126,3 +126,15 @@ def test_making_way_is_deterministic() -> None:
     a = simulate(scenario, make("selfish-hrl"), seed=2, horizon_s=5_000)
     b = simulate(scenario, make("selfish-hrl"), seed=2, horizon_s=5_000)
     assert a.summary == b.summary and a.timeseries == b.timeseries
+
+
+@pytest.mark.parametrize("name", ["paper-slow-zones", "plant8-zones"])
+def test_no_circular_wait_fits_on_the_zoned_built_in_layouts(name: str) -> None:
+    # docs/model.md section 9.9: a circular wait needs a waiting AGV on every node of a cycle
+    # of guide path; the shortest cycle is longer than the fleet, so making way suffices.
+    scenario = load_scenario(name)
+    layout = load_layout(scenario.layout)
+    successors = [{b for moves in per for b in moves if b >= 0} for per in layout.branch]
+    girth = min(1 + layout.distance[b][a] for a, after in enumerate(successors) for b in after)
+    assert girth == {"paper-slow-zones": 20, "plant8-zones": 24}[name]
+    assert girth > scenario.agvs.count

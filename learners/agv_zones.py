@@ -35,19 +35,15 @@ class MakeWay:
         self.plant = plant
         layout = plant.layout
         distance = layout.distance
+
+        def way_back(node: int, heading: int) -> list[int]:
+            ahead = layout.branch[node][heading]
+            moves = [move for move in range(3) if ahead[move] >= 0]
+            return sorted(moves, key=lambda move: (distance[ahead[move]][node], move))
+
         # Per (node, heading): the existing moves, nearest way back first.
         self._moves = [
-            [
-                sorted(
-                    (move for move in range(3) if per_heading[heading][move] >= 0),
-                    key=lambda move, node=node, ph=per_heading, h=heading: (
-                        distance[ph[h][move]][node],
-                        move,
-                    ),
-                )
-                for heading in range(4)
-            ]
-            for node, per_heading in enumerate(layout.branch)
+            [way_back(node, heading) for heading in range(4)] for node in range(len(layout.branch))
         ]
         self._branch = layout.branch
 

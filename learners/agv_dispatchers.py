@@ -4,7 +4,8 @@ Each is a primitive-level ``fms.plant.Controller``: at every decision point of a
 observes the AGV's state, learns from the reward of its last primitive (the plant's
 ``last_reward``), and answers with the next primitive. Learning is online during the run.
 Single-agent learners drive AGV 0 and keep the others parked (idle at their start), so the
-plant's fleet stays that of the scenario.
+plant's fleet stays that of the scenario. Under zone control an AGV that would idle on a node
+another AGV waits to enter makes way instead (``learners.agv_zones``), parked ones included.
 """
 
 from __future__ import annotations
@@ -272,7 +273,7 @@ class HierarchicalLearner:
         )
         action = self.agents[agv].step(state, plant.last_reward[agv], plant.env.now)
         if action == _IDLE and self._make_way is not None:
-            return self._make_way(agv, action)  # learners.agv_zones: idle where none waits
+            return self._make_way(agv, action)  # make way rather than idle where one waits
         return action
 
     # --------------------------------------------------------------- runner hooks

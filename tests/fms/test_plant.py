@@ -157,6 +157,43 @@ def test_zone_control_counts_waiting_time(paper: Scenario, layout: Layout) -> No
     assert math.isclose(sum(shares.values()), 1.0)
 
 
+class _OneStepEach:
+    """AGV 0 idles until 5 s, then moves one node on; AGV 1 moves one node on at once."""
+
+    level = "primitive"
+
+    def bind(self, plant: Plant, rng: object) -> None:
+        self.plant = plant
+        self.start = list(plant.agv_location)
+
+    def decide(self, agv: int) -> int:
+        from fms.actions import Primitive
+
+        plant = self.plant
+        go = plant.agv_location[agv] == self.start[agv] and (agv == 1 or plant.now >= 5.0)
+        return int(Primitive.FORWARD if go else Primitive.IDLE)
+
+
+def test_zone_control_says_which_nodes_are_occupied_and_awaited(
+    paper: Scenario, layout: Layout
+) -> None:
+    # AGV 1 (x100y75, heading south) drives into AGV 0 (x100y70), which idles until 5 s.
+    starts = ("x100y70", "x100y75")
+    ahead, behind = (layout.index(node) for node in starts)
+    for zones in (True, False):
+        scenario = replace_in(
+            paper, **{"agvs.count": 2, "agvs.start": starts, "agvs.zone_control": zones}
+        )
+        plant = Plant(scenario, layout, _OneStepEach(), seed=1, debug=True)  # type: ignore[arg-type]
+        plant.run(until=0.5)
+        assert (plant.awaited(ahead), plant.awaited(behind)) == (zones, False)
+        assert (plant.occupied(ahead), plant.occupied(behind)) == (zones, zones)
+        plant.run(until=10.0)  # AGV 0 has moved on one node, AGV 1 has taken its place
+        assert plant.agv_location == [layout.index("x100y65"), ahead]
+        assert not any(plant.awaited(node) for node in range(len(layout.node_ids)))
+        assert sum(map(plant.occupied, range(len(layout.node_ids)))) == (2 if zones else 0)
+
+
 def test_zone_control_rejects_shared_start(paper: Scenario, layout: Layout) -> None:
     # The scenario refuses shared starts with zone control on; a hand-made one is refused by
     # the plant as well.

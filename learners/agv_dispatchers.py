@@ -63,6 +63,9 @@ MODES = ("single", "selfish", "coop", "coop-nav", "com-coop")
 
 _IDLE = int(Primitive.IDLE)
 
+PERIODIC_TOLERANCE = 0.01
+"""How far values may still move when a periodic planning stops (``planning_every_s``)."""
+
 
 def _epsilon_setting(spec: Any) -> Schedule | dict[str, Schedule]:
     if isinstance(spec, Mapping) and "kind" not in spec:
@@ -141,6 +144,9 @@ class HierarchicalLearner:
             seen below the root until the tables agree with themselves
             (``end_training``, ``learners.maxq.HierarchicalAgent.consolidate``); ``"none"``
             saves the tables as online learning left them.
+        planning_every_s: with ``planning = "end"``, also plan every this many simulated
+            seconds while learning (to the looser ``PERIODIC_TOLERANCE``); 0 plans only
+            at the end. Ignored with ``planning = "none"``.
         comm_cost: com-coop only: the price of a communication, >= 0
             (``learners.maxq.Settings.comm_cost``).
         communicate: com-coop only: ``"learned"``, ``"always"`` or ``"never"``.
@@ -160,12 +166,13 @@ class HierarchicalLearner:
         joint: str = "same-task",
         legal_only: bool = True,
         first_update: str = "target",
-        evaluation_epsilon: float = 0.01,
+        evaluation_epsilon: float = 0.0,
         frozen_unseen: str = "mean",
         share_navigation: bool = True,
         root_abstraction: str = "paper",
         task_abstraction: str = "located",
         planning: str = "end",
+        planning_every_s: float = 10000.0,
         comm_cost: float = 0.0,
         communicate: str = "learned",
     ) -> None:
@@ -213,6 +220,7 @@ class HierarchicalLearner:
             "root_abstraction": root_abstraction,
             "task_abstraction": task_abstraction,
             "planning": planning,
+            "planning_every_s": planning_every_s,
         }
         if mode == "com-coop":
             self.config.update(comm_cost=comm_cost, communicate=communicate)
@@ -237,6 +245,9 @@ class HierarchicalLearner:
         self.agents: list[HierarchicalAgent] = []
         self._loaded: dict[str, np.ndarray] | None = None
         self._planning_sweeps: list[int] | None = None
+        self.planning_every_s = _number("planning_every_s", planning_every_s, 0.0, math.inf)
+        self._next_planning = math.inf
+        self._periodic_sweeps = 0
 
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """Build the graph for ``plant`` and one learning agent per AGV it drives."""
@@ -262,6 +273,9 @@ class HierarchicalLearner:
             for k in range(learners)
         ]
         self._planning_sweeps = None
+        periodic = self.settings.planning != "none" and self.planning_every_s > 0
+        self._next_planning = self.planning_every_s if periodic else math.inf
+        self._periodic_sweeps = 0
         self._previous_status = [0] * plant.n_agvs
         self._observe = Observer(plant)
         self._make_way = _make_way(plant)
@@ -292,10 +306,23 @@ class HierarchicalLearner:
             *observe.levels,
             event,
         )
-        action = self.agents[agv].step(state, plant.last_reward[agv], plant.env.now)
+        now = plant.env.now
+        if now >= self._next_planning:
+            self._plan_now(now)
+        action = self.agents[agv].step(state, plant.last_reward[agv], now)
         if action == _IDLE and self._make_way is not None:
             return self._make_way(agv, action)  # make way rather than idle where one waits
         return action
+
+    def _plan_now(self, now: float) -> None:
+        """Periodic planning while learning: a few sweeps to a looser tolerance, since the
+        tables move on anyway; the end of training plans to the fixed point."""
+        while self._next_planning <= now:
+            self._next_planning += self.planning_every_s
+        if not self.settings.learning:
+            return
+        for agent in self.agents:
+            self._periodic_sweeps += agent.consolidate(tolerance=PERIODIC_TOLERANCE)
 
     # --------------------------------------------------------------- runner hooks
 
@@ -330,6 +357,8 @@ class HierarchicalLearner:
         stats.update(communication_stats(self.agents, self.settings))
         if self._planning_sweeps is not None:
             stats["planning_sweeps"] = list(self._planning_sweeps)
+        if self._periodic_sweeps:
+            stats["periodic_planning_sweeps"] = self._periodic_sweeps
         return stats
 
     def _signature(self) -> dict[str, Any]:

@@ -219,21 +219,30 @@ def _greedy_navigation_loops(learner: HierarchicalLearner) -> tuple[int, int]:
     return loops, walks
 
 
-def test_planning_at_the_end_of_training_removes_every_navigation_loop() -> None:
+def test_planning_removes_every_navigation_loop() -> None:
     # Measured on main before planning: a frozen greedy policy circled for ever wherever a
     # rarely visited state kept an early, optimistic value (issue 13's seed 1002).
-    counts = {}
-    for planning in ("none", "end"):
-        learner = HierarchicalLearner(mode="coop", planning=planning)
-        simulate(load_scenario("paper-slow"), learner, seed=2, horizon_s=20000.0)
+    loops, stats = {}, {}
+    variants = {
+        "none": {"planning": "none"},
+        "end": {"planning_every_s": 0.0},
+        "periodic": {},  # the default: every 10,000 s and at the end
+    }
+    for name, settings in variants.items():
+        learner = HierarchicalLearner(mode="coop", **settings)
+        simulate(load_scenario("paper-slow"), learner, seed=2, horizon_s=25000.0)
         learner.end_training()
         learner.set_evaluation(True)
-        counts[planning] = _greedy_navigation_loops(learner)
-        if planning == "end":
-            assert learner.stats()["planning_sweeps"] == [74, 74, 75, 74]
-        else:
-            assert "planning_sweeps" not in learner.stats()
-    assert counts == {"none": (409, 4160), "end": (0, 4160)}
+        loops[name] = _greedy_navigation_loops(learner)
+        stats[name] = {
+            key: value for key, value in learner.stats().items() if "planning" in key
+        }
+    assert loops == {"none": (934, 4160), "end": (0, 4160), "periodic": (0, 4160)}
+    assert stats == {
+        "none": {},
+        "end": {"planning_sweeps": [74, 74, 75, 74]},
+        "periodic": {"planning_sweeps": [4, 5, 4, 5], "periodic_planning_sweeps": 315},
+    }
 
 
 def test_end_training_plans_once_and_the_saved_policy_holds_its_result(tmp_path: Path) -> None:

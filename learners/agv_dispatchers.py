@@ -99,6 +99,12 @@ def _number(name: str, value: Any, low: float, high: float) -> float:
     return float(value)
 
 
+def _flag(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ValueError(f"{name} must be true or false (got {value!r})")
+    return value
+
+
 def _alpha_setting(spec: Any) -> Schedule:
     schedule = make_schedule(spec)
     _check_range("alpha", schedule, 0.0, 1.0)
@@ -147,6 +153,8 @@ class HierarchicalLearner:
         planning_every_s: with ``planning = "end"``, also plan every this many simulated
             seconds while learning (to the looser ``PERIODIC_TOLERANCE``); 0 plans only
             at the end. Ignored with ``planning = "none"``.
+        frozen_self_loops: a frozen agent values repeating a primitive that changed nothing
+            as what it is (``learners.maxq.Settings.frozen_self_loops``).
         comm_cost: com-coop only: the price of a communication, >= 0
             (``learners.maxq.Settings.comm_cost``).
         communicate: com-coop only: ``"learned"``, ``"always"`` or ``"never"``.
@@ -173,6 +181,7 @@ class HierarchicalLearner:
         task_abstraction: str = "located",
         planning: str = "end",
         planning_every_s: float = 10000.0,
+        frozen_self_loops: bool = True,
         comm_cost: float = 0.0,
         communicate: str = "learned",
     ) -> None:
@@ -203,6 +212,7 @@ class HierarchicalLearner:
             comm_cost=_number("comm_cost", comm_cost, 0.0, math.inf),
             frozen_unseen=frozen_unseen,
             planning=planning,
+            frozen_self_loops=_flag("frozen_self_loops", frozen_self_loops),
         )
         self.config = {
             "mode": mode,
@@ -221,6 +231,7 @@ class HierarchicalLearner:
             "task_abstraction": task_abstraction,
             "planning": planning,
             "planning_every_s": planning_every_s,
+            "frozen_self_loops": frozen_self_loops,
         }
         if mode == "com-coop":
             self.config.update(comm_cost=comm_cost, communicate=communicate)

@@ -235,6 +235,11 @@ class Settings:
             had terminated itself, which teaches it that its goal is nearer than it is.
         frozen_unseen: how a frozen agent reads a completion value it never updated:
             ``"mean"``, ``"worst"`` or ``"zero"`` (``HierarchicalAgent._unseen_completion``).
+        frozen_self_loops: a frozen agent whose primitive child left its state exactly as it
+            was values doing it again as what it is if nothing else changes: that
+            primitive's value once, then the best other choice (``HierarchicalAgent.
+            _choose``). Without it a frozen greedy agent that idles where nothing changes
+            idles for ever, however cheap its tables say idling is.
         planning: ``"none"``, or ``"end"``: while learning, record the last successor of
             every completion entry (``Tables.model``), so that ``HierarchicalAgent.
             consolidate`` can plan on it when training ends (Dyna-Q's deterministic model,
@@ -255,6 +260,7 @@ class Settings:
     frozen_unseen: str = "mean"
     abort_without_update: bool = True
     planning: str = "none"
+    frozen_self_loops: bool = True
 
     def __post_init__(self) -> None:
         if self.discount not in ("step", "time"):
@@ -857,6 +863,8 @@ class HierarchicalAgent:
         """Learn from the last primitive's outcome and return the next primitive's code."""
         tasks = self.tasks
         stack = self.stack
+        looped = -1  # the child whose last run left the state unchanged (frozen agents)
+        loop_discount = 0.0
         if self.pending >= 0:
             learning = self.settings.learning
             if learning:
@@ -902,6 +910,18 @@ class HierarchicalAgent:
                 for depth in range(top, ended - 1, -1):
                     if not self._aborted(depth - 1, ended, state):
                         self._complete(depth - 1, stack[depth][2], state, now, depth - 1 >= ended)
+            elif (
+                ended == len(stack)
+                and self.settings.frozen_self_loops
+                and self.states
+                and state == self.states[-1]
+            ):
+                # Frozen, and the primitive changed nothing: see _choose.
+                looped = stack[-1][1]
+                if self.settings.discount == "time":
+                    loop_discount = self.settings.gamma ** (now - self.times[-1])
+                else:
+                    loop_discount = self.settings.gamma
             if self.team is not None:
                 epoch = self.team.epoch
                 for depth in range(ended, len(stack)):
@@ -918,7 +938,8 @@ class HierarchicalAgent:
         while True:
             frame = stack[-1]
             task_id = frame[0]
-            pos = self._choose(task_id, state, now)
+            pos = self._choose(task_id, state, now, looped, loop_discount)
+            looped = -1
             frame[1] = pos
             child = tasks[task_id].children[pos]
             if self._is_primitive[child]:
@@ -1282,7 +1303,25 @@ class HierarchicalAgent:
         self.primitive_steps += 1
         return self._actions[child]
 
-    def _choose(self, task_id: int, state: State, now: float) -> int:
+    def _choose(
+        self,
+        task_id: int,
+        state: State,
+        now: float,
+        looped: int = -1,
+        loop_discount: float = 0.0,
+    ) -> int:
+        """The child position to run next at ``task_id`` in ``state``.
+
+        ``looped``: the child whose last run (a primitive, by a frozen agent) left the state
+        exactly as it was, with that run's discount. Run again, it would leave it so again
+        unless something else changes, so its Q is what it is under that model: its value
+        once, then the best other choice; repeated for ever it is worth its value / (1 -
+        discount), so another choice is taken whenever that is worth more. A frozen table
+        can hold an optimistic value for such a choice (an idle learned in a run's first
+        minutes, when every value read 0), and with nothing to correct it a greedy agent
+        would repeat it for ever.
+        """
         settings = self.settings
         if task_id in self._com_tasks:
             if self._com_decided != task_id:
@@ -1297,6 +1336,12 @@ class HierarchicalAgent:
         if not qs:
             name = self.tasks[task_id].name
             raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
+        if looped in qs and len(qs) > 1 and loop_discount < 1.0:
+            best_other = max(q for pos, q in qs.items() if pos != looped)
+            once = self.value(self.tasks[task_id].children[looped], state)
+            if best_other > once / (1.0 - loop_discount):
+                qs = dict(qs)
+                qs[looped] = once + loop_discount * best_other
         options = list(qs)
         if len(options) == 1:
             return options[0]
@@ -1429,11 +1474,12 @@ class HierarchicalAgent:
 
         Why: online learning updates an entry only when it is visited, so entries of rarely
         visited states (the start of a run, a detour) keep targets from early in training,
-        and a frozen greedy policy follows them into loops (docs/model.md section 9.6).
+        and a frozen greedy policy follows them into loops (docs/model.md section 9.7).
         Below the root the successors are nearly deterministic (a move's next location, the
         station a navigation ends at), so the last one seen is a sound model. The root's
-        are not: which request comes next is random, and planning on one sample of it made
-        the frozen policies worse (measured), so the root is left as learned, as is every
+        are not: what follows a child of the root is random (which request comes next,
+        what the buffers hold after an idle), and planning on one sample of it made the
+        frozen policies worse (measured), so the root is left as learned, as is every
         cooperative subtask (its successor depends on what the teammates do). Returns the
         number of sweeps run.
         """
@@ -1449,11 +1495,7 @@ class HierarchicalAgent:
             return height[task_id]
 
         # Leaves first, so that a parent's targets read its children's new values.
-        root = self.graph.root
-        order = sorted(
-            (task_id for task_id, entries in enumerate(model) if entries and task_id != root),
-            key=height_of,
-        )
+        order = sorted((task_id for task_id, entries in enumerate(model) if entries), key=height_of)
         done = 0
         while done < sweeps:
             done += 1

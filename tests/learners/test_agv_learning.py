@@ -292,3 +292,22 @@ def test_a_frozen_greedy_coop_policy_holds_its_training_level(tmp_path: Path) ->
         result = simulate(scenario, evaluated, seed=1002, horizon_s=50000.0)
         frozen[planning] = float(result.summary["throughput_per_min"]) / level  # type: ignore[arg-type]
     assert frozen["end"] > 0.95 and frozen["none"] < 0.8, frozen
+
+
+def test_a_frozen_agent_leaves_a_loop_that_changes_nothing(tmp_path: Path) -> None:
+    # On paper every frozen greedy AGV idled for ever from the start: its idle value, learned
+    # in the first minutes when every value read 0, looked cheaper than any delivery.
+    scenario = load_scenario("paper")
+    learner = HierarchicalLearner(mode="coop")
+    simulate(scenario, learner, seed=1, horizon_s=5000.0)
+    learner.save_policy(tmp_path / "coop.npz")
+    delivered = {}
+    for flag in (False, True):
+        frozen = HierarchicalLearner(mode="coop", frozen_self_loops=flag)
+        frozen.load_policy(tmp_path / "coop.npz")
+        frozen.set_evaluation(True)
+        result = simulate(scenario, frozen, seed=1001, horizon_s=3000.0)
+        delivered[flag] = result.summary["assemblies_delivered"]
+    assert delivered == {False: 0, True: 480}
+    with pytest.raises(ValueError, match="frozen_self_loops must be true or false"):
+        HierarchicalLearner(frozen_self_loops="yes")

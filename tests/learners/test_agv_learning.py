@@ -234,9 +234,7 @@ def test_planning_removes_every_navigation_loop() -> None:
         learner.end_training()
         learner.set_evaluation(True)
         loops[name] = _greedy_navigation_loops(learner)
-        stats[name] = {
-            key: value for key, value in learner.stats().items() if "planning" in key
-        }
+        stats[name] = {key: value for key, value in learner.stats().items() if "planning" in key}
     assert loops == {"none": (934, 4160), "end": (0, 4160), "periodic": (0, 4160)}
     assert stats == {
         "none": {},

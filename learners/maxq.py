@@ -528,6 +528,9 @@ class HierarchicalAgent:
             for task_id in range(len(self.tasks))
         ]
         self._worst: dict[int, float] = {}
+        # Per subtask, a 0.0 per child: the completion values read where none is stored
+        # while learning (one shared tuple, never written).
+        self._zeros = [(0.0,) * len(task.children) for task in self.tasks]
         self._unseen: dict[int, Sequence[float]] = {}
         self._replace_first = settings.first_update == "target"
         # COM-Cooperative HRL (Settings.communication): per cooperative subtask, whether
@@ -549,11 +552,25 @@ class HierarchicalAgent:
             task_id != graph.root and not self._cooperative_below(task_id)
             for task_id in range(len(self.tasks))
         ]
+        # Subtasks whose composite children are all cacheable: ``_qs`` keeps those
+        # children's values for the last state (per subtask: version, state, values).
+        self._child_values_cacheable = [
+            bool(task.children)
+            and all(
+                self._cacheable[c] for c, prim in zip(task.children, flags, strict=True) if not prim
+            )
+            for task, flags in zip(self.tasks, self._child_primitive, strict=True)
+        ]
+        self._child_values: list[tuple[int, State, dict[int, float]] | None] = [None] * len(
+            self.tasks
+        )
         # Where only Root is cooperative, its contexts list, recorded on the hot path.
         root_only = set(self.contexts) == {0} and self.tasks[graph.root].cooperative
         self._root_contexts = self.contexts[0] if root_only else None
         self._root_joint_depth = graph.joint_depth(graph.root) if root_only else -1
-        self._codes_cache: dict[int, tuple[tuple[int, ...], list[int]]] = {}
+        self._codes_cache: dict[int, dict[tuple[int, ...], list[int]]] = {
+            task_id: {} for task_id in graph.joint_values
+        }
         self._value_cache: dict[tuple[int, State], float] = {}
         self._value_cache_version = -1
         self._constant_key = [task.primitive and task.key_size == 1 for task in self.tasks]
@@ -673,9 +690,9 @@ class HierarchicalAgent:
         better than every tried one and is taken again and again).
         """
         n_tasks = len(self.tasks)
-        n_children = len(self.tasks[task_id % n_tasks].children)
         if self.settings.learning:
-            return [0.0] * n_children
+            return self._zeros[task_id % n_tasks]
+        n_children = len(self.tasks[task_id % n_tasks].children)
         known = self._unseen.get(task_id)
         if known is None:
             # Ids past the graph's stand for a COM subtask's own (Not-Communicate) table.
@@ -793,16 +810,37 @@ class HierarchicalAgent:
         primitive = self._child_primitive[task_id]
         child_key = self._child_key[task_id]
         start_check = self._start_check
+        learning = self.settings.learning
         if task.options is not None:
             positions: Sequence[int] = task.options(state)
         elif available is not None:
             positions = [pos for pos in range(n_children) if available(state, pos)]
         else:
             positions = range(n_children)
+        # The values of composite children that depend on the state and the tables alone,
+        # kept for the last state until the tables change (an agent idling at Root asks
+        # for them again and again); primitives' values are read afresh, as an update at
+        # the root level changes them without moving ``tables.version``.
+        known: dict[int, float] | None = None
+        fill: dict[int, float] | None = None
+        if learning and self._child_values_cacheable[task_id]:
+            version = self.tables.version
+            cached = self._child_values[task_id]
+            if cached is not None and cached[0] == version and cached[1] == state:
+                known = cached[2]
+            else:
+                fill = {}
         for pos in positions:
             child = children[pos]
             if primitive[pos]:
-                v = v_tables[child].get(child_key[pos](state, 0), self._untried(child))
+                # While learning an untried primitive reads 0 (``_untried``).
+                v = v_tables[child].get(
+                    child_key[pos](state, 0), 0.0 if learning else self._untried(child)
+                )
+            elif known is not None:
+                if pos not in known:
+                    continue  # not startable in this state
+                v = known[pos]
             else:
                 check = start_check[child]
                 if check is not None and not check(state):
@@ -810,23 +848,30 @@ class HierarchicalAgent:
                 if memo is None:
                     memo = {}
                 v = self.value(child, state, memo)
+                if fill is not None:
+                    fill[pos] = v
             k = key(state, pos) if per_child else own
             if cooperative:
                 k = k * size + codes[pos]
             qs[pos] = v + table.get(k * n_children + pos, unseen[pos])
+        if fill is not None:
+            self._child_values[task_id] = (version, state, fill)
         return qs
 
     def _codes(self, task_id: int, others: tuple[int, ...]) -> list[int]:
         """Per child position, the joint-context code for ``others`` (cached per context)."""
-        known = self._codes_cache.get(task_id)
-        if known is not None and known[0] is others:
-            return known[1]
+        by_context = self._codes_cache[task_id]
+        known = by_context.get(others)
+        if known is not None:
+            return known
         team = self.team
         assert team is not None
         codes = [
             team.code(task_id, pos, others) for pos in range(len(self.tasks[task_id].children))
         ]
-        self._codes_cache[task_id] = (others, codes)
+        # A joint key is a function of the position and the teammates' subtasks alone, so
+        # the codes of a context never change; a team meets few contexts.
+        by_context[others] = codes
         return codes
 
     def q(self, task_id: int, state: State, pos: int) -> float:

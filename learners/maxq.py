@@ -529,8 +529,8 @@ class HierarchicalAgent:
         ]
         self._worst: dict[int, float] = {}
         # Per subtask, a 0.0 per child: the completion values read where none is stored
-        # while learning (one shared tuple, never written).
-        self._zeros = [(0.0,) * len(task.children) for task in self.tasks]
+        # while learning (one shared list per subtask, never written).
+        self._zeros = [[0.0] * len(task.children) for task in self.tasks]
         self._unseen: dict[int, Sequence[float]] = {}
         self._replace_first = settings.first_update == "target"
         # COM-Cooperative HRL (Settings.communication): per cooperative subtask, whether

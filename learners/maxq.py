@@ -607,6 +607,10 @@ class HierarchicalAgent:
                     task.key,
                     tables.c[task_id],
                     [self.tasks[c].action for c in task.children],
+                    tuple(
+                        (self.tasks[o].terminated, self.tasks[o].pseudo_reward, tables.c[o])
+                        for o in task.shares_with
+                    ),
                 )
                 if plain
                 else None
@@ -908,13 +912,14 @@ class HierarchicalAgent:
                 if terminated is not None and terminated(state):
                     ended = depth
                     break
+            if learning and ended == len(stack) and self._plain_leaf[stack[-1][0]] is not None:
+                # The hot path (navigation): the primitive's parent goes on and chooses
+                # another primitive. Equation 9 for one state (in the parent and in every
+                # subtask it shares its transitions with), then the choice, inline.
+                return self._plain_leaf_step(state, now)
             if learning and self._shared[stack[-1][0]]:
                 self._share_transition(stack[-1], state, now)
             if learning and ended == len(stack) and self._leafy[stack[-1][0]]:
-                # The hot path (navigation): the primitive's parent goes on and chooses
-                # another primitive. Equation 9 for one state, then the choice, inline.
-                if self._plain_leaf[stack[-1][0]] is not None:
-                    return self._plain_leaf_step(state, now)
                 return self._leaf_step(state, now)
             if learning:
                 top = len(stack) - 1
@@ -1066,35 +1071,55 @@ class HierarchicalAgent:
         task = self.tasks[task_id]
         plain = self._plain_leaf[task_id]
         assert plain is not None
-        n_children, child_values, options_of, key_of, table, actions = plain
+        n_children, child_values, options_of, key_of, table, actions, shared = plain
         options = options_of(state)
-        if not options:
-            raise RuntimeError(f"subtask {task.name} has no child to choose in state {state!r}")
         base = key_of(state, 0) * n_children
-        get = table.get
-        best = -math.inf
-        best_pos = -1
-        ties = 0
-        for pos in options:
-            q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
-            if q > best:
-                best, best_pos, ties = q, pos, 1
-            elif q == best:
-                ties += 1
-        # Equation 9 for the one state visited during the primitive.
+        # Every child's V has the one key 0; no update below changes a V.
+        values = [v.get(0, 0.0) for v in child_values]
         key = key_of(self.states[-1], 0) * n_children + last
         settings = self.settings
         if settings.discount == "time":
             discount = settings.gamma ** (now - self.times[-1])
         else:
             discount = settings.gamma
-        old = get(key)
         fresh = self._alpha_from <= now < self._alpha_until
         alpha = self._alpha if fresh else self._alpha_now(now)
+        replace = self._replace_first
+        # ``_share_transition``, written out: equation 9 in every subtask this one shares
+        # its transitions with, before its own.
+        for terminated, pseudo, other in shared:
+            if terminated is not None and terminated(state):
+                target = pseudo(state) if pseudo is not None else 0.0
+            else:
+                other_get = other.get
+                target = -math.inf
+                for pos in options:
+                    q = values[pos] + other_get(base + pos, 0.0)
+                    if q > target:
+                        target = q
+                if target == -math.inf:
+                    target = 0.0  # no option: as max(..., default=0.0)
+            old = other.get(key)
+            if old is None:
+                other[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
+            else:
+                other[key] = old + alpha * (discount * target - old)
+        if not options:
+            raise RuntimeError(f"subtask {task.name} has no child to choose in state {state!r}")
+        get = table.get
+        best = -math.inf
+        best_pos = -1
+        ties = 0
+        for pos in options:
+            q = values[pos] + get(base + pos, 0.0)
+            if q > best:
+                best, best_pos, ties = q, pos, 1
+            elif q == best:
+                ties += 1
+        # Equation 9 for the one state visited during the primitive.
+        old = get(key)
         if old is None:
-            table[key] = (
-                discount * best if self._replace_first and alpha > 0.0 else alpha * discount * best
-            )
+            table[key] = discount * best if replace and alpha > 0.0 else alpha * discount * best
         else:
             table[key] = old + alpha * (discount * best - old)
         self.tables.version += 1
@@ -1102,7 +1127,7 @@ class HierarchicalAgent:
             # The update changed an entry s' reads: choose from fresh values.
             best, best_pos, ties = -math.inf, -1, 0
             for pos in options:
-                q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
+                q = values[pos] + get(base + pos, 0.0)
                 if q > best:
                     best, best_pos, ties = q, pos, 1
                 elif q == best:
@@ -1127,9 +1152,7 @@ class HierarchicalAgent:
             elif ties == 1:
                 pos = best_pos
             else:
-                tied = [
-                    p for p in options if child_values[p].get(0, 0.0) + get(base + p, 0.0) == best
-                ]
+                tied = [p for p in options if values[p] + get(base + p, 0.0) == best]
                 pos = tied[int(uniforms.pop() * len(tied))]
         else:
             pos = self._choose(task_id, state, now)
@@ -1315,16 +1338,26 @@ class HierarchicalAgent:
         if not qs:
             name = self.tasks[task_id].name
             raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
+        if len(qs) == 1:
+            return next(iter(qs))
         options = list(qs)
-        if len(options) == 1:
-            return options[0]
         epsilon = self._epsilon(task_id, now) if settings.exploring else settings.evaluation_epsilon
         if settings.exploration == "epsilon-greedy" or not settings.exploring:
             if epsilon > 0.0 and self._uniform() < epsilon:
                 return options[int(self._uniform() * len(options))]
-            best = max(qs.values())
-            ties = [pos for pos in options if qs[pos] == best]
-            return ties[0] if len(ties) == 1 else ties[int(self._uniform() * len(ties))]
+            # The greedy choice, ties broken at random (a draw only when there are ties).
+            best = -math.inf
+            best_pos = -1
+            ties = 0
+            for pos, q in qs.items():
+                if q > best:
+                    best, best_pos, ties = q, pos, 1
+                elif q == best:
+                    ties += 1
+            if ties == 1:
+                return best_pos
+            tied = [pos for pos in options if qs[pos] == best]
+            return tied[int(self._uniform() * len(tied))]
         # Softmax with temperature epsilon.
         top = max(qs.values())
         weights = [math.exp((qs[pos] - top) / max(epsilon, 1e-9)) for pos in options]

@@ -564,6 +564,7 @@ class HierarchicalAgent:
         self._child_values: list[tuple[int, State, dict[int, float]] | None] = [None] * len(
             self.tasks
         )
+        self._context_lists = list(self.contexts.values())
         # Where only Root is cooperative, its contexts list, recorded on the hot path.
         root_only = set(self.contexts) == {0} and self.tasks[graph.root].cooperative
         self._root_contexts = self.contexts[0] if root_only else None
@@ -582,10 +583,19 @@ class HierarchicalAgent:
         # Depths whose subtasks some cooperative subtask watches: choosing a primitive there
         # changes what the teammates see (Team.others).
         self._watched_depths = frozenset(self._joint_depths.values())
+        # Per stack depth, the cooperative subtasks whose joint context is read there.
+        self._watching: list[tuple[int, ...]] = [
+            tuple(t for t, d in self._joint_depths.items() if d == depth)
+            for depth in range(max(graph.depth) + 2)
+        ]
         self._leafy = [
             bool(task.children) and all(flags)
             for task, flags in zip(self.tasks, self._child_primitive, strict=True)
         ]
+        # A primitive child of the root ends where nothing below the root can terminate:
+        # ``step`` completes the root at once (a root of primitives only is a leaf, and
+        # the COM level has its own path).
+        self._plain_root = graph.root not in self._com_tasks and not self._leafy[graph.root]
         # Per subtask, the (termination, completion table) of the subtasks it shares its
         # transitions with.
         self._shared: list[tuple[tuple[Subtask, dict[int, float]], ...]] = [
@@ -903,6 +913,16 @@ class HierarchicalAgent:
                     table[key] = old + alpha * (reward - old)
                 if not self._root_level[pending]:
                     self.tables.version += 1
+                if len(stack) == 1 and self._plain_root:
+                    # A primitive child of the root has ended (an idle at Root): nothing
+                    # below the root terminates or aborts, the root goes on.
+                    self._complete(0, len(self.states) - 1, state, now, False)
+                    self.states.clear()
+                    self.times.clear()
+                    for values in self._context_lists:
+                        values.clear()
+                    self.pending = -1
+                    return self._descend(state, now)
             # The lowest subtask on the stack (nearest the root) that has terminated: it and
             # everything above it end now; the rest go on.
             ended = len(stack)
@@ -946,28 +966,58 @@ class HierarchicalAgent:
                 for values in self.contexts.values():
                     values.clear()
             self.pending = -1
-        # Descend: choose children until a primitive.
+        return self._descend(state, now)
+
+    def _descend(self, state: State, now: float) -> int:
+        """Choose children from the top of the stack down to a primitive; its action code."""
+        tasks = self.tasks
+        stack = self.stack
+        team = self.team
+        is_primitive = self._is_primitive
         while True:
             frame = stack[-1]
             task_id = frame[0]
             pos = self._choose(task_id, state, now)
             frame[1] = pos
             child = tasks[task_id].children[pos]
-            if self._is_primitive[child]:
-                if self.team is not None and len(stack) in self._watched_depths:
-                    self.team.epoch[len(stack)] += 1  # what teammates see at that depth
+            if is_primitive[child]:
+                if team is not None and len(stack) in self._watched_depths:
+                    self._bump_own(len(stack))  # what teammates see at that depth
                 self.states.append(state)
                 self.times.append(now)
-                for depth, values in self.contexts.items():
-                    owner = stack[depth][0] if depth < len(stack) else -1
-                    cooperative = owner >= 0 and tasks[owner].cooperative
-                    values.append(self._context(owner) if cooperative else ())
+                root_contexts = self._root_contexts
+                if root_contexts is not None:
+                    # Only the root is cooperative: its context, cached until a teammate
+                    # changes what it runs.
+                    root_contexts.append(self._context(self.graph.root))
+                else:
+                    for depth, values in self.contexts.items():
+                        owner = stack[depth][0] if depth < len(stack) else -1
+                        cooperative = owner >= 0 and tasks[owner].cooperative
+                        values.append(self._context(owner) if cooperative else ())
                 self.pending = child
                 self.primitive_steps += 1
-                return tasks[child].action
-            if self.team is not None:
-                self.team.epoch[len(stack)] += 1
+                return self._actions[child]
+            if team is not None:
+                team.epoch[len(stack)] += 1
             stack.append([child, -1, len(self.states)])
+
+    def _bump_own(self, depth: int) -> None:
+        """Tell the teammates that this agent's subtask at ``depth`` changed.
+
+        An agent's view of its teammates (``Team.others``) never reads its own stack, so a
+        context it cached before the bump stays true after it.
+        """
+        team = self.team
+        assert team is not None
+        epoch = team.epoch
+        before = epoch[depth]
+        epoch[depth] = before + 1
+        cache = self._context_cache
+        for task_id in self._watching[depth]:
+            known = cache.get(task_id)
+            if known is not None and known[0] == before:
+                cache[task_id] = (before + 1, known[1])
 
     def finish(self, state: State, reward: float, now: float, terminal: bool) -> None:
         """End an episode: learn from the last primitive and, if ``state`` is terminal,

@@ -564,6 +564,24 @@ class HierarchicalAgent:
         self._child_values: list[tuple[int, State, dict[int, float]] | None] = [None] * len(
             self.tasks
         )
+        # Per subtask, what ``_qs`` reads (the tables are refilled in place, never replaced).
+        self._qs_info = [
+            (
+                task.children,
+                len(task.children),
+                tables.c[task_id],
+                task.key,
+                task.key_per_child,
+                task.cooperative,
+                task.options,
+                task.available,
+                self._child_primitive[task_id],
+                self._child_key[task_id],
+                tuple(tables.v[c] for c in task.children),
+                self._child_values_cacheable[task_id],
+            )
+            for task_id, task in enumerate(self.tasks)
+        ]
         self._context_lists = list(self.contexts.values())
         # Where only Root is cooperative, its contexts list, recorded on the hot path.
         root_only = set(self.contexts) == {0} and self.tasks[graph.root].cooperative
@@ -796,16 +814,20 @@ class HierarchicalAgent:
         (Not-Communicate) values, by default those of the choice now running; ``others``
         replaces the teammates' subtasks the joint values are read for.
         """
-        task = self.tasks[task_id]
-        children = task.children
-        n_children = len(children)
-        table = self.tables.c[task_id]
-        v_tables = self.tables.v
-        available = task.available
-        key = task.key
-        per_child = task.key_per_child
-        team = self.team
-        cooperative = task.cooperative
+        (
+            children,
+            n_children,
+            table,
+            key,
+            per_child,
+            cooperative,
+            options,
+            available,
+            primitive,
+            child_key,
+            v_tables,
+            cacheable,
+        ) = self._qs_info[task_id]
         unseen_key = task_id
         if task_id in self._com_tasks:
             if joint is None:
@@ -815,18 +837,17 @@ class HierarchicalAgent:
                 table = self.tables.n[task_id]
                 unseen_key = task_id + len(self.tasks)
         if cooperative:
+            team = self.team
             assert team is not None
             size = team.context_size(task_id)
             codes = self._codes(task_id, others if others is not None else self._context(task_id))
         own = 0 if per_child else key(state, 0)
         qs: dict[int, float] = {}
-        unseen = self._unseen_completion(unseen_key)
-        primitive = self._child_primitive[task_id]
-        child_key = self._child_key[task_id]
-        start_check = self._start_check
         learning = self.settings.learning
-        if task.options is not None:
-            positions: Sequence[int] = task.options(state)
+        unseen = self._zeros[task_id] if learning else self._unseen_completion(unseen_key)
+        start_check = self._start_check
+        if options is not None:
+            positions: Sequence[int] = options(state)
         elif available is not None:
             positions = [pos for pos in range(n_children) if available(state, pos)]
         else:
@@ -837,25 +858,26 @@ class HierarchicalAgent:
         # the root level changes them without moving ``tables.version``.
         known: dict[int, float] | None = None
         fill: dict[int, float] | None = None
-        if learning and self._child_values_cacheable[task_id]:
+        if learning and cacheable:
             version = self.tables.version
             cached = self._child_values[task_id]
             if cached is not None and cached[0] == version and cached[1] == state:
                 known = cached[2]
             else:
                 fill = {}
+        get = table.get
         for pos in positions:
-            child = children[pos]
             if primitive[pos]:
                 # While learning an untried primitive reads 0 (``_untried``).
-                v = v_tables[child].get(
-                    child_key[pos](state, 0), 0.0 if learning else self._untried(child)
+                v = v_tables[pos].get(
+                    child_key[pos](state, 0), 0.0 if learning else self._untried(children[pos])
                 )
             elif known is not None:
                 if pos not in known:
                     continue  # not startable in this state
                 v = known[pos]
             else:
+                child = children[pos]
                 check = start_check[child]
                 if check is not None and not check(state):
                     continue
@@ -867,7 +889,7 @@ class HierarchicalAgent:
             k = key(state, pos) if per_child else own
             if cooperative:
                 k = k * size + codes[pos]
-            qs[pos] = v + table.get(k * n_children + pos, unseen[pos])
+            qs[pos] = v + get(k * n_children + pos, unseen[pos])
         if fill is not None:
             self._child_values[task_id] = (version, state, fill)
         return qs
@@ -1456,8 +1478,7 @@ class HierarchicalAgent:
         if qs is not None:
             own_key = key_of(state, key_pos)
             if contexts is not None:
-                assert team is not None
-                own_key = own_key * size + team.code(task_id, pos, self._context(task_id))
+                own_key = own_key * size + self._codes(task_id, self._context(task_id))[pos]
             own_key = own_key * n_children + pos
         replace = self._replace_first
         last_others: tuple[int, ...] | None = None
@@ -1484,11 +1505,10 @@ class HierarchicalAgent:
                     discount *= gamma
                 key = key_of(states[k], key_pos)
                 if contexts is not None:
-                    assert team is not None
                     others = contexts[k]
                     if others is not last_others:  # runs of states share one context object
                         last_others = others
-                        last_code = team.code(task_id, pos, others)
+                        last_code = self._codes(task_id, others)[pos]
                     key = key * size + last_code
                 key = key * n_children + pos
                 old = get(key)
@@ -1622,7 +1642,7 @@ class HierarchicalAgent:
                 discount *= gamma
             key = key_of(states[k], key_pos)
             if contexts is not None:
-                key = key * size + team.code(task_id, pos, contexts[k])
+                key = key * size + self._codes(task_id, contexts[k])[pos]
             key = key * n_children + pos
             old = table.get(key)
             if old is None:

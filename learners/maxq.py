@@ -624,6 +624,7 @@ class HierarchicalAgent:
             plain = (
                 self._leafy[task_id]
                 and not task.cooperative
+                and not task.key_per_child
                 and task.options is not None
                 and all(self._child_constant_key[task_id])
             )
@@ -789,8 +790,22 @@ class HierarchicalAgent:
             if cached is not None:
                 memo[task_id] = cached
                 return cached
+        plain = self._plain_leaf[task_id]
         if task.terminated is not None and task.terminated(state):
             best = 0.0
+        elif plain is not None and self.settings.learning:
+            # A plain leaf (navigation): the best of ``_qs``'s values while learning,
+            # untried children and unseen entries reading 0.
+            n_children, child_values, options_of, key_of, table = plain[:5]
+            base = key_of(state, 0) * n_children
+            get = table.get
+            best = -math.inf
+            for pos in options_of(state):
+                q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
+                if q > best:
+                    best = q
+            if best == -math.inf:
+                best = 0.0  # no option: as max(..., default=0.0)
         else:
             qs = self._qs(task_id, state, memo)
             best = max(qs.values()) if qs else 0.0

@@ -614,6 +614,15 @@ class HierarchicalAgent:
         # ``step`` completes the root at once (a root of primitives only is a leaf, and
         # the COM level has its own path).
         self._plain_root = graph.root not in self._com_tasks and not self._leafy[graph.root]
+        root_task = self.tasks[graph.root]
+        self._root_info = (
+            len(root_task.children),
+            tables.c[graph.root],
+            root_task.key,
+            root_task.key_per_child,
+            root_task.cooperative,
+            root_task.children,
+        )
         # Per subtask, the (termination, completion table) of the subtasks it shares its
         # transitions with.
         self._shared: list[tuple[tuple[Subtask, dict[int, float]], ...]] = [
@@ -951,15 +960,7 @@ class HierarchicalAgent:
                 if not self._root_level[pending]:
                     self.tables.version += 1
                 if len(stack) == 1 and self._plain_root:
-                    # A primitive child of the root has ended (an idle at Root): nothing
-                    # below the root terminates or aborts, the root goes on.
-                    self._complete(0, len(self.states) - 1, state, now, False)
-                    self.states.clear()
-                    self.times.clear()
-                    for values in self._context_lists:
-                        values.clear()
-                    self.pending = -1
-                    return self._descend(state, now)
+                    return self._root_step(state, now)
             # The lowest subtask on the stack (nearest the root) that has terminated: it and
             # everything above it end now; the rest go on.
             ended = len(stack)
@@ -1005,8 +1006,64 @@ class HierarchicalAgent:
             self.pending = -1
         return self._descend(state, now)
 
-    def _descend(self, state: State, now: float) -> int:
-        """Choose children from the top of the stack down to a primitive; its action code."""
+    def _root_step(self, state: State, now: float) -> int:
+        """``step`` after a primitive child of the root (an idle at Root): nothing below the
+        root terminates or aborts, the root goes on.
+
+        ``_complete`` at the root for the one state the primitive started in, then the
+        root's choice (``_choose``), written out: the same update, draws and choice.
+        """
+        stack = self.stack
+        frame = stack[0]
+        root, pos = frame[0], frame[1]
+        n_children, table, key_of, per_child, cooperative, children = self._root_info
+        qs = self._qs(root, state)
+        target = max(qs.values()) if qs else 0.0
+        settings = self.settings
+        states = self.states
+        if settings.discount == "time":
+            discount = settings.gamma ** (now - self.times[-1])
+        else:
+            discount = settings.gamma
+        fresh = self._alpha_from <= now < self._alpha_until
+        alpha = self._alpha if fresh else self._alpha_now(now)
+        key_pos = pos if per_child else 0
+        # Only the state the primitive started in is on the trajectory (the root keeps
+        # nothing older than its current child).
+        key = key_of(states[-1], key_pos)
+        own_key = key_of(state, key_pos)
+        if cooperative:
+            team = self.team
+            assert team is not None
+            size = team.context_size(root)
+            key = key * size + self._codes(root, self.contexts[0][-1])[pos]
+            own_key = own_key * size + self._codes(root, self._context(root))[pos]
+        key = key * n_children + pos
+        own_key = own_key * n_children + pos
+        old = table.get(key)
+        if old is None:
+            table[key] = (1.0 if self._replace_first and alpha > 0.0 else alpha) * discount * target
+        else:
+            table[key] = old + alpha * (discount * target - old)
+        if key == own_key and pos in qs:
+            # Refresh the one Q value that read the changed entry, before choosing.
+            qs[pos] = self.value(children[pos], state) + table[own_key]
+        states.clear()
+        self.times.clear()
+        for values in self._context_lists:
+            values.clear()
+        self.pending = -1
+        self._fresh_qs = None
+        if not qs:
+            name = self.tasks[root].name
+            raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
+        return self._descend(state, now, self._pick(root, qs, now))
+
+    def _descend(self, state: State, now: float, pos: int = -1) -> int:
+        """Choose children from the top of the stack down to a primitive; its action code.
+
+        ``pos``, if not -1, is the choice already made at the top of the stack.
+        """
         tasks = self.tasks
         stack = self.stack
         team = self.team
@@ -1014,7 +1071,8 @@ class HierarchicalAgent:
         while True:
             frame = stack[-1]
             task_id = frame[0]
-            pos = self._choose(task_id, state, now)
+            if pos < 0:
+                pos = self._choose(task_id, state, now)
             frame[1] = pos
             child = tasks[task_id].children[pos]
             if is_primitive[child]:
@@ -1038,6 +1096,7 @@ class HierarchicalAgent:
             if team is not None:
                 team.epoch[len(stack)] += 1
             stack.append([child, -1, len(self.states)])
+            pos = -1
 
     def _bump_own(self, depth: int) -> None:
         """Tell the teammates that this agent's subtask at ``depth`` changed.
@@ -1425,6 +1484,11 @@ class HierarchicalAgent:
         if not qs:
             name = self.tasks[task_id].name
             raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
+        return self._pick(task_id, qs, now)
+
+    def _pick(self, task_id: int, qs: dict[int, float], now: float) -> int:
+        """The child position chosen from ``qs`` (not empty): epsilon-greedy or softmax."""
+        settings = self.settings
         if len(qs) == 1:
             return next(iter(qs))
         options = list(qs)

@@ -587,6 +587,9 @@ class HierarchicalAgent:
         root_only = set(self.contexts) == {0} and self.tasks[graph.root].cooperative
         self._root_contexts = self.contexts[0] if root_only else None
         self._root_joint_depth = graph.joint_depth(graph.root) if root_only else -1
+        self._context_sizes = (
+            {t: team.context_size(t) for t in graph.joint_values} if team is not None else {}
+        )
         self._codes_cache: dict[int, dict[tuple[int, ...], list[int]]] = {
             task_id: {} for task_id in graph.joint_values
         }
@@ -790,6 +793,25 @@ class HierarchicalAgent:
                 return known
         else:
             memo = {}
+        plain = self._plain_leaf[task_id]
+        if plain is not None and self.settings.learning:
+            # A plain leaf (navigation): the best of ``_qs``'s values while learning,
+            # untried children and unseen entries reading 0; as cheap as a cache look-up.
+            if task.terminated is not None and task.terminated(state):
+                best = 0.0
+            else:
+                n_children, child_values, options_of, key_of, table = plain[:5]
+                base = key_of(state, 0) * n_children
+                get = table.get
+                best = -math.inf
+                for pos in options_of(state):
+                    q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
+                    if q > best:
+                        best = q
+                if best == -math.inf:
+                    best = 0.0  # no option: as max(..., default=0.0)
+            memo[task_id] = best
+            return best
         cacheable = self._cacheable[task_id]
         if cacheable:
             if self._value_cache_version != self.tables.version:
@@ -799,22 +821,8 @@ class HierarchicalAgent:
             if cached is not None:
                 memo[task_id] = cached
                 return cached
-        plain = self._plain_leaf[task_id]
         if task.terminated is not None and task.terminated(state):
             best = 0.0
-        elif plain is not None and self.settings.learning:
-            # A plain leaf (navigation): the best of ``_qs``'s values while learning,
-            # untried children and unseen entries reading 0.
-            n_children, child_values, options_of, key_of, table = plain[:5]
-            base = key_of(state, 0) * n_children
-            get = table.get
-            best = -math.inf
-            for pos in options_of(state):
-                q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
-                if q > best:
-                    best = q
-            if best == -math.inf:
-                best = 0.0  # no option: as max(..., default=0.0)
         else:
             qs = self._qs(task_id, state, memo)
             best = max(qs.values()) if qs else 0.0
@@ -861,10 +869,10 @@ class HierarchicalAgent:
                 table = self.tables.n[task_id]
                 unseen_key = task_id + len(self.tasks)
         if cooperative:
-            team = self.team
-            assert team is not None
-            size = team.context_size(task_id)
-            codes = self._codes(task_id, others if others is not None else self._context(task_id))
+            size = self._context_sizes[task_id]
+            if others is None:
+                others = self._context(task_id)
+            codes = self._codes_cache[task_id].get(others) or self._codes(task_id, others)
         own = 0 if per_child else key(state, 0)
         qs: dict[int, float] = {}
         learning = self.settings.learning
@@ -1033,9 +1041,7 @@ class HierarchicalAgent:
         key = key_of(states[-1], key_pos)
         own_key = key_of(state, key_pos)
         if cooperative:
-            team = self.team
-            assert team is not None
-            size = team.context_size(root)
+            size = self._context_sizes[root]
             key = key * size + self._codes(root, self.contexts[0][-1])[pos]
             own_key = own_key * size + self._codes(root, self._context(root))[pos]
         key = key * n_children + pos
@@ -1546,7 +1552,7 @@ class HierarchicalAgent:
         n_children = len(task.children)
         team = self.team
         contexts = self.contexts.get(depth) if task.cooperative else None
-        size = team.context_size(task_id) if contexts is not None and team is not None else 1
+        size = self._context_sizes[task_id] if contexts is not None else 1
         states = self.states
         by_time = self.settings.discount == "time"
         times = self.times

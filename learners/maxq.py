@@ -1476,7 +1476,6 @@ class HierarchicalAgent:
         return self._actions[child]
 
     def _choose(self, task_id: int, state: State, now: float) -> int:
-        settings = self.settings
         if task_id in self._com_tasks:
             if self._com_decided != task_id:
                 self._communicate(task_id, state, now)  # the first choice, no update before
@@ -1550,7 +1549,6 @@ class HierarchicalAgent:
         alpha = self._alpha_now(now)
         gamma = self.settings.gamma
         n_children = len(task.children)
-        team = self.team
         contexts = self.contexts.get(depth) if task.cooperative else None
         size = self._context_sizes[task_id] if contexts is not None else 1
         states = self.states

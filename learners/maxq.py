@@ -617,15 +617,6 @@ class HierarchicalAgent:
         # ``step`` completes the root at once (a root of primitives only is a leaf, and
         # the COM level has its own path).
         self._plain_root = graph.root not in self._com_tasks and not self._leafy[graph.root]
-        root_task = self.tasks[graph.root]
-        self._root_info = (
-            len(root_task.children),
-            tables.c[graph.root],
-            root_task.key,
-            root_task.key_per_child,
-            root_task.cooperative,
-            root_task.children,
-        )
         # Per subtask, the (termination, completion table) of the subtasks it shares its
         # transitions with.
         self._shared: list[tuple[tuple[Subtask, dict[int, float]], ...]] = [
@@ -1024,8 +1015,55 @@ class HierarchicalAgent:
         stack = self.stack
         frame = stack[0]
         root, pos = frame[0], frame[1]
-        n_children, table, key_of, per_child, cooperative, children = self._root_info
-        qs = self._qs(root, state)
+        (
+            children,
+            n_children,
+            table,
+            key_of,
+            per_child,
+            cooperative,
+            options_of,
+            available,
+            primitive,
+            child_key,
+            v_tables,
+            cacheable,
+        ) = self._qs_info[root]
+        size = self._context_sizes[root] if cooperative else 1
+        cached = self._child_values[root]
+        if (
+            cacheable
+            and not per_child
+            and cached is not None
+            and cached[0] == self.tables.version
+            and cached[1] == state
+        ):
+            # ``_qs`` with the composite children's values known (the usual case: an
+            # agent that idles at Root sees the same state again and again).
+            known = cached[2]
+            if options_of is not None:
+                positions: Sequence[int] = options_of(state)
+            elif available is not None:
+                positions = [p for p in range(n_children) if available(state, p)]
+            else:
+                positions = range(n_children)
+            base = key_of(state, 0) * size
+            if cooperative:
+                others = self._context(root)
+                codes = self._codes_cache[root].get(others) or self._codes(root, others)
+            get = table.get
+            qs: dict[int, float] = {}
+            for p in positions:
+                if primitive[p]:
+                    v = v_tables[p].get(child_key[p](state, 0), 0.0)  # untried: 0
+                elif p in known:
+                    v = known[p]
+                else:
+                    continue  # not startable in this state
+                k = base + codes[p] if cooperative else base
+                qs[p] = v + get(k * n_children + p, 0.0)  # unseen: 0
+        else:
+            qs = self._qs(root, state)
         target = max(qs.values()) if qs else 0.0
         settings = self.settings
         states = self.states
@@ -1041,7 +1079,6 @@ class HierarchicalAgent:
         key = key_of(states[-1], key_pos)
         own_key = key_of(state, key_pos)
         if cooperative:
-            size = self._context_sizes[root]
             key = key * size + self._codes(root, self.contexts[0][-1])[pos]
             own_key = own_key * size + self._codes(root, self._context(root))[pos]
         key = key * n_children + pos

@@ -564,6 +564,9 @@ class HierarchicalAgent:
         self._child_values: list[tuple[int, State, dict[int, float]] | None] = [None] * len(
             self.tasks
         )
+        self._task_qs: list[tuple[int, State, dict[int, float]] | None] = [None] * len(
+            self.tasks
+        )
         # Per subtask, what ``_qs`` reads (the tables are refilled in place, never replaced).
         self._qs_info = [
             (
@@ -851,6 +854,16 @@ class HierarchicalAgent:
             v_tables,
             cacheable,
         ) = self._qs_info[task_id]
+        learning = self.settings.learning
+        reuse = learning and self._cacheable[task_id]
+        if reuse:
+            # A subtask with no cooperative subtask below it: its Q values depend on the
+            # state and the tables alone; those of the last state are kept until the
+            # tables change (a parent values it, then chooses in it). A caller that
+            # updates the subtask's table (``_complete``) moves ``tables.version``.
+            last = self._task_qs[task_id]
+            if last is not None and last[0] == self.tables.version and last[1] == state:
+                return last[2]
         unseen_key = task_id
         if task_id in self._com_tasks:
             if joint is None:
@@ -866,7 +879,6 @@ class HierarchicalAgent:
             codes = self._codes_cache[task_id].get(others) or self._codes(task_id, others)
         own = 0 if per_child else key(state, 0)
         qs: dict[int, float] = {}
-        learning = self.settings.learning
         unseen = self._zeros[task_id] if learning else self._unseen_completion(unseen_key)
         start_check = self._start_check
         if options is not None:
@@ -915,6 +927,8 @@ class HierarchicalAgent:
             qs[pos] = v + get(k * n_children + pos, unseen[pos])
         if fill is not None:
             self._child_values[task_id] = (version, state, fill)
+        if reuse:
+            self._task_qs[task_id] = (self.tables.version, state, qs)
         return qs
 
     def _codes(self, task_id: int, others: tuple[int, ...]) -> list[int]:

@@ -1044,6 +1044,8 @@ class HierarchicalAgent:
             cacheable,
         ) = self._qs_info[root]
         size = self._context_sizes[root] if cooperative else 1
+        # What the teammates run now: the same before and after this agent's own choice.
+        others = self._context(root) if cooperative else ()
         cached = self._child_values[root]
         if (
             cacheable
@@ -1063,7 +1065,6 @@ class HierarchicalAgent:
                 positions = range(n_children)
             base = key_of(state, 0) * size
             if cooperative:
-                others = self._context(root)
                 codes = self._codes_cache[root].get(others) or self._codes(root, others)
             get = table.get
             qs: dict[int, float] = {}
@@ -1094,7 +1095,7 @@ class HierarchicalAgent:
         own_key = key_of(state, key_pos)
         if cooperative:
             key = key * size + self._codes(root, self.contexts[0][-1])[pos]
-            own_key = own_key * size + self._codes(root, self._context(root))[pos]
+            own_key = own_key * size + self._codes(root, others)[pos]
         key = key * n_children + pos
         own_key = own_key * n_children + pos
         old = table.get(key)
@@ -1114,7 +1115,21 @@ class HierarchicalAgent:
         if not qs:
             name = self.tasks[root].name
             raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
-        return self._descend(state, now, self._pick(root, qs, now))
+        choice = self._pick(root, qs, now)
+        child = children[choice]
+        root_contexts = self._root_contexts
+        if root_contexts is None or not self._is_primitive[child]:
+            return self._descend(state, now, choice)
+        # ``_descend`` for a primitive child where only the root is cooperative.
+        frame[1] = choice
+        if 1 in self._watched_depths:
+            self._bump_own(1)  # what teammates see at that depth
+        states.append(state)
+        self.times.append(now)
+        root_contexts.append(others)
+        self.pending = child
+        self.primitive_steps += 1
+        return self._actions[child]
 
     def _descend(self, state: State, now: float, pos: int = -1) -> int:
         """Choose children from the top of the stack down to a primitive; its action code.

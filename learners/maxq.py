@@ -554,12 +554,16 @@ class HierarchicalAgent:
         ]
         # Subtasks whose composite children are all cacheable: ``_qs`` keeps those
         # children's values for the last state (per subtask: version, state, values).
+        # (A cacheable subtask keeps its Q values whole, ``_task_qs``.)
         self._child_values_cacheable = [
             bool(task.children)
+            and not self._cacheable[task_id]
             and all(
                 self._cacheable[c] for c, prim in zip(task.children, flags, strict=True) if not prim
             )
-            for task, flags in zip(self.tasks, self._child_primitive, strict=True)
+            for task_id, (task, flags) in enumerate(
+                zip(self.tasks, self._child_primitive, strict=True)
+            )
         ]
         self._child_values: list[tuple[int, State, dict[int, float]] | None] = [None] * len(
             self.tasks
@@ -806,7 +810,9 @@ class HierarchicalAgent:
                     best = 0.0  # no option: as max(..., default=0.0)
             memo[task_id] = best
             return best
-        cacheable = self._cacheable[task_id]
+        # While learning, ``_qs`` keeps a cacheable subtask's Q values for the last state;
+        # a frozen agent's tables never change, so its values are kept for every state.
+        cacheable = self._cacheable[task_id] and not self.settings.learning
         if cacheable:
             if self._value_cache_version != self.tables.version:
                 self._value_cache.clear()

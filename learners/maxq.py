@@ -861,6 +861,17 @@ class HierarchicalAgent:
             cacheable,
         ) = self._qs_info[task_id]
         learning = self.settings.learning
+        plain = self._plain_leaf[task_id]
+        if plain is not None and learning:
+            # A plain leaf (navigation) while learning: untried children and unseen entries
+            # read 0, every child's V has the one key 0.
+            n_plain, child_values, options_of, key_of, plain_table = plain[:5]
+            base = key_of(state, 0) * n_plain
+            plain_get = plain_table.get
+            return {
+                pos: child_values[pos].get(0, 0.0) + plain_get(base + pos, 0.0)
+                for pos in options_of(state)
+            }
         reuse = learning and self._cacheable[task_id]
         if reuse:
             # A subtask with no cooperative subtask below it: its Q values depend on the

@@ -647,7 +647,12 @@ class HierarchicalAgent:
                     tables.c[task_id],
                     [self.tasks[c].action for c in task.children],
                     tuple(
-                        (self.tasks[o].terminated, self.tasks[o].pseudo_reward, tables.c[o])
+                        (
+                            self.tasks[o].terminated,
+                            self.tasks[o].pseudo_reward,
+                            tables.c[o],
+                            tables.c[o].get,
+                        )
                         for o in task.shares_with
                     ),
                 )
@@ -972,35 +977,40 @@ class HierarchicalAgent:
 
     def step(self, state: State, reward: float, now: float) -> int:
         """Learn from the last primitive's outcome and return the next primitive's code."""
-        tasks = self.tasks
         stack = self.stack
-        if self.pending >= 0:
+        pending = self.pending
+        if pending >= 0:
             learning = self.settings.learning
+            frames = len(stack)
             if learning:
-                pending = self.pending
                 table = self.tables.v[pending]
-                key = 0 if self._constant_key[pending] else tasks[pending].key(self.states[-1], 0)
+                if self._constant_key[pending]:
+                    key = 0
+                else:
+                    key = self.tasks[pending].key(self.states[-1], 0)
                 old = table.get(key)
-                fresh = self._alpha_from <= now < self._alpha_until
-                alpha = self._alpha if fresh else self._alpha_now(now)
+                if self._alpha_from <= now < self._alpha_until:
+                    alpha = self._alpha
+                else:
+                    alpha = self._alpha_now(now)
                 if old is None:
                     table[key] = reward if self._replace_first and alpha > 0.0 else alpha * reward
                 else:
                     table[key] = old + alpha * (reward - old)
                 if not self._root_level[pending]:
                     self.tables.version += 1
-                if len(stack) == 1 and self._plain_root:
+                if frames == 1 and self._plain_root:
                     return self._root_step(state, now)
             # The lowest subtask on the stack (nearest the root) that has terminated: it and
             # everything above it end now; the rest go on.
-            ended = len(stack)
+            ended = frames
             terminated_of = self._terminated
-            for depth in range(1, ended):
+            for depth in range(1, frames):
                 terminated = terminated_of[stack[depth][0]]
                 if terminated is not None and terminated(state):
                     ended = depth
                     break
-            if learning and ended == len(stack) and self._plain_leaf[stack[-1][0]] is not None:
+            if learning and ended == frames and self._plain_leaf[stack[-1][0]] is not None:
                 # The hot path (navigation): the primitive's parent goes on and chooses
                 # another primitive. Equation 9 for one state (in the parent and in every
                 # subtask it shares its transitions with), then the choice, inline.
@@ -1320,21 +1330,21 @@ class HierarchicalAgent:
         fresh = self._alpha_from <= now < self._alpha_until
         alpha = self._alpha if fresh else self._alpha_now(now)
         replace = self._replace_first
+        lowest = -math.inf
         # ``_share_transition``, written out: equation 9 in every subtask this one shares
         # its transitions with, before its own.
-        for terminated, pseudo, other in shared:
+        for terminated, pseudo, other, other_get in shared:
             if terminated is not None and terminated(state):
                 target = pseudo(state) if pseudo is not None else 0.0
-            else:
-                other_get = other.get
-                target = -math.inf
+            elif options:
+                target = lowest
                 for pos in options:
                     q = values[pos] + other_get(base + pos, 0.0)
                     if q > target:
                         target = q
-                if target == -math.inf:
-                    target = 0.0  # no option: as max(..., default=0.0)
-            old = other.get(key)
+            else:
+                target = 0.0  # no option: as max(..., default=0.0)
+            old = other_get(key)
             if old is None:
                 other[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
             else:
@@ -1342,7 +1352,7 @@ class HierarchicalAgent:
         if not options:
             raise RuntimeError(f"subtask {task.name} has no child to choose in state {state!r}")
         get = table.get
-        best = -math.inf
+        best = lowest
         best_pos = -1
         ties = 0
         for pos in options:

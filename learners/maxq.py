@@ -568,6 +568,18 @@ class HierarchicalAgent:
         self._child_values: list[tuple[int, State, dict[int, float]] | None] = [None] * len(
             self.tasks
         )
+        # Per subtask, what ``_complete`` reads.
+        self._complete_info = [
+            (
+                task.pseudo_reward,
+                tables.c[task_id],
+                task.children,
+                task.key,
+                task.key_per_child,
+                task.cooperative,
+            )
+            for task_id, task in enumerate(self.tasks)
+        ]
         self._task_qs: list[tuple[int, State, dict[int, float]] | None] = [None] * len(
             self.tasks
         )
@@ -1027,10 +1039,11 @@ class HierarchicalAgent:
                 # reached: navigation cut short when its DMi ends would learn that the
                 # station is nearer than it is).
                 # The primitive was the child of the top frame.
-                if not self._aborted(top, ended, state):
+                # (``_aborted`` holds only for a frame above the one that terminated.)
+                if not (top > ended and self._aborted(top, ended, state)):
                     self._complete(top, len(self.states) - 1, state, now, top >= ended)
                 for depth in range(top, ended - 1, -1):
-                    if not self._aborted(depth - 1, ended, state):
+                    if not (depth - 1 > ended and self._aborted(depth - 1, ended, state)):
                         self._complete(depth - 1, stack[depth][2], state, now, depth - 1 >= ended)
             if self.team is not None:
                 epoch = self.team.epoch
@@ -1586,11 +1599,18 @@ class HierarchicalAgent:
 
     def _pick(self, task_id: int, qs: dict[int, float], now: float) -> int:
         """The child position chosen from ``qs`` (not empty): epsilon-greedy or softmax."""
-        settings = self.settings
         if len(qs) == 1:
             return next(iter(qs))
+        settings = self.settings
         options = list(qs)
-        epsilon = self._epsilon(task_id, now) if settings.exploring else settings.evaluation_epsilon
+        if settings.exploring:
+            known = self._epsilon_cache.get(task_id)
+            if known is not None and known[1] <= now < known[2]:
+                epsilon = known[0]  # ``_epsilon``'s cached value
+            else:
+                epsilon = self._epsilon(task_id, now)
+        else:
+            epsilon = settings.evaluation_epsilon
         if settings.exploration == "epsilon-greedy" or not settings.exploring:
             if epsilon > 0.0 and self._uniform() < epsilon:
                 return options[int(self._uniform() * len(options))]
@@ -1630,26 +1650,26 @@ class HierarchicalAgent:
         if task_id in self._com_tasks:
             self._complete_com(depth, start, state, now, ended)
             return
-        task = self.tasks[task_id]
+        pseudo, table, children, key_of, per_child, cooperative = self._complete_info[task_id]
         if ended:
-            target = task.pseudo_reward(state) if task.pseudo_reward is not None else 0.0
+            target = pseudo(state) if pseudo is not None else 0.0
             qs = None
         else:
             # The frame goes on: it will choose its next child from these same Q values.
             qs = self._qs(task_id, state)
             target = max(qs.values()) if qs else 0.0
-        table = self.tables.c[task_id]
-        alpha = self._alpha_now(now)
-        gamma = self.settings.gamma
-        n_children = len(task.children)
-        contexts = self.contexts.get(depth) if task.cooperative else None
+        settings = self.settings
+        fresh = self._alpha_from <= now < self._alpha_until
+        alpha = self._alpha if fresh else self._alpha_now(now)
+        gamma = settings.gamma
+        n_children = len(children)
+        contexts = self.contexts.get(depth) if cooperative else None
         size = self._context_sizes[task_id] if contexts is not None else 1
         states = self.states
-        by_time = self.settings.discount == "time"
+        by_time = settings.discount == "time"
         times = self.times
         discount = 1.0
-        key_of = task.key
-        key_pos = pos if task.key_per_child else 0
+        key_pos = pos if per_child else 0
         own_key = -1
         if qs is not None:
             own_key = key_of(state, key_pos)
@@ -1696,7 +1716,7 @@ class HierarchicalAgent:
                     stale = True  # an entry s' reads has changed
         if stale and qs is not None and pos in qs:
             # Refresh the one Q value that read the changed entry, before choosing.
-            qs[pos] = self.value(task.children[pos], state) + table[own_key]
+            qs[pos] = self.value(children[pos], state) + table[own_key]
         if not self._root_level[task_id]:
             self.tables.version += 1
         self._fresh_qs = (task_id, state, qs) if qs is not None else None

@@ -580,9 +580,7 @@ class HierarchicalAgent:
             )
             for task_id, task in enumerate(self.tasks)
         ]
-        self._task_qs: list[tuple[int, State, dict[int, float]] | None] = [None] * len(
-            self.tasks
-        )
+        self._task_qs: list[tuple[int, State, dict[int, float]] | None] = [None] * len(self.tasks)
         # Per subtask, what ``_qs`` reads (the tables are refilled in place, never replaced).
         self._qs_info = [
             (

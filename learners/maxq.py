@@ -1020,14 +1020,16 @@ class HierarchicalAgent:
                 if terminated is not None and terminated(state):
                     ended = depth
                     break
-            if learning and ended == frames and self._plain_leaf[stack[-1][0]] is not None:
+            top_task = stack[-1][0]
+            goes_on = learning and ended == frames and self._leafy[top_task]
+            if goes_on and self._plain_leaf[top_task] is not None:
                 # The hot path (navigation): the primitive's parent goes on and chooses
                 # another primitive. Equation 9 for one state (in the parent and in every
                 # subtask it shares its transitions with), then the choice, inline.
                 return self._plain_leaf_step(state, now)
-            if learning and self._shared[stack[-1][0]]:
+            if learning and self._shared[top_task]:
                 self._share_transition(stack[-1], state, now)
-            if learning and ended == len(stack) and self._leafy[stack[-1][0]]:
+            if goes_on:
                 return self._leaf_step(state, now)
             if learning:
                 top = len(stack) - 1
@@ -1207,6 +1209,19 @@ class HierarchicalAgent:
                 team.epoch[len(stack)] += 1
             stack.append([child, -1, len(self.states)])
             pos = -1
+
+    def _use_general_path(self) -> None:
+        """Turn every fast path and kept value off: the agent then learns and chooses
+        through the general path alone (``_complete``, ``_choose``, ``_qs``, ``value``),
+        which the tests compare the fast paths with."""
+        n = len(self.tasks)
+        self._plain_root = False
+        self._plain_leaf = [None] * n
+        self._leafy = [False] * n
+        self._cacheable = [False] * n
+        self._child_values_cacheable = [False] * n
+        self._watching = [()] * len(self._watching)
+        self._root_contexts = None
 
     def _bump_own(self, depth: int) -> None:
         """Tell the teammates that this agent's subtask at ``depth`` changed.

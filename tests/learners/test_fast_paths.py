@@ -1,0 +1,160 @@
+"""The MAXQ core's fast paths learn and choose exactly as its general path.
+
+``HierarchicalAgent`` has written-out paths for the steps agents spend most of their time in
+(a primitive child of the root that ends, navigation that goes on, all-goals sharing) and
+keeps values it has computed until the tables change. ``_use_general_path`` turns all of that
+off; the same seeded run must then make the same choices and end with the same tables, entry
+for entry and bit for bit.
+
+Both runs draw from one pre-drawn stream of uniforms that never runs out: the leaf steps
+(``_leaf_step``, ``_plain_leaf_step``) refill the stream when fewer than two draws are left,
+the general path only when it is empty, so past a refill the two would draw different numbers
+(the leaf steps' rule is older than these tests and pinned by the seeded results elsewhere).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+
+from fms.run import simulate
+from fms.scenario import load_scenario
+from learners.agv_dispatchers import HierarchicalLearner
+from learners.maxq import HierarchicalAgent
+from learners.taxi_team import TaxiHRL
+from testbeds import load_scenario as load_testbed_scenario
+from testbeds.taxi import TESTBED as TAXI
+from testbeds.taxi import TaxiSim
+from testbeds.trash_testbed import TESTBED as TRASH
+
+DRAWS = 60_000
+"""Uniforms pre-drawn per agent: more than any run below uses."""
+
+
+def _prepare(agents: list[HierarchicalAgent], general: bool) -> None:
+    for agent in agents:
+        agent._uniforms[:0] = agent.rng.random(DRAWS).tolist()
+        if general:
+            agent._use_general_path()
+
+
+def _tables(agents: list[HierarchicalAgent]) -> list[dict[int, float]]:
+    return [table for agent in agents for table in (*agent.tables.v, *agent.tables.c, *agent.tables.n)]
+
+
+class _Recording:
+    """A taxi controller that records every action of ``inner``; fast or general paths."""
+
+    def __init__(self, inner: TaxiHRL, *, general: bool) -> None:
+        self.inner = inner
+        self.general = general
+        self.actions: list[int] = []
+
+    def bind(self, sim: TaxiSim, rng: np.random.Generator) -> None:
+        self.inner.bind(sim, rng)
+        _prepare(self.inner.agents, self.general)
+
+    def act(self, taxi: int, reward: float, now: int) -> int:
+        action = self.inner.act(taxi, reward, now)
+        self.actions.append(action)
+        return action
+
+
+def _taxi_run(
+    settings: dict[str, Any],
+    *,
+    taxis: int,
+    general: bool,
+    steps: int = 6000,
+    mutate: Callable[[HierarchicalAgent], None] | None = None,
+) -> tuple[list[int], list[dict[int, float]], int]:
+    recording = _Recording(TaxiHRL(**settings), general=general)
+    scenario = dataclasses.replace(TAXI.load_scenario("taxi-rate10"), taxis=taxis)
+    sim = TaxiSim(scenario, recording, seed=5)
+    if mutate is not None:
+        for agent in recording.inner.agents:
+            mutate(agent)
+    sim.run(steps)
+    agents = recording.inner.agents
+    assert all(len(agent._uniforms) > 0 for agent in agents)  # the stream never ran out
+    return recording.actions, _tables(agents), sum(agent.communications for agent in agents)
+
+
+TAXI_SETTINGS = [
+    pytest.param({"mode": "coop"}, 2, id="coop"),
+    pytest.param({"mode": "coop", "epsilon": 0.5, "alpha": 0.3}, 3, id="coop-random-3-taxis"),
+    pytest.param({"mode": "coop", "root_state": "paper", "first_update": "blend"}, 2, id="paper"),
+    pytest.param({"mode": "com-coop", "comm_cost": 1.0}, 2, id="com-learned"),
+    pytest.param({"mode": "com-coop", "communicate": "always"}, 3, id="com-always"),
+    pytest.param({"mode": "com-coop", "communicate": "never"}, 2, id="com-never"),
+    pytest.param({"mode": "selfish"}, 2, id="selfish"),
+]
+
+
+@pytest.mark.parametrize(("settings", "taxis"), TAXI_SETTINGS)
+def test_taxi_fast_paths_choose_and_update_as_the_general_path(
+    settings: dict[str, Any], taxis: int
+) -> None:
+    fast = _taxi_run(settings, taxis=taxis, general=False)
+    general = _taxi_run(settings, taxis=taxis, general=True)
+    assert fast[0] == general[0]  # every action of every taxi
+    assert fast[1] == general[1]  # every V, C and Not-Communicate table, entry for entry
+    assert fast[2] == general[2]  # the same communications
+    assert 4 in fast[0] and len(set(fast[0])) > 5  # the run waits at Root and does the rest
+
+
+def test_a_wrong_fast_path_is_caught() -> None:
+    # A mutant: navigation's fast step forgets the all-goals updates of the other Nav X.
+    def forget_sharing(agent: HierarchicalAgent) -> None:
+        agent._plain_leaf = [
+            None if plain is None else (*plain[:-1], ()) for plain in agent._plain_leaf
+        ]
+
+    general = _taxi_run({"mode": "coop"}, taxis=2, general=True)
+    mutant = _taxi_run({"mode": "coop"}, taxis=2, general=False, mutate=forget_sharing)
+    assert mutant[1] != general[1]
+
+
+def test_agv_fast_paths_choose_and_update_as_the_general_path() -> None:
+    # The plant's coop-hrl: idle is a primitive child of the cooperative Root.
+    tables = []
+    for general in (False, True):
+        learner = HierarchicalLearner(mode="coop")
+        bind = learner.bind
+
+        def bind_and_prepare(plant, rng, bind=bind, learner=learner, general=general):  # type: ignore[no-untyped-def]
+            bind(plant, rng)
+            _prepare(learner.agents, general)
+
+        learner.bind = bind_and_prepare  # type: ignore[method-assign]
+        simulate(load_scenario("paper-slow"), learner, seed=2, horizon_s=3000.0)
+        tables.append(_tables(learner.agents))
+    assert tables[0] == tables[1]
+    assert sum(len(table) for table in tables[0]) > 1000
+
+
+@pytest.mark.parametrize("name", ["coop-hrl-v0", "com-coop-hrl-v0"])
+def test_trash_fast_paths_choose_and_update_as_the_general_path(name: str) -> None:
+    summaries = []
+    tables = []
+    for general in (False, True):
+        kwargs = {"comm_cost": 1.0} if name.startswith("com") else {}
+        controller = TRASH.controller(name, lambda **_: None, kwargs)
+        bind = controller.bind
+
+        def bind_and_prepare(world, rng, bind=bind, controller=controller, general=general):  # type: ignore[no-untyped-def]
+            bind(world, rng)
+            _prepare(controller.agents, general)
+
+        controller.bind = bind_and_prepare
+        outcome = TRASH.simulate(
+            load_testbed_scenario("trash"), controller, seed=3, horizon=6000
+        )
+        summaries.append(outcome.summary)
+        tables.append(_tables(controller.agents))
+    assert summaries[0] == summaries[1]
+    assert tables[0] == tables[1]

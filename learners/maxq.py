@@ -595,7 +595,6 @@ class HierarchicalAgent:
                 self._child_primitive[task_id],
                 self._child_key[task_id],
                 tuple(tables.v[c] for c in task.children),
-                self._child_values_cacheable[task_id],
             )
             for task_id, task in enumerate(self.tasks)
         ]
@@ -873,7 +872,6 @@ class HierarchicalAgent:
             primitive,
             child_key,
             v_tables,
-            cacheable,
         ) = self._qs_info[task_id]
         learning = self.settings.learning
         plain = self._plain_leaf[task_id]
@@ -925,7 +923,7 @@ class HierarchicalAgent:
         # the root level changes them without moving ``tables.version``.
         known: dict[int, float] | None = None
         fill: dict[int, float] | None = None
-        if learning and cacheable:
+        if learning and self._child_values_cacheable[task_id]:
             version = self.tables.version
             cached = self._child_values[task_id]
             if cached is not None and cached[0] == version and cached[1] == state:
@@ -1081,14 +1079,13 @@ class HierarchicalAgent:
             primitive,
             child_key,
             v_tables,
-            cacheable,
         ) = self._qs_info[root]
         size = self._context_sizes[root] if cooperative else 1
         # What the teammates run now: the same before and after this agent's own choice.
         others = self._context(root) if cooperative else ()
         cached = self._child_values[root]
         if (
-            cacheable
+            self._child_values_cacheable[root]
             and not per_child
             and cached is not None
             and cached[0] == self.tables.version

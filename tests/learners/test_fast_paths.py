@@ -24,8 +24,8 @@ import pytest
 from fms.run import simulate
 from fms.scenario import load_scenario
 from learners.agv_dispatchers import HierarchicalLearner
-from learners.maxq import HierarchicalAgent
-from learners.taxi_team import TaxiHRL
+from learners.maxq import HierarchicalAgent, Settings, Tables, Team
+from learners.taxi_team import TaxiHRL, encode, taxi_graph
 from testbeds import load_scenario as load_testbed_scenario
 from testbeds.taxi import TESTBED as TAXI
 from testbeds.taxi import TaxiSim
@@ -158,3 +158,58 @@ def test_trash_fast_paths_choose_and_update_as_the_general_path(name: str) -> No
         tables.append(_tables(controller.agents))
     assert summaries[0] == summaries[1]
     assert tables[0] == tables[1]
+
+
+def test_kept_values_follow_every_change_of_the_tables_and_the_teammates() -> None:
+    # Random traces of reads and writes: an agent with kept values and one on the general
+    # path share their tables and their teammate, and must read the same Q values and V
+    # everywhere, after any update (which moves the tables' version, as the updates do)
+    # and any change of what the teammate runs (which moves the team's epoch).
+    graph = taxi_graph(cooperative=True)
+    team = Team(graph, 2)
+    tables = Tables(graph)
+    fast = HierarchicalAgent(graph, tables, Settings(), np.random.default_rng(0), team=team)
+    general = HierarchicalAgent(graph, tables, Settings(), np.random.default_rng(0), team=team)
+    general._use_general_path()
+    teammate = HierarchicalAgent(
+        graph, Tables(graph), Settings(), np.random.default_rng(1), team=team, index=1
+    )
+    rng = np.random.default_rng(7)
+    root = graph.root
+    composite = [i for i, task in enumerate(graph.subtasks) if not task.primitive]
+    states = [
+        encode(int(rng.integers(25)), int(rng.integers(5)), rng.integers(0, 5, 4).tolist())
+        for _ in range(12)
+    ]
+    compared = 0
+    state = states[0]
+    for _ in range(1500):
+        if rng.random() < 0.3:
+            state = states[int(rng.integers(len(states)))]  # else the same state again
+        event = rng.random()
+        if event < 0.3:
+            # An entry this state reads, under a random joint context at the root.
+            task_id = int(rng.choice(composite))
+            task = graph.subtasks[task_id]
+            key = task.key(state, 0)
+            if task.cooperative:
+                size = team.context_size(task_id)
+                key = key * size + int(rng.integers(size))
+            key = key * len(task.children) + int(rng.integers(len(task.children)))
+            tables.c[task_id][key] = float(rng.normal())
+            if task_id != root:
+                tables.version += 1
+        elif event < 0.4:
+            primitive = int(rng.integers(1, 11))  # north .. pickB
+            tables.v[primitive][int(rng.integers(8))] = float(rng.normal())
+            tables.version += 1
+        elif event < 0.5:
+            teammate.stack[0][1] = int(rng.integers(-1, 6))  # what it runs at Root
+            team.epoch[1] += 1
+        assert fast._qs(root, state) == general._qs(root, state)
+        for task_id in composite:
+            assert fast.value(task_id, state) == general.value(task_id, state)
+            if task_id != root and not graph.subtasks[task_id].terminated(state):
+                assert fast._qs(task_id, state) == general._qs(task_id, state)
+        compared += 1
+    assert compared == 1500 and len(tables.c[root]) > 20

@@ -384,6 +384,8 @@ class Team:
         # agents can cache contexts until it moves.
         self.epoch = [0] * (max(d for d in graph.depth) + 2)
         self._sizes: dict[int, int] = {}  # context_size per subtask: the graph never changes
+        # Per cooperative subtask, its U_l members and joint depth (``others``).
+        self._watch: dict[int, tuple[dict[int, int], int]] = {}
 
     def others(self, agent: int, task_id: int) -> tuple[int, ...]:
         """The other agents' current subtasks at ``task_id``'s joint depth, as indices in its
@@ -394,8 +396,13 @@ class Team:
         teammate that idles would look like one that does nothing at all, and the joint
         count of the idle choice would always be 0.
         """
-        members = self.graph.joint_values[task_id]
-        depth = self.graph.joint_depth(task_id)
+        known = self._watch.get(task_id)
+        if known is None:
+            known = self._watch[task_id] = (
+                self.graph.joint_values[task_id],
+                self.graph.joint_depth(task_id),
+            )
+        members, depth = known
         subtasks = self.graph.subtasks
         found: list[int] = []
         for other in self.agents:
@@ -1141,8 +1148,13 @@ class HierarchicalAgent:
         else:
             table[key] = old + alpha * (discount * target - old)
         if key == own_key and pos in qs:
-            # Refresh the one Q value that read the changed entry, before choosing.
-            qs[pos] = self.value(children[pos], state) + table[own_key]
+            # Refresh the one Q value that read the changed entry, before choosing; the
+            # child's V is as ``value`` reads it while learning (the update left it as it was).
+            if primitive[pos]:
+                v = v_tables[pos].get(child_key[pos](state, 0), 0.0)
+            else:
+                v = self.value(children[pos], state)
+            qs[pos] = v + table[own_key]
         states.clear()
         self.times.clear()
         for values in self._context_lists:

@@ -345,20 +345,21 @@ class TaxiHRL:
             for k in range(learners)
         ]
         self._steps = [agent.step for agent in self.agents]
+        # The simulator changes these lists in place (``TaxiSim.run``): read them directly.
+        self._pos, self._carry, self._station = sim.pos, sim.carry, sim.station
         if self._loaded is not None:
             self._apply_policy(self._loaded)
 
     def act(self, taxi: int, reward: float, now: int) -> int:
         """The taxi's next primitive, after learning from its last one."""
-        if taxi >= len(self._steps):
+        steps = self._steps
+        if taxi >= len(steps):
             return 4  # a parked taxi waits (Action.WAIT)
-        sim = self.sim
-        assert sim is not None
-        station = sim.station
-        state = (sim.pos[taxi] * 5 + sim.carry[taxi]) * 625 + (
+        station = self._station
+        state = (self._pos[taxi] * 5 + self._carry[taxi]) * 625 + (
             station[0] + 5 * station[1] + 25 * station[2] + 125 * station[3]
         )
-        return self._steps[taxi](state, reward, now)
+        return steps[taxi](state, reward, now)
 
     # --------------------------------------------------------------- runner hooks
 

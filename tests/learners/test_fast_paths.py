@@ -43,7 +43,9 @@ def _prepare(agents: list[HierarchicalAgent], general: bool) -> None:
 
 
 def _tables(agents: list[HierarchicalAgent]) -> list[dict[int, float]]:
-    return [table for agent in agents for table in (*agent.tables.v, *agent.tables.c, *agent.tables.n)]
+    return [
+        table for agent in agents for table in (*agent.tables.v, *agent.tables.c, *agent.tables.n)
+    ]
 
 
 class _Recording:
@@ -151,9 +153,7 @@ def test_trash_fast_paths_choose_and_update_as_the_general_path(name: str) -> No
             _prepare(controller.agents, general)
 
         controller.bind = bind_and_prepare
-        outcome = TRASH.simulate(
-            load_testbed_scenario("trash"), controller, seed=3, horizon=6000
-        )
+        outcome = TRASH.simulate(load_testbed_scenario("trash"), controller, seed=3, horizon=6000)
         summaries.append(outcome.summary)
         tables.append(_tables(controller.agents))
     assert summaries[0] == summaries[1]

@@ -1015,7 +1015,7 @@ class HierarchicalAgent:
                 if not self._root_level[pending]:
                     self.tables.version += 1
                 if frames == 1 and self._plain_root:
-                    return self._root_step(state, now)
+                    return self._root_step(state, now, alpha)
             # The lowest subtask on the stack (nearest the root) that has terminated: it and
             # everything above it end now; the rest go on.
             ended = frames
@@ -1031,7 +1031,7 @@ class HierarchicalAgent:
                 # The hot path (navigation): the primitive's parent goes on and chooses
                 # another primitive. Equation 9 for one state (in the parent and in every
                 # subtask it shares its transitions with), then the choice, inline.
-                return self._plain_leaf_step(state, now)
+                return self._plain_leaf_step(state, now, alpha)
             if learning and self._shared[top_task]:
                 self._share_transition(stack[-1], state, now)
             if goes_on:
@@ -1064,12 +1064,13 @@ class HierarchicalAgent:
             self.pending = -1
         return self._descend(state, now)
 
-    def _root_step(self, state: State, now: float) -> int:
+    def _root_step(self, state: State, now: float, alpha: float) -> int:
         """``step`` after a primitive child of the root (an idle at Root): nothing below the
         root terminates or aborts, the root goes on.
 
         ``_complete`` at the root for the one state the primitive started in, then the
         root's choice (``_choose``), written out: the same update, draws and choice.
+        ``alpha`` is the learning rate at ``now`` (``step`` has just read it).
         """
         stack = self.stack
         frame = stack[0]
@@ -1130,8 +1131,6 @@ class HierarchicalAgent:
             discount = settings.gamma ** (now - self.times[-1])
         else:
             discount = settings.gamma
-        fresh = self._alpha_from <= now < self._alpha_until
-        alpha = self._alpha if fresh else self._alpha_now(now)
         key_pos = pos if per_child else 0
         # Only the state the primitive started in is on the trajectory (the root keeps
         # nothing older than its current child).
@@ -1342,9 +1341,11 @@ class HierarchicalAgent:
         terminated = self._terminated[self.stack[depth][0]]
         return terminated is None or not terminated(state)
 
-    def _plain_leaf_step(self, state: State, now: float) -> int:
+    def _plain_leaf_step(self, state: State, now: float, alpha: float) -> int:
         """``_leaf_step`` for a non-cooperative leaf whose children's V have one key each
-        (navigation): the same updates and choice, with nothing the case does not need."""
+        (navigation): the same updates and choice, with nothing the case does not need, and
+        the all-goals updates of ``_share_transition``. ``alpha`` is the learning rate at
+        ``now`` (``step`` has just read it)."""
         frame = self.stack[-1]
         task_id = frame[0]
         last = frame[1]
@@ -1362,8 +1363,6 @@ class HierarchicalAgent:
             discount = settings.gamma ** (now - self.times[-1])
         else:
             discount = settings.gamma
-        fresh = self._alpha_from <= now < self._alpha_until
-        alpha = self._alpha if fresh else self._alpha_now(now)
         replace = self._replace_first
         lowest = -math.inf
         # ``_share_transition``, written out: equation 9 in every subtask this one shares

@@ -1137,8 +1137,10 @@ class HierarchicalAgent:
         key = key_of(states[-1], key_pos)
         own_key = key_of(state, key_pos)
         if cooperative:
-            key = key * size + self._codes(root, self.contexts[0][-1])[pos]
-            own_key = own_key * size + self._codes(root, others)[pos]
+            by_context = self._codes_cache[root]
+            visited = self.contexts[0][-1]
+            key = key * size + (by_context.get(visited) or self._codes(root, visited))[pos]
+            own_key = own_key * size + (by_context.get(others) or self._codes(root, others))[pos]
         key = key * n_children + pos
         own_key = own_key * n_children + pos
         old = table.get(key)
@@ -1171,7 +1173,15 @@ class HierarchicalAgent:
         # ``_descend`` for a primitive child where only the root is cooperative.
         frame[1] = choice
         if 1 in self._watched_depths:
-            self._bump_own(1)  # what teammates see at that depth
+            # ``_bump_own(1)``: what teammates see at that depth, this agent's view kept.
+            epoch = self.team.epoch  # type: ignore[union-attr]
+            before = epoch[1]
+            epoch[1] = before + 1
+            cache = self._context_cache
+            for task_id in self._watching[1]:
+                view = cache.get(task_id)
+                if view is not None and view[0] == before:
+                    cache[task_id] = (before + 1, view[1])
         states.append(state)
         self.times.append(now)
         root_contexts.append(others)

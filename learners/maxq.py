@@ -623,6 +623,7 @@ class HierarchicalAgent:
             tuple(self._constant_key[c] for c in task.children) for task in self.tasks
         ]
         self._actions = [task.action for task in self.tasks]
+        self._children = [task.children for task in self.tasks]
         self._joint_depths = {task_id: graph.joint_depth(task_id) for task_id in graph.joint_values}
         # Depths whose subtasks some cooperative subtask watches: choosing a primitive there
         # changes what the teammates see (Team.others).
@@ -1359,7 +1360,6 @@ class HierarchicalAgent:
         frame = self.stack[-1]
         task_id = frame[0]
         last = frame[1]
-        task = self.tasks[task_id]
         plain = self._plain_leaf[task_id]
         assert plain is not None
         n_children, child_values, options_of, key_of, table, actions, shared = plain
@@ -1394,7 +1394,8 @@ class HierarchicalAgent:
             else:
                 other[key] = old + alpha * (discount * target - old)
         if not options:
-            raise RuntimeError(f"subtask {task.name} has no child to choose in state {state!r}")
+            name = self.tasks[task_id].name
+            raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
         get = table.get
         best = lowest
         best_pos = -1
@@ -1463,8 +1464,7 @@ class HierarchicalAgent:
                 root_contexts.append(self._context(root))
         elif self.contexts:
             self._record_contexts()
-        child = task.children[pos]
-        self.pending = child
+        self.pending = self._children[task_id][pos]
         self.primitive_steps += 1
         return actions[pos]
 
@@ -1724,6 +1724,24 @@ class HierarchicalAgent:
                     table[key] = old + alpha * (discount * target - old)
                 if key == own_key:
                     stale = True
+        elif not by_time:
+            # Step discounting with joint contexts (a cooperative subtask).
+            assert contexts is not None
+            codes_of = self._codes_cache[task_id]
+            for k in range(len(states) - 1, start - 1, -1):
+                discount *= gamma
+                others = contexts[k]
+                if others is not last_others:  # runs of states share one context object
+                    last_others = others
+                    last_code = (codes_of.get(others) or self._codes(task_id, others))[pos]
+                key = (key_of(states[k], key_pos) * size + last_code) * n_children + pos
+                old = get(key)
+                if old is None:
+                    table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
+                else:
+                    table[key] = old + alpha * (discount * target - old)
+                if key == own_key:
+                    stale = True  # an entry s' reads has changed
         else:
             for k in range(len(states) - 1, start - 1, -1):
                 if by_time:

@@ -1053,8 +1053,12 @@ class HierarchicalAgent:
                         self._complete(depth - 1, stack[depth][2], state, now, depth - 1 >= ended)
             if self.team is not None:
                 epoch = self.team.epoch
+                watching = self._watching
                 for depth in range(ended, len(stack)):
-                    epoch[depth] += 1
+                    if watching[depth]:
+                        self._bump_own(depth)  # keeps this agent's view of its teammates
+                    else:
+                        epoch[depth] += 1
             del stack[ended:]
             if len(stack) == 1:
                 # Root keeps nothing older than its current child: trim the trajectory.
@@ -1225,7 +1229,10 @@ class HierarchicalAgent:
                 self.primitive_steps += 1
                 return self._actions[child]
             if team is not None:
-                team.epoch[len(stack)] += 1
+                if self._watching[len(stack)]:
+                    self._bump_own(len(stack))  # keeps this agent's view of its teammates
+                else:
+                    team.epoch[len(stack)] += 1
             stack.append([child, -1, len(self.states)])
             pos = -1
 

@@ -868,19 +868,6 @@ class HierarchicalAgent:
         (Not-Communicate) values, by default those of the choice now running; ``others``
         replaces the teammates' subtasks the joint values are read for.
         """
-        (
-            children,
-            n_children,
-            table,
-            key,
-            per_child,
-            cooperative,
-            options,
-            available,
-            primitive,
-            child_key,
-            v_tables,
-        ) = self._qs_info[task_id]
         learning = self.settings.learning
         plain = self._plain_leaf[task_id]
         if plain is not None and learning:
@@ -902,6 +889,19 @@ class HierarchicalAgent:
             last = self._task_qs[task_id]
             if last is not None and last[0] == self.tables.version and last[1] == state:
                 return last[2]
+        (
+            children,
+            n_children,
+            table,
+            key,
+            per_child,
+            cooperative,
+            options,
+            available,
+            primitive,
+            child_key,
+            v_tables,
+        ) = self._qs_info[task_id]
         unseen_key = task_id
         if task_id in self._com_tasks:
             if joint is None:

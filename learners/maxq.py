@@ -459,6 +459,15 @@ class HierarchicalAgent:
     what the agent's last primitive earned (ignored at the first call), ``now`` the domain's
     clock. It returns the next primitive's action code.
 
+    The general path (``_complete``, ``_descend``, ``_choose``, ``_qs``, ``value``) is
+    written out for the steps agents spend most of their time in, with the same updates,
+    draws and choices: a primitive child of the root that ends (``_root_step``: an idle
+    at Root, the taxi's Wait), navigation that goes on (``_plain_leaf_step``, with its
+    all-goals updates), and values kept until the tables or the teammates change (the Q
+    values of a subtask with no cooperative subtask below, the values of the root's
+    children, the teammates' joint context). ``_use_general_path`` turns all of it off;
+    ``tests/learners/test_fast_paths.py`` checks that both paths learn the same tables.
+
     Args:
         graph: the task graph.
         tables: the agent's value tables (agents may share one object).

@@ -1296,7 +1296,10 @@ class HierarchicalAgent:
                 for depth in range(top, 0, -1):
                     self._complete(depth - 1, self.stack[depth][2], state, now, True)
         if self.team is not None:
-            for depth in range(1, len(self.stack)):
+            # Every frame above the root goes, and the root's choice with them: teammates
+            # see that at depth 1 even when the root alone is on the stack (a primitive
+            # child of the root), and agents keep their view until an epoch moves.
+            for depth in range(1, max(len(self.stack), 2)):
                 self.team.epoch[depth] += 1
         del self.stack[1:]
         self.stack[0][1] = -1

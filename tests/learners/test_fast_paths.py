@@ -213,3 +213,23 @@ def test_kept_values_follow_every_change_of_the_tables_and_the_teammates() -> No
                 assert fast._qs(task_id, state) == general._qs(task_id, state)
         compared += 1
     assert compared == 1500 and len(tables.c[root]) > 20
+
+
+def test_a_teammate_that_ends_its_episode_at_root_is_seen_to_run_nothing() -> None:
+    # A taxi with no passenger anywhere can only Wait (a primitive child of Root); when its
+    # episode ends there, its teammate, who keeps its view of the team across its own
+    # choices, must see that it runs nothing any more.
+    graph = taxi_graph(cooperative=True)
+    team = Team(graph, 2)
+    me = HierarchicalAgent(graph, Tables(graph), Settings(), np.random.default_rng(0), team=team)
+    other = HierarchicalAgent(
+        graph, Tables(graph), Settings(), np.random.default_rng(1), team=team, index=1
+    )
+    idle = encode(12, 0, [0, 0, 0, 0])
+    wait = graph.joint_values[graph.root][graph.index("Wait")]
+    other.step(idle, 0.0, 0.0)
+    me.step(idle, 0.0, 0.0)
+    assert me._context(graph.root) == (wait,)
+    other.finish(idle, -1.0, 1.0, False)
+    me.step(idle, -1.0, 1.0)  # my own choice at Root: my view of the team is kept
+    assert me._context(graph.root) == team.others(0, graph.root) == (-1,)

@@ -4,7 +4,8 @@ Each is a primitive-level ``fms.plant.Controller``: at every decision point of a
 observes the AGV's state, learns from the reward of its last primitive (the plant's
 ``last_reward``), and answers with the next primitive. Learning is online during the run.
 Single-agent learners drive AGV 0 and keep the others parked (idle at their start), so the
-plant's fleet stays that of the scenario.
+plant's fleet stays that of the scenario. Under zone control an AGV that would idle on a node
+another AGV waits to enter makes way instead (``learners.agv_zones``), parked ones included.
 """
 
 from __future__ import annotations
@@ -23,11 +24,13 @@ from fms.plant import Plant
 from learners.agv import (
     JOINT_CONTEXTS,
     ROOT_ABSTRACTIONS,
+    TASK_ABSTRACTIONS,
     AgvState,
     Observer,
     build_graph,
     legal_primitive,
 )
+from learners.agv_zones import MakeWay
 from learners.flatq import FlatQ
 from learners.maxq import (
     COMMUNICATION,
@@ -58,16 +61,10 @@ PAPER_EPSILON: dict[str, Any] = {
 MODES = ("single", "selfish", "coop", "coop-nav", "com-coop")
 """The hierarchical learners' modes."""
 
-_LEARNER_IDS = {
-    "single": "single-hrl",
-    "selfish": "selfish-hrl",
-    "coop": "coop-hrl",
-    "coop-nav": "coop-hrl-nav",
-    "com-coop": "com-coop-hrl",
-}
-"""Each mode's registered name, for messages."""
-
 _IDLE = int(Primitive.IDLE)
+
+PERIODIC_TOLERANCE = 0.01
+"""How far values may still move when a periodic planning stops (``planning_every_s``)."""
 
 
 def _epsilon_setting(spec: Any) -> Schedule | dict[str, Schedule]:
@@ -102,18 +99,21 @@ def _number(name: str, value: Any, low: float, high: float) -> float:
     return float(value)
 
 
+def _flag(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ValueError(f"{name} must be true or false (got {value!r})")
+    return value
+
+
 def _alpha_setting(spec: Any) -> Schedule:
     schedule = make_schedule(spec)
     _check_range("alpha", schedule, 0.0, 1.0)
     return schedule
 
 
-def _refuse_parking_under_zone_control(plant: Plant, learner: str) -> None:
-    if plant.zone_control and plant.n_agvs > 1:
-        raise ValueError(
-            f"{learner} drives AGV 0 and parks the others on the guide path, where zone "
-            "control makes them block it: use agvs.count = 1 or agvs.zone_control = false"
-        )
+def _make_way(plant: Plant) -> MakeWay | None:
+    """Under zone control with several AGVs, what turns a blocking idle into a move."""
+    return MakeWay(plant) if plant.zone_control and plant.n_agvs > 1 else None
 
 
 class HierarchicalLearner:
@@ -144,6 +144,17 @@ class HierarchicalLearner:
             (``learners.agv.build_graph``).
         root_abstraction: ``"paper"``, ``"located"`` or ``"buffers"``
             (``learners.agv.build_graph``).
+        task_abstraction: ``"located"`` or ``"end-state"``: what DMi and DAi key their
+            completion values on (``learners.agv.build_graph``).
+        planning: ``"end"`` (default): when a training run ends, plan on the transitions
+            seen below the root until the tables agree with themselves
+            (``end_training``, ``learners.maxq.HierarchicalAgent.consolidate``); ``"none"``
+            saves the tables as online learning left them.
+        planning_every_s: with ``planning = "end"``, also plan every this many simulated
+            seconds while learning (to the looser ``PERIODIC_TOLERANCE``); 0 plans only
+            at the end. Ignored with ``planning = "none"``.
+        frozen_self_loops: a frozen agent values repeating a primitive that changed nothing
+            as what it is (``learners.maxq.Settings.frozen_self_loops``).
         comm_cost: com-coop only: the price of a communication, >= 0
             (``learners.maxq.Settings.comm_cost``).
         communicate: com-coop only: ``"learned"``, ``"always"`` or ``"never"``.
@@ -163,10 +174,14 @@ class HierarchicalLearner:
         joint: str = "same-task",
         legal_only: bool = True,
         first_update: str = "target",
-        evaluation_epsilon: float = 0.01,
+        evaluation_epsilon: float = 0.0,
         frozen_unseen: str = "mean",
         share_navigation: bool = True,
         root_abstraction: str = "paper",
+        task_abstraction: str = "located",
+        planning: str = "end",
+        planning_every_s: float = 10000.0,
+        frozen_self_loops: bool = True,
         comm_cost: float = 0.0,
         communicate: str = "learned",
     ) -> None:
@@ -196,6 +211,8 @@ class HierarchicalLearner:
             communication=communicate if mode == "com-coop" else "free",
             comm_cost=_number("comm_cost", comm_cost, 0.0, math.inf),
             frozen_unseen=frozen_unseen,
+            planning=planning,
+            frozen_self_loops=_flag("frozen_self_loops", frozen_self_loops),
         )
         self.config = {
             "mode": mode,
@@ -211,6 +228,10 @@ class HierarchicalLearner:
             "frozen_unseen": frozen_unseen,
             "share_navigation": share_navigation,
             "root_abstraction": root_abstraction,
+            "task_abstraction": task_abstraction,
+            "planning": planning,
+            "planning_every_s": planning_every_s,
+            "frozen_self_loops": frozen_self_loops,
         }
         if mode == "com-coop":
             self.config.update(comm_cost=comm_cost, communicate=communicate)
@@ -220,6 +241,12 @@ class HierarchicalLearner:
                 f"(got {root_abstraction!r})"
             )
         self.root_abstraction = root_abstraction
+        if task_abstraction not in TASK_ABSTRACTIONS:
+            raise ValueError(
+                f"task_abstraction must be one of {', '.join(TASK_ABSTRACTIONS)} "
+                f"(got {task_abstraction!r})"
+            )
+        self.task_abstraction = task_abstraction
         if not isinstance(share_navigation, bool):
             raise ValueError(f"share_navigation must be true or false (got {share_navigation!r})")
         self.share_navigation = share_navigation
@@ -228,23 +255,14 @@ class HierarchicalLearner:
         self.plant: Plant | None = None
         self.agents: list[HierarchicalAgent] = []
         self._loaded: dict[str, np.ndarray] | None = None
+        self._planning_sweeps: list[int] | None = None
+        self.planning_every_s = _number("planning_every_s", planning_every_s, 0.0, math.inf)
+        self._next_planning = math.inf
+        self._periodic_sweeps = 0
 
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """Build the graph for ``plant`` and one learning agent per AGV it drives."""
         self.plant = plant
-        if self.mode == "single":
-            _refuse_parking_under_zone_control(plant, "single-hrl")
-        elif plant.zone_control and plant.n_agvs > 1:
-            # Under zone control an AGV whose next location is taken waits without a
-            # decision point, and a learner's AGV that idles on the guide path holds up
-            # every AGV behind it: measured, the multi-AGV learners gridlock (no delivery
-            # in 50,000 s on a paper-slow variant). Refused until they can see and act on
-            # a blocked location.
-            raise ValueError(
-                f"{_LEARNER_IDS[self.mode]} cannot run under zone control with several AGVs: "
-                "an AGV waiting for a taken location gets no decision point, and the learners "
-                "gridlock; use agvs.zone_control = false"
-            )
         agv_graph = build_graph(
             plant,
             cooperative_root=self.mode in ("coop", "coop-nav", "com-coop"),
@@ -253,6 +271,7 @@ class HierarchicalLearner:
             legal_only=self.legal_only,
             share_navigation=self.share_navigation,
             root_abstraction=self.root_abstraction,
+            task_abstraction=self.task_abstraction,
         )
         self.graph = agv_graph.graph
         learners = 1 if self.mode == "single" else plant.n_agvs
@@ -264,8 +283,13 @@ class HierarchicalLearner:
             )
             for k in range(learners)
         ]
+        self._planning_sweeps = None
+        periodic = self.settings.planning != "none" and self.planning_every_s > 0
+        self._next_planning = self.planning_every_s if periodic else math.inf
+        self._periodic_sweeps = 0
         self._previous_status = [0] * plant.n_agvs
         self._observe = Observer(plant)
+        self._make_way = _make_way(plant)
         # The fleet this learner works with: the run's ceiling is that fleet's.
         self.working_agvs = learners
         if self._loaded is not None:
@@ -276,7 +300,8 @@ class HierarchicalLearner:
         plant = self.plant
         assert plant is not None, "bind() first"
         if agv >= len(self.agents):
-            return _IDLE  # a parked AGV
+            # A parked AGV, which makes way under zone control.
+            return _IDLE if self._make_way is None else self._make_way(agv, _IDLE)
         status = plant.agv_load[agv]
         previous = self._previous_status[agv]
         event = previous if previous and not status else 0
@@ -292,7 +317,23 @@ class HierarchicalLearner:
             *observe.levels,
             event,
         )
-        return self.agents[agv].step(state, plant.last_reward[agv], plant.env.now)
+        now = plant.env.now
+        if now >= self._next_planning:
+            self._plan_now(now)
+        action = self.agents[agv].step(state, plant.last_reward[agv], now)
+        if action == _IDLE and self._make_way is not None:
+            return self._make_way(agv, action)  # make way rather than idle where one waits
+        return action
+
+    def _plan_now(self, now: float) -> None:
+        """Periodic planning while learning: a few sweeps to a looser tolerance, since the
+        tables move on anyway; the end of training plans to the fixed point."""
+        while self._next_planning <= now:
+            self._next_planning += self.planning_every_s
+        if not self.settings.learning:
+            return
+        for agent in self.agents:
+            self._periodic_sweeps += agent.consolidate(tolerance=PERIODIC_TOLERANCE)
 
     # --------------------------------------------------------------- runner hooks
 
@@ -300,6 +341,18 @@ class HierarchicalLearner:
         """Evaluation: act greedily, learn nothing."""
         self.settings.learning = not on
         self.settings.exploring = not on
+
+    def end_training(self) -> None:
+        """The training run is over: with ``planning = "end"``, consolidate every agent's
+        tables once (``learners.maxq.HierarchicalAgent.consolidate``). ``save_policy``
+        calls it; calling it again, or in evaluation, does nothing."""
+        if (
+            self.settings.planning == "none"
+            or not self.settings.learning
+            or self._planning_sweeps is not None
+        ):
+            return
+        self._planning_sweeps = [agent.consolidate() for agent in self.agents]
 
     def stats(self) -> dict[str, Any]:
         """Table sizes, for ``summary.json``."""
@@ -313,6 +366,10 @@ class HierarchicalLearner:
             "primitive_steps": sum(agent.primitive_steps for agent in self.agents),
         }
         stats.update(communication_stats(self.agents, self.settings))
+        if self._planning_sweeps is not None:
+            stats["planning_sweeps"] = list(self._planning_sweeps)
+        if self._periodic_sweeps:
+            stats["periodic_planning_sweeps"] = self._periodic_sweeps
         return stats
 
     def _signature(self) -> dict[str, Any]:
@@ -323,7 +380,9 @@ class HierarchicalLearner:
         }
 
     def save_policy(self, path: Path) -> None:
-        """Write every agent's tables to ``path`` (numpy ``.npz``, no pickle)."""
+        """Write every agent's tables to ``path`` (numpy ``.npz``, no pickle), after
+        ``end_training``."""
+        self.end_training()
         save_team_tables(path, self.agents, {**self._signature(), "config": self.config})
 
     def load_policy(self, path: Path) -> None:
@@ -378,7 +437,6 @@ class FlatQLearner:
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """One flat learner for AGV 0."""
         self.plant = plant
-        _refuse_parking_under_zone_control(plant, "flat-q")
         self.q = FlatQ(
             n_actions=n_primitive_actions(plant.n_types),
             alpha=self.alpha,
@@ -388,6 +446,7 @@ class FlatQLearner:
             available=legal_primitive(plant) if self.legal_only else None,
         )
         self._observe = Observer(plant)
+        self._make_way = _make_way(plant)
         self.working_agvs = 1  # the others are parked: the run's ceiling is one AGV's
         self.q.learning = self.learning
         self.q.exploring = self.exploring
@@ -399,9 +458,13 @@ class FlatQLearner:
         plant = self.plant
         assert plant is not None, "bind() first"
         if agv:
-            return _IDLE
+            # A parked AGV, which makes way under zone control.
+            return _IDLE if self._make_way is None else self._make_way(agv, _IDLE)
         state = self._observe(0, 0)
-        return self.q.step(state, plant.last_reward[0], plant.env.now)
+        action = self.q.step(state, plant.last_reward[0], plant.env.now)
+        if action == _IDLE and self._make_way is not None:
+            return self._make_way(0, action)
+        return action
 
     def set_evaluation(self, on: bool) -> None:
         """Evaluation: act greedily, learn nothing."""

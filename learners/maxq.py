@@ -190,6 +190,9 @@ FROZEN_UNSEEN = ("mean", "worst", "zero")
 FIRST_UPDATES = ("blend", "target")
 """How the first update of a value entry treats the entry's initial 0 (``Settings``)."""
 
+PLANNING = ("none", "end")
+"""Whether agents record a model for planning when training ends (``Settings``)."""
+
 
 @dataclass
 class Settings:
@@ -232,6 +235,15 @@ class Settings:
             had terminated itself, which teaches it that its goal is nearer than it is.
         frozen_unseen: how a frozen agent reads a completion value it never updated:
             ``"mean"``, ``"worst"`` or ``"zero"`` (``HierarchicalAgent._unseen_completion``).
+        frozen_self_loops: a frozen agent whose primitive child left its state exactly as it
+            was values doing it again as what it is if nothing else changes: that
+            primitive's value once, then the best other choice (``HierarchicalAgent.
+            _choose``). Without it a frozen greedy agent that idles where nothing changes
+            idles for ever, however cheap its tables say idling is.
+        planning: ``"none"``, or ``"end"``: while learning, record the last successor of
+            every completion entry (``Tables.model``), so that ``HierarchicalAgent.
+            consolidate`` can plan on it when training ends (Dyna-Q's deterministic model,
+            Sutton and Barto section 8.2, swept to a fixed point below the root).
     """
 
     alpha: Schedule = field(default_factory=lambda: Constant(0.2))
@@ -247,6 +259,8 @@ class Settings:
     comm_cost: float = 0.0
     frozen_unseen: str = "mean"
     abort_without_update: bool = True
+    planning: str = "none"
+    frozen_self_loops: bool = True
 
     def __post_init__(self) -> None:
         if self.discount not in ("step", "time"):
@@ -264,6 +278,10 @@ class Settings:
             raise ValueError(
                 f"first_update must be one of {', '.join(FIRST_UPDATES)} "
                 f"(got {self.first_update!r})"
+            )
+        if self.planning not in PLANNING:
+            raise ValueError(
+                f"planning must be one of {', '.join(PLANNING)} (got {self.planning!r})"
             )
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1] (got {self.gamma})")
@@ -291,6 +309,10 @@ class Tables:
         # COM-Cooperative HRL's Not-Communicate values of a cooperative subtask: its own,
         # selfish C(i, s, a), beside the joint ones in ``c`` (empty otherwise).
         self.n: list[dict[int, float]] = [{} for _ in graph.subtasks]
+        # The last successor seen of each completion entry of a non-cooperative subtask:
+        # model[i][entry] = (s', discount), for HierarchicalAgent.consolidate (Dyna's
+        # deterministic model). None when the agent's settings do not record it.
+        self.model: list[dict[int, tuple[State, float]]] | None = None
         # Bumped by every update below the root, so that agents may cache the values of
         # subtasks (which no root-level update changes) until it moves.
         self.version = 0
@@ -494,6 +516,8 @@ class HierarchicalAgent:
         self.rng = rng
         self.team = team
         self.index = index
+        if settings.planning != "none" and tables.model is None:
+            tables.model = [{} for _ in graph.subtasks]
         if team is not None:
             team.agents.append(self)
         elif graph.joint_values:
@@ -652,8 +676,8 @@ class HierarchicalAgent:
         self._plain_root = graph.root not in self._com_tasks and not self._leafy[graph.root]
         # Per subtask, the (termination, completion table) of the subtasks it shares its
         # transitions with.
-        self._shared: list[tuple[tuple[Subtask, dict[int, float]], ...]] = [
-            tuple((self.tasks[o], tables.c[o]) for o in task.shares_with) for task in self.tasks
+        self._shared: list[tuple[tuple[Subtask, dict[int, float], int], ...]] = [
+            tuple((self.tasks[o], tables.c[o], o) for o in task.shares_with) for task in self.tasks
         ]
         self._plain_leaf: list[tuple[Any, ...] | None] = []
         for task_id, task in enumerate(self.tasks):
@@ -678,6 +702,7 @@ class HierarchicalAgent:
                             self.tasks[o].pseudo_reward,
                             tables.c[o],
                             tables.c[o].get,
+                            o,
                         )
                         for o in task.shares_with
                     ),
@@ -1004,6 +1029,8 @@ class HierarchicalAgent:
         """Learn from the last primitive's outcome and return the next primitive's code."""
         stack = self.stack
         pending = self.pending
+        looped = -1  # the child whose last run left the state unchanged (frozen agents)
+        loop_discount = 0.0
         if pending >= 0:
             learning = self.settings.learning
             frames = len(stack)
@@ -1060,6 +1087,18 @@ class HierarchicalAgent:
                 for depth in range(top, ended - 1, -1):
                     if not (depth - 1 > ended and self._aborted(depth - 1, ended, state)):
                         self._complete(depth - 1, stack[depth][2], state, now, depth - 1 >= ended)
+            elif (
+                ended == len(stack)
+                and self.settings.frozen_self_loops
+                and self.states
+                and state == self.states[-1]
+            ):
+                # Frozen, and the primitive changed nothing: see _choose.
+                looped = stack[-1][1]
+                if self.settings.discount == "time":
+                    loop_discount = self.settings.gamma ** (now - self.times[-1])
+                else:
+                    loop_discount = self.settings.gamma
             if self.team is not None:
                 epoch = self.team.epoch
                 watching = self._watching
@@ -1076,7 +1115,7 @@ class HierarchicalAgent:
                 for values in self.contexts.values():
                     values.clear()
             self.pending = -1
-        return self._descend(state, now)
+        return self._descend(state, now, -1, looped, loop_discount)
 
     def _root_step(self, state: State, now: float, alpha: float) -> int:
         """``step`` after a primitive child of the root (an idle at Root): nothing below the
@@ -1203,10 +1242,18 @@ class HierarchicalAgent:
         self.primitive_steps += 1
         return self._actions[child]
 
-    def _descend(self, state: State, now: float, pos: int = -1) -> int:
+    def _descend(
+        self,
+        state: State,
+        now: float,
+        pos: int = -1,
+        looped: int = -1,
+        loop_discount: float = 0.0,
+    ) -> int:
         """Choose children from the top of the stack down to a primitive; its action code.
 
-        ``pos``, if not -1, is the choice already made at the top of the stack.
+        ``pos``, if not -1, is the choice already made at the top of the stack; ``looped``
+        and ``loop_discount`` go to the first ``_choose`` (a frozen agent's self-loop).
         """
         tasks = self.tasks
         stack = self.stack
@@ -1216,7 +1263,8 @@ class HierarchicalAgent:
             frame = stack[-1]
             task_id = frame[0]
             if pos < 0:
-                pos = self._choose(task_id, state, now)
+                pos = self._choose(task_id, state, now, looped, loop_discount)
+            looped = -1
             frame[1] = pos
             child = tasks[task_id].children[pos]
             if is_primitive[child]:
@@ -1344,7 +1392,8 @@ class HierarchicalAgent:
             discount = settings.gamma
         alpha = self._alpha_now(now)
         replace = self._replace_first
-        for other, table in self._shared[task_id]:
+        model = self.tables.model
+        for other, table, other_id in self._shared[task_id]:
             if other.terminated is not None and other.terminated(state):
                 pseudo = other.pseudo_reward
                 target = pseudo(state) if pseudo is not None else 0.0
@@ -1362,6 +1411,8 @@ class HierarchicalAgent:
                 table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
             else:
                 table[key] = old + alpha * (discount * target - old)
+            if model is not None:
+                model[other_id][key] = (state, discount)
 
     def _aborted(self, depth: int, ended: int, state: State) -> bool:
         """Whether the frame at ``depth`` ends only because the frame at ``ended`` (below
@@ -1396,7 +1447,8 @@ class HierarchicalAgent:
         lowest = -math.inf
         # ``_share_transition``, written out: equation 9 in every subtask this one shares
         # its transitions with, before its own.
-        for terminated, pseudo, other, other_get in shared:
+        model = self.tables.model
+        for terminated, pseudo, other, other_get, other_id in shared:
             if terminated is not None and terminated(state):
                 target = pseudo(state) if pseudo is not None else 0.0
             elif options:
@@ -1412,6 +1464,8 @@ class HierarchicalAgent:
                 other[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
             else:
                 other[key] = old + alpha * (discount * target - old)
+            if model is not None:
+                model[other_id][key] = (state, discount)
         if not options:
             name = self.tasks[task_id].name
             raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
@@ -1431,6 +1485,8 @@ class HierarchicalAgent:
             table[key] = discount * best if replace and alpha > 0.0 else alpha * discount * best
         else:
             table[key] = old + alpha * (discount * best - old)
+        if model is not None:
+            model[task_id][key] = (state, discount)
         self.tables.version += 1
         if key == base + last and last in options:
             # The update changed an entry s' reads: choose from fresh values.
@@ -1589,6 +1645,9 @@ class HierarchicalAgent:
             )
         else:
             table[key] = old + alpha * (discount * best - old)
+        model = self.tables.model
+        if model is not None and not task.cooperative:
+            model[task_id][key] = (state, discount)
         self.tables.version += 1  # a leaf is never the root
         if key == own_entry and last in options:
             # The update changed an entry s' reads: choose from fresh values.
@@ -1631,7 +1690,25 @@ class HierarchicalAgent:
         self.primitive_steps += 1
         return self._actions[child]
 
-    def _choose(self, task_id: int, state: State, now: float) -> int:
+    def _choose(
+        self,
+        task_id: int,
+        state: State,
+        now: float,
+        looped: int = -1,
+        loop_discount: float = 0.0,
+    ) -> int:
+        """The child position to run next at ``task_id`` in ``state``.
+
+        ``looped``: the child whose last run (a primitive, by a frozen agent) left the state
+        exactly as it was, with that run's discount. Run again, it would leave it so again
+        unless something else changes, so its Q is what it is under that model: its value
+        once, then the best other choice; repeated for ever it is worth its value / (1 -
+        discount), so another choice is taken whenever that is worth more. A frozen table
+        can hold an optimistic value for such a choice (an idle learned in a run's first
+        minutes, when every value read 0), and with nothing to correct it a greedy agent
+        would repeat it for ever.
+        """
         if task_id in self._com_tasks:
             if self._com_decided != task_id:
                 self._communicate(task_id, state, now)  # the first choice, no update before
@@ -1645,6 +1722,12 @@ class HierarchicalAgent:
         if not qs:
             name = self.tasks[task_id].name
             raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
+        if looped in qs and len(qs) > 1 and loop_discount < 1.0:
+            best_other = max(q for pos, q in qs.items() if pos != looped)
+            once = self.value(self.tasks[task_id].children[looped], state)
+            if best_other > once / (1.0 - loop_discount):
+                qs = dict(qs)
+                qs[looped] = once + loop_discount * best_other
         return self._pick(task_id, qs, now)
 
     def _pick(self, task_id: int, qs: dict[int, float], now: float) -> int:
@@ -1731,6 +1814,14 @@ class HierarchicalAgent:
         last_code = 0
         stale = False
         get = table.get
+        model = self.tables.model
+        # Planning (consolidate) leaves the root and cooperative subtasks alone: their
+        # successors are not recorded.
+        task_model = (
+            model[task_id]
+            if model is not None and contexts is None and task_id != self.graph.root
+            else None
+        )
         if contexts is None and not by_time:
             # The common case, written out: step discounting, no joint context.
             for k in range(len(states) - 1, start - 1, -1):
@@ -1741,6 +1832,8 @@ class HierarchicalAgent:
                     table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
                 else:
                     table[key] = old + alpha * (discount * target - old)
+                if task_model is not None:
+                    task_model[key] = (state, discount)
                 if key == own_key:
                     stale = True
         elif not by_time:
@@ -1780,6 +1873,8 @@ class HierarchicalAgent:
                     table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
                 else:
                     table[key] = old + alpha * (discount * target - old)
+                if task_model is not None:
+                    task_model[key] = (state, discount)
                 if key == own_key:
                     stale = True  # an entry s' reads has changed
         if stale and qs is not None and pos in qs:
@@ -1788,6 +1883,66 @@ class HierarchicalAgent:
         if not self._root_level[task_id]:
             self.tables.version += 1
         self._fresh_qs = (task_id, state, qs) if qs is not None else None
+
+    def consolidate(self, *, sweeps: int = 200, tolerance: float = 1e-6) -> int:
+        """Plan on the recorded model (Dyna-Q) until the values below the root stop moving.
+
+        Every completion entry of a non-cooperative subtask below the root whose last
+        successor the agent recorded (``Tables.model``, with ``Settings.planning = "end"``)
+        is set to its Bellman target under the present tables: the pseudo-reward if the
+        successor ends the subtask, else the recorded discount times the successor's best
+        Q. Sweeps go from the leaves up, until no entry moves by more than ``tolerance`` or
+        ``sweeps`` sweeps have run. Call it while the agent learns (unseen values read as
+        in learning).
+
+        Why: online learning updates an entry only when it is visited, so entries of rarely
+        visited states (the start of a run, a detour) keep targets from early in training,
+        and a frozen greedy policy follows them into loops (docs/model.md section 9.7).
+        Below the root the successors are nearly deterministic (a move's next location, the
+        station a navigation ends at), so the last one seen is a sound model. The root's
+        are not: what follows a child of the root is random (which request comes next,
+        what the buffers hold after an idle), and planning on one sample of it made the
+        frozen policies worse (measured), so the root is left as learned, as is every
+        cooperative subtask (its successor depends on what the teammates do). Returns the
+        number of sweeps run.
+        """
+        model = self.tables.model
+        if model is None:
+            raise RuntimeError("consolidate() needs a recorded model (Tables.model)")
+        height: dict[int, int] = {}
+
+        def height_of(task_id: int) -> int:
+            if task_id not in height:
+                children = self.tasks[task_id].children
+                height[task_id] = 1 + max(map(height_of, children)) if children else 0
+            return height[task_id]
+
+        # Leaves first, so that a parent's targets read its children's new values.
+        order = sorted((task_id for task_id, entries in enumerate(model) if entries), key=height_of)
+        done = 0
+        while done < sweeps:
+            done += 1
+            moved = 0.0
+            for task_id in order:
+                task = self.tasks[task_id]
+                table = self.tables.c[task_id]
+                terminated = task.terminated
+                pseudo = task.pseudo_reward
+                for key, (successor, discount) in model[task_id].items():
+                    if terminated is not None and terminated(successor):
+                        target = pseudo(successor) if pseudo is not None else 0.0
+                    else:
+                        qs = self._qs(task_id, successor)
+                        target = max(qs.values()) if qs else 0.0
+                    new = discount * target
+                    change = abs(new - table.get(key, new))
+                    if change > moved:
+                        moved = change
+                    table[key] = new
+                    self.tables.version += 1
+            if moved <= tolerance:
+                break
+        return done
 
     # --------------------------------------------------------------- communication
 

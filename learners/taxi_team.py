@@ -345,8 +345,6 @@ class TaxiHRL:
             for k in range(learners)
         ]
         self._steps = [agent.step for agent in self.agents]
-        # The simulator changes these lists in place (``TaxiSim.run``): read them directly.
-        self._pos, self._carry, self._station = sim.pos, sim.carry, sim.station
         if self._loaded is not None:
             self._apply_policy(self._loaded)
 
@@ -355,8 +353,10 @@ class TaxiHRL:
         steps = self._steps
         if taxi >= len(steps):
             return 4  # a parked taxi waits (Action.WAIT)
-        station = self._station
-        state = (self._pos[taxi] * 5 + self._carry[taxi]) * 625 + (
+        sim = self.sim  # read each time: a caller may hand the agents another simulator
+        assert sim is not None
+        station = sim.station
+        state = (sim.pos[taxi] * 5 + sim.carry[taxi]) * 625 + (
             station[0] + 5 * station[1] + 25 * station[2] + 125 * station[3]
         )
         return steps[taxi](state, reward, now)

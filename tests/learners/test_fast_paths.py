@@ -42,10 +42,13 @@ def _prepare(agents: list[HierarchicalAgent], general: bool) -> None:
             agent._use_general_path()
 
 
-def _tables(agents: list[HierarchicalAgent]) -> list[dict[int, float]]:
-    return [
-        table for agent in agents for table in (*agent.tables.v, *agent.tables.c, *agent.tables.n)
-    ]
+def _tables(agents: list[HierarchicalAgent]) -> list[dict[int, Any]]:
+    """Every V, C and Not-Communicate table, and the planning model where one is kept."""
+    tables: list[dict[int, Any]] = []
+    for agent in agents:
+        tables.extend((*agent.tables.v, *agent.tables.c, *agent.tables.n))
+        tables.extend(agent.tables.model or [])
+    return tables
 
 
 class _Recording:
@@ -73,7 +76,7 @@ def _taxi_run(
     general: bool,
     steps: int = 6000,
     mutate: Callable[[HierarchicalAgent], None] | None = None,
-) -> tuple[list[int], list[dict[int, float]], int]:
+) -> tuple[list[int], list[dict[int, Any]], int]:
     recording = _Recording(TaxiHRL(**settings), general=general)
     scenario = dataclasses.replace(TAXI.load_scenario("taxi-rate10"), taxis=taxis)
     sim = TaxiSim(scenario, recording, seed=5)
@@ -135,6 +138,7 @@ def test_agv_fast_paths_choose_and_update_as_the_general_path() -> None:
         learner.bind = bind_and_prepare  # type: ignore[method-assign]
         simulate(load_scenario("paper-slow"), learner, seed=2, horizon_s=3000.0)
         tables.append(_tables(learner.agents))
+        assert learner.agents[0].tables.model  # the learner records its planning model
     assert tables[0] == tables[1]
     assert sum(len(table) for table in tables[0]) > 1000
 

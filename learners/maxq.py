@@ -406,6 +406,8 @@ class Team:
         # agents can cache contexts until it moves.
         self.epoch = [0] * (max(d for d in graph.depth) + 2)
         self._sizes: dict[int, int] = {}  # context_size per subtask: the graph never changes
+        # Per cooperative subtask, its U_l members and joint depth (``others``).
+        self._watch: dict[int, tuple[dict[int, int], int]] = {}
 
     def others(self, agent: int, task_id: int) -> tuple[int, ...]:
         """The other agents' current subtasks at ``task_id``'s joint depth, as indices in its
@@ -416,8 +418,13 @@ class Team:
         teammate that idles would look like one that does nothing at all, and the joint
         count of the idle choice would always be 0.
         """
-        members = self.graph.joint_values[task_id]
-        depth = self.graph.joint_depth(task_id)
+        known = self._watch.get(task_id)
+        if known is None:
+            known = self._watch[task_id] = (
+                self.graph.joint_values[task_id],
+                self.graph.joint_depth(task_id),
+            )
+        members, depth = known
         subtasks = self.graph.subtasks
         found: list[int] = []
         for other in self.agents:
@@ -473,6 +480,15 @@ class HierarchicalAgent:
     Call ``step(state, reward, now)`` at each of the agent's decision epochs: ``reward`` is
     what the agent's last primitive earned (ignored at the first call), ``now`` the domain's
     clock. It returns the next primitive's action code.
+
+    The general path (``_complete``, ``_descend``, ``_choose``, ``_qs``, ``value``) is
+    written out for the steps agents spend most of their time in, with the same updates,
+    draws and choices: a primitive child of the root that ends (``_root_step``: an idle
+    at Root, the taxi's Wait), navigation that goes on (``_plain_leaf_step``, with its
+    all-goals updates), and values kept until the tables or the teammates change (the Q
+    values of a subtask with no cooperative subtask below, the values of the root's
+    children, the teammates' joint context). ``_use_general_path`` turns all of it off;
+    ``tests/learners/test_fast_paths.py`` checks that both paths learn the same tables.
 
     Args:
         graph: the task graph.
@@ -552,6 +568,9 @@ class HierarchicalAgent:
             for task_id in range(len(self.tasks))
         ]
         self._worst: dict[int, float] = {}
+        # Per subtask, a 0.0 per child: the completion values read where none is stored
+        # while learning (one shared list per subtask, never written).
+        self._zeros = [[0.0] * len(task.children) for task in self.tasks]
         self._unseen: dict[int, Sequence[float]] = {}
         self._replace_first = settings.first_update == "target"
         # COM-Cooperative HRL (Settings.communication): per cooperative subtask, whether
@@ -573,11 +592,63 @@ class HierarchicalAgent:
             task_id != graph.root and not self._cooperative_below(task_id)
             for task_id in range(len(self.tasks))
         ]
+        # Subtasks whose composite children are all cacheable: ``_qs`` keeps those
+        # children's values for the last state (per subtask: version, state, values).
+        # (A cacheable subtask keeps its Q values whole, ``_task_qs``.)
+        self._child_values_cacheable = [
+            bool(task.children)
+            and not self._cacheable[task_id]
+            and all(
+                self._cacheable[c] for c, prim in zip(task.children, flags, strict=True) if not prim
+            )
+            for task_id, (task, flags) in enumerate(
+                zip(self.tasks, self._child_primitive, strict=True)
+            )
+        ]
+        self._child_values: list[tuple[int, State, dict[int, float]] | None] = [None] * len(
+            self.tasks
+        )
+        # Per subtask, what ``_complete`` reads.
+        self._complete_info = [
+            (
+                task.pseudo_reward,
+                tables.c[task_id],
+                task.children,
+                task.key,
+                task.key_per_child,
+                task.cooperative,
+            )
+            for task_id, task in enumerate(self.tasks)
+        ]
+        self._task_qs: list[tuple[int, State, dict[int, float]] | None] = [None] * len(self.tasks)
+        # Per subtask, what ``_qs`` reads (the tables are refilled in place, never replaced).
+        self._qs_info = [
+            (
+                task.children,
+                len(task.children),
+                tables.c[task_id],
+                task.key,
+                task.key_per_child,
+                task.cooperative,
+                task.options,
+                task.available,
+                self._child_primitive[task_id],
+                self._child_key[task_id],
+                tuple(tables.v[c] for c in task.children),
+            )
+            for task_id, task in enumerate(self.tasks)
+        ]
+        self._context_lists = list(self.contexts.values())
         # Where only Root is cooperative, its contexts list, recorded on the hot path.
         root_only = set(self.contexts) == {0} and self.tasks[graph.root].cooperative
         self._root_contexts = self.contexts[0] if root_only else None
         self._root_joint_depth = graph.joint_depth(graph.root) if root_only else -1
-        self._codes_cache: dict[int, tuple[tuple[int, ...], list[int]]] = {}
+        self._context_sizes = (
+            {t: team.context_size(t) for t in graph.joint_values} if team is not None else {}
+        )
+        self._codes_cache: dict[int, dict[tuple[int, ...], list[int]]] = {
+            task_id: {} for task_id in graph.joint_values
+        }
         self._value_cache: dict[tuple[int, State], float] = {}
         self._value_cache_version = -1
         self._constant_key = [task.primitive and task.key_size == 1 for task in self.tasks]
@@ -585,14 +656,24 @@ class HierarchicalAgent:
             tuple(self._constant_key[c] for c in task.children) for task in self.tasks
         ]
         self._actions = [task.action for task in self.tasks]
+        self._children = [task.children for task in self.tasks]
         self._joint_depths = {task_id: graph.joint_depth(task_id) for task_id in graph.joint_values}
         # Depths whose subtasks some cooperative subtask watches: choosing a primitive there
         # changes what the teammates see (Team.others).
         self._watched_depths = frozenset(self._joint_depths.values())
+        # Per stack depth, the cooperative subtasks whose joint context is read there.
+        self._watching: list[tuple[int, ...]] = [
+            tuple(t for t, d in self._joint_depths.items() if d == depth)
+            for depth in range(max(graph.depth) + 2)
+        ]
         self._leafy = [
             bool(task.children) and all(flags)
             for task, flags in zip(self.tasks, self._child_primitive, strict=True)
         ]
+        # A primitive child of the root ends where nothing below the root can terminate:
+        # ``step`` completes the root at once (a root of primitives only is a leaf, and
+        # the COM level has its own path).
+        self._plain_root = graph.root not in self._com_tasks and not self._leafy[graph.root]
         # Per subtask, the (termination, completion table) of the subtasks it shares its
         # transitions with.
         self._shared: list[tuple[tuple[Subtask, dict[int, float], int], ...]] = [
@@ -603,6 +684,7 @@ class HierarchicalAgent:
             plain = (
                 self._leafy[task_id]
                 and not task.cooperative
+                and not task.key_per_child
                 and task.options is not None
                 and all(self._child_constant_key[task_id])
             )
@@ -614,6 +696,16 @@ class HierarchicalAgent:
                     task.key,
                     tables.c[task_id],
                     [self.tasks[c].action for c in task.children],
+                    tuple(
+                        (
+                            self.tasks[o].terminated,
+                            self.tasks[o].pseudo_reward,
+                            tables.c[o],
+                            tables.c[o].get,
+                            o,
+                        )
+                        for o in task.shares_with
+                    ),
                 )
                 if plain
                 else None
@@ -697,9 +789,9 @@ class HierarchicalAgent:
         better than every tried one and is taken again and again).
         """
         n_tasks = len(self.tasks)
-        n_children = len(self.tasks[task_id % n_tasks].children)
         if self.settings.learning:
-            return [0.0] * n_children
+            return self._zeros[task_id % n_tasks]
+        n_children = len(self.tasks[task_id % n_tasks].children)
         known = self._unseen.get(task_id)
         if known is None:
             # Ids past the graph's stand for a COM subtask's own (Not-Communicate) table.
@@ -755,7 +847,28 @@ class HierarchicalAgent:
                 return known
         else:
             memo = {}
-        cacheable = self._cacheable[task_id]
+        plain = self._plain_leaf[task_id]
+        if plain is not None and self.settings.learning:
+            # A plain leaf (navigation): the best of ``_qs``'s values while learning,
+            # untried children and unseen entries reading 0; as cheap as a cache look-up.
+            if task.terminated is not None and task.terminated(state):
+                best = 0.0
+            else:
+                n_children, child_values, options_of, key_of, table = plain[:5]
+                base = key_of(state, 0) * n_children
+                get = table.get
+                best = -math.inf
+                for pos in options_of(state):
+                    q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
+                    if q > best:
+                        best = q
+                if best == -math.inf:
+                    best = 0.0  # no option: as max(..., default=0.0)
+            memo[task_id] = best
+            return best
+        # While learning, ``_qs`` keeps a cacheable subtask's Q values for the last state;
+        # a frozen agent's tables never change, so its values are kept for every state.
+        cacheable = self._cacheable[task_id] and not self.settings.learning
         if cacheable:
             if self._value_cache_version != self.tables.version:
                 self._value_cache.clear()
@@ -789,16 +902,40 @@ class HierarchicalAgent:
         (Not-Communicate) values, by default those of the choice now running; ``others``
         replaces the teammates' subtasks the joint values are read for.
         """
-        task = self.tasks[task_id]
-        children = task.children
-        n_children = len(children)
-        table = self.tables.c[task_id]
-        v_tables = self.tables.v
-        available = task.available
-        key = task.key
-        per_child = task.key_per_child
-        team = self.team
-        cooperative = task.cooperative
+        learning = self.settings.learning
+        plain = self._plain_leaf[task_id]
+        if plain is not None and learning:
+            # A plain leaf (navigation) while learning: untried children and unseen entries
+            # read 0, every child's V has the one key 0.
+            n_plain, child_values, options_of, key_of, plain_table = plain[:5]
+            base = key_of(state, 0) * n_plain
+            plain_get = plain_table.get
+            return {
+                pos: child_values[pos].get(0, 0.0) + plain_get(base + pos, 0.0)
+                for pos in options_of(state)
+            }
+        reuse = learning and self._cacheable[task_id]
+        if reuse:
+            # A subtask with no cooperative subtask below it: its Q values depend on the
+            # state and the tables alone; those of the last state are kept until the
+            # tables change (a parent values it, then chooses in it). A caller that
+            # updates the subtask's table (``_complete``) moves ``tables.version``.
+            last = self._task_qs[task_id]
+            if last is not None and last[0] == self.tables.version and last[1] == state:
+                return last[2]
+        (
+            children,
+            n_children,
+            table,
+            key,
+            per_child,
+            cooperative,
+            options,
+            available,
+            primitive,
+            child_key,
+            v_tables,
+        ) = self._qs_info[task_id]
         unseen_key = task_id
         if task_id in self._com_tasks:
             if joint is None:
@@ -808,49 +945,78 @@ class HierarchicalAgent:
                 table = self.tables.n[task_id]
                 unseen_key = task_id + len(self.tasks)
         if cooperative:
-            assert team is not None
-            size = team.context_size(task_id)
-            codes = self._codes(task_id, others if others is not None else self._context(task_id))
+            size = self._context_sizes[task_id]
+            if others is None:
+                others = self._context(task_id)
+            codes = self._codes_cache[task_id].get(others) or self._codes(task_id, others)
         own = 0 if per_child else key(state, 0)
         qs: dict[int, float] = {}
-        unseen = self._unseen_completion(unseen_key)
-        primitive = self._child_primitive[task_id]
-        child_key = self._child_key[task_id]
+        unseen = self._zeros[task_id] if learning else self._unseen_completion(unseen_key)
         start_check = self._start_check
-        if task.options is not None:
-            positions: Sequence[int] = task.options(state)
+        if options is not None:
+            positions: Sequence[int] = options(state)
         elif available is not None:
             positions = [pos for pos in range(n_children) if available(state, pos)]
         else:
             positions = range(n_children)
-        for pos in positions:
-            child = children[pos]
-            if primitive[pos]:
-                v = v_tables[child].get(child_key[pos](state, 0), self._untried(child))
+        # The values of composite children that depend on the state and the tables alone,
+        # kept for the last state until the tables change (an agent idling at Root asks
+        # for them again and again); primitives' values are read afresh, as an update at
+        # the root level changes them without moving ``tables.version``.
+        known: dict[int, float] | None = None
+        fill: dict[int, float] | None = None
+        if learning and self._child_values_cacheable[task_id]:
+            version = self.tables.version
+            cached = self._child_values[task_id]
+            if cached is not None and cached[0] == version and cached[1] == state:
+                known = cached[2]
             else:
+                fill = {}
+        get = table.get
+        for pos in positions:
+            if primitive[pos]:
+                # While learning an untried primitive reads 0 (``_untried``).
+                v = v_tables[pos].get(
+                    child_key[pos](state, 0), 0.0 if learning else self._untried(children[pos])
+                )
+            elif known is not None:
+                if pos not in known:
+                    continue  # not startable in this state
+                v = known[pos]
+            else:
+                child = children[pos]
                 check = start_check[child]
                 if check is not None and not check(state):
                     continue
                 if memo is None:
                     memo = {}
                 v = self.value(child, state, memo)
+                if fill is not None:
+                    fill[pos] = v
             k = key(state, pos) if per_child else own
             if cooperative:
                 k = k * size + codes[pos]
-            qs[pos] = v + table.get(k * n_children + pos, unseen[pos])
+            qs[pos] = v + get(k * n_children + pos, unseen[pos])
+        if fill is not None:
+            self._child_values[task_id] = (version, state, fill)
+        if reuse:
+            self._task_qs[task_id] = (self.tables.version, state, qs)
         return qs
 
     def _codes(self, task_id: int, others: tuple[int, ...]) -> list[int]:
         """Per child position, the joint-context code for ``others`` (cached per context)."""
-        known = self._codes_cache.get(task_id)
-        if known is not None and known[0] is others:
-            return known[1]
+        by_context = self._codes_cache[task_id]
+        known = by_context.get(others)
+        if known is not None:
+            return known
         team = self.team
         assert team is not None
         codes = [
             team.code(task_id, pos, others) for pos in range(len(self.tasks[task_id].children))
         ]
-        self._codes_cache[task_id] = (others, codes)
+        # A joint key is a function of the position and the teammates' subtasks alone, so
+        # the codes of a context never change; a team meets few contexts.
+        by_context[others] = codes
         return codes
 
     def q(self, task_id: int, state: State, pos: int) -> float:
@@ -861,41 +1027,51 @@ class HierarchicalAgent:
 
     def step(self, state: State, reward: float, now: float) -> int:
         """Learn from the last primitive's outcome and return the next primitive's code."""
-        tasks = self.tasks
         stack = self.stack
+        pending = self.pending
         looped = -1  # the child whose last run left the state unchanged (frozen agents)
         loop_discount = 0.0
-        if self.pending >= 0:
+        if pending >= 0:
             learning = self.settings.learning
+            frames = len(stack)
             if learning:
-                pending = self.pending
                 table = self.tables.v[pending]
-                key = 0 if self._constant_key[pending] else tasks[pending].key(self.states[-1], 0)
+                if self._constant_key[pending]:
+                    key = 0
+                else:
+                    key = self.tasks[pending].key(self.states[-1], 0)
                 old = table.get(key)
-                fresh = self._alpha_from <= now < self._alpha_until
-                alpha = self._alpha if fresh else self._alpha_now(now)
+                if self._alpha_from <= now < self._alpha_until:
+                    alpha = self._alpha
+                else:
+                    alpha = self._alpha_now(now)
                 if old is None:
                     table[key] = reward if self._replace_first and alpha > 0.0 else alpha * reward
                 else:
                     table[key] = old + alpha * (reward - old)
                 if not self._root_level[pending]:
                     self.tables.version += 1
+                if frames == 1 and self._plain_root:
+                    return self._root_step(state, now, alpha)
             # The lowest subtask on the stack (nearest the root) that has terminated: it and
             # everything above it end now; the rest go on.
-            ended = len(stack)
+            ended = frames
             terminated_of = self._terminated
-            for depth in range(1, ended):
+            for depth in range(1, frames):
                 terminated = terminated_of[stack[depth][0]]
                 if terminated is not None and terminated(state):
                     ended = depth
                     break
-            if learning and self._shared[stack[-1][0]]:
-                self._share_transition(stack[-1], state, now)
-            if learning and ended == len(stack) and self._leafy[stack[-1][0]]:
+            top_task = stack[-1][0]
+            goes_on = learning and ended == frames and self._leafy[top_task]
+            if goes_on and self._plain_leaf[top_task] is not None:
                 # The hot path (navigation): the primitive's parent goes on and chooses
-                # another primitive. Equation 9 for one state, then the choice, inline.
-                if self._plain_leaf[stack[-1][0]] is not None:
-                    return self._plain_leaf_step(state, now)
+                # another primitive. Equation 9 for one state (in the parent and in every
+                # subtask it shares its transitions with), then the choice, inline.
+                return self._plain_leaf_step(state, now, alpha)
+            if learning and self._shared[top_task]:
+                self._share_transition(stack[-1], state, now)
+            if goes_on:
                 return self._leaf_step(state, now)
             if learning:
                 top = len(stack) - 1
@@ -905,10 +1081,11 @@ class HierarchicalAgent:
                 # reached: navigation cut short when its DMi ends would learn that the
                 # station is nearer than it is).
                 # The primitive was the child of the top frame.
-                if not self._aborted(top, ended, state):
+                # (``_aborted`` holds only for a frame above the one that terminated.)
+                if not (top > ended and self._aborted(top, ended, state)):
                     self._complete(top, len(self.states) - 1, state, now, top >= ended)
                 for depth in range(top, ended - 1, -1):
-                    if not self._aborted(depth - 1, ended, state):
+                    if not (depth - 1 > ended and self._aborted(depth - 1, ended, state)):
                         self._complete(depth - 1, stack[depth][2], state, now, depth - 1 >= ended)
             elif (
                 ended == len(stack)
@@ -924,8 +1101,12 @@ class HierarchicalAgent:
                     loop_discount = self.settings.gamma
             if self.team is not None:
                 epoch = self.team.epoch
+                watching = self._watching
                 for depth in range(ended, len(stack)):
-                    epoch[depth] += 1
+                    if watching[depth]:
+                        self._bump_own(depth)  # keeps this agent's view of its teammates
+                    else:
+                        epoch[depth] += 1
             del stack[ended:]
             if len(stack) == 1:
                 # Root keeps nothing older than its current child: trim the trajectory.
@@ -934,29 +1115,213 @@ class HierarchicalAgent:
                 for values in self.contexts.values():
                     values.clear()
             self.pending = -1
-        # Descend: choose children until a primitive.
+        return self._descend(state, now, -1, looped, loop_discount)
+
+    def _root_step(self, state: State, now: float, alpha: float) -> int:
+        """``step`` after a primitive child of the root (an idle at Root): nothing below the
+        root terminates or aborts, the root goes on.
+
+        ``_complete`` at the root for the one state the primitive started in, then the
+        root's choice (``_choose``), written out: the same update, draws and choice.
+        ``alpha`` is the learning rate at ``now`` (``step`` has just read it).
+        """
+        stack = self.stack
+        frame = stack[0]
+        root, pos = frame[0], frame[1]
+        (
+            children,
+            n_children,
+            table,
+            key_of,
+            per_child,
+            cooperative,
+            options_of,
+            available,
+            primitive,
+            child_key,
+            v_tables,
+        ) = self._qs_info[root]
+        size = self._context_sizes[root] if cooperative else 1
+        # What the teammates run now: the same before and after this agent's own choice.
+        others = self._context(root) if cooperative else ()
+        cached = self._child_values[root]
+        if (
+            self._child_values_cacheable[root]
+            and not per_child
+            and cached is not None
+            and cached[0] == self.tables.version
+            and cached[1] == state
+        ):
+            # ``_qs`` with the composite children's values known (the usual case: an
+            # agent that idles at Root sees the same state again and again).
+            known = cached[2]
+            if options_of is not None:
+                positions: Sequence[int] = options_of(state)
+            elif available is not None:
+                positions = [p for p in range(n_children) if available(state, p)]
+            else:
+                positions = range(n_children)
+            base = key_of(state, 0) * size
+            if cooperative:
+                codes = self._codes_cache[root].get(others) or self._codes(root, others)
+            get = table.get
+            qs: dict[int, float] = {}
+            for p in positions:
+                if primitive[p]:
+                    v = v_tables[p].get(child_key[p](state, 0), 0.0)  # untried: 0
+                elif p in known:
+                    v = known[p]
+                else:
+                    continue  # not startable in this state
+                k = base + codes[p] if cooperative else base
+                qs[p] = v + get(k * n_children + p, 0.0)  # unseen: 0
+        else:
+            qs = self._qs(root, state)
+        target = max(qs.values()) if qs else 0.0
+        settings = self.settings
+        states = self.states
+        if settings.discount == "time":
+            discount = settings.gamma ** (now - self.times[-1])
+        else:
+            discount = settings.gamma
+        key_pos = pos if per_child else 0
+        # Only the state the primitive started in is on the trajectory (the root keeps
+        # nothing older than its current child).
+        key = key_of(states[-1], key_pos)
+        own_key = key_of(state, key_pos)
+        if cooperative:
+            by_context = self._codes_cache[root]
+            visited = self.contexts[0][-1]
+            key = key * size + (by_context.get(visited) or self._codes(root, visited))[pos]
+            own_key = own_key * size + (by_context.get(others) or self._codes(root, others))[pos]
+        key = key * n_children + pos
+        own_key = own_key * n_children + pos
+        old = table.get(key)
+        if old is None:
+            table[key] = (1.0 if self._replace_first and alpha > 0.0 else alpha) * discount * target
+        else:
+            table[key] = old + alpha * (discount * target - old)
+        if key == own_key and pos in qs:
+            # Refresh the one Q value that read the changed entry, before choosing; the
+            # child's V is as ``value`` reads it while learning (the update left it as it was).
+            if primitive[pos]:
+                v = v_tables[pos].get(child_key[pos](state, 0), 0.0)
+            else:
+                v = self.value(children[pos], state)
+            qs[pos] = v + table[own_key]
+        states.clear()
+        self.times.clear()
+        for values in self._context_lists:
+            values.clear()
+        self.pending = -1
+        self._fresh_qs = None
+        if not qs:
+            name = self.tasks[root].name
+            raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
+        choice = self._pick(root, qs, now)
+        child = children[choice]
+        root_contexts = self._root_contexts
+        if root_contexts is None or not self._is_primitive[child]:
+            return self._descend(state, now, choice)
+        # ``_descend`` for a primitive child where only the root is cooperative.
+        frame[1] = choice
+        if 1 in self._watched_depths:
+            # ``_bump_own(1)``: what teammates see at that depth, this agent's view kept.
+            epoch = self.team.epoch  # type: ignore[union-attr]
+            before = epoch[1]
+            epoch[1] = before + 1
+            cache = self._context_cache
+            for task_id in self._watching[1]:
+                view = cache.get(task_id)
+                if view is not None and view[0] == before:
+                    cache[task_id] = (before + 1, view[1])
+        states.append(state)
+        self.times.append(now)
+        root_contexts.append(others)
+        self.pending = child
+        self.primitive_steps += 1
+        return self._actions[child]
+
+    def _descend(
+        self,
+        state: State,
+        now: float,
+        pos: int = -1,
+        looped: int = -1,
+        loop_discount: float = 0.0,
+    ) -> int:
+        """Choose children from the top of the stack down to a primitive; its action code.
+
+        ``pos``, if not -1, is the choice already made at the top of the stack; ``looped``
+        and ``loop_discount`` go to the first ``_choose`` (a frozen agent's self-loop).
+        """
+        tasks = self.tasks
+        stack = self.stack
+        team = self.team
+        is_primitive = self._is_primitive
         while True:
             frame = stack[-1]
             task_id = frame[0]
-            pos = self._choose(task_id, state, now, looped, loop_discount)
+            if pos < 0:
+                pos = self._choose(task_id, state, now, looped, loop_discount)
             looped = -1
             frame[1] = pos
             child = tasks[task_id].children[pos]
-            if self._is_primitive[child]:
-                if self.team is not None and len(stack) in self._watched_depths:
-                    self.team.epoch[len(stack)] += 1  # what teammates see at that depth
+            if is_primitive[child]:
+                if team is not None and len(stack) in self._watched_depths:
+                    self._bump_own(len(stack))  # what teammates see at that depth
                 self.states.append(state)
                 self.times.append(now)
-                for depth, values in self.contexts.items():
-                    owner = stack[depth][0] if depth < len(stack) else -1
-                    cooperative = owner >= 0 and tasks[owner].cooperative
-                    values.append(self._context(owner) if cooperative else ())
+                root_contexts = self._root_contexts
+                if root_contexts is not None:
+                    # Only the root is cooperative: its context, cached until a teammate
+                    # changes what it runs.
+                    root_contexts.append(self._context(self.graph.root))
+                else:
+                    for depth, values in self.contexts.items():
+                        owner = stack[depth][0] if depth < len(stack) else -1
+                        cooperative = owner >= 0 and tasks[owner].cooperative
+                        values.append(self._context(owner) if cooperative else ())
                 self.pending = child
                 self.primitive_steps += 1
-                return tasks[child].action
-            if self.team is not None:
-                self.team.epoch[len(stack)] += 1
+                return self._actions[child]
+            if team is not None:
+                if self._watching[len(stack)]:
+                    self._bump_own(len(stack))  # keeps this agent's view of its teammates
+                else:
+                    team.epoch[len(stack)] += 1
             stack.append([child, -1, len(self.states)])
+            pos = -1
+
+    def _use_general_path(self) -> None:
+        """Turn every fast path and kept value off: the agent then learns and chooses
+        through the general path alone (``_complete``, ``_choose``, ``_qs``, ``value``),
+        which the tests compare the fast paths with."""
+        n = len(self.tasks)
+        self._plain_root = False
+        self._plain_leaf = [None] * n
+        self._leafy = [False] * n
+        self._cacheable = [False] * n
+        self._child_values_cacheable = [False] * n
+        self._watching = [()] * len(self._watching)
+        self._root_contexts = None
+
+    def _bump_own(self, depth: int) -> None:
+        """Tell the teammates that this agent's subtask at ``depth`` changed.
+
+        An agent's view of its teammates (``Team.others``) never reads its own stack, so a
+        context it cached before the bump stays true after it.
+        """
+        team = self.team
+        assert team is not None
+        epoch = team.epoch
+        before = epoch[depth]
+        epoch[depth] = before + 1
+        cache = self._context_cache
+        for task_id in self._watching[depth]:
+            known = cache.get(task_id)
+            if known is not None and known[0] == before:
+                cache[task_id] = (before + 1, known[1])
 
     def finish(self, state: State, reward: float, now: float, terminal: bool) -> None:
         """End an episode: learn from the last primitive and, if ``state`` is terminal,
@@ -979,7 +1344,10 @@ class HierarchicalAgent:
                 for depth in range(top, 0, -1):
                     self._complete(depth - 1, self.stack[depth][2], state, now, True)
         if self.team is not None:
-            for depth in range(1, len(self.stack)):
+            # Every frame above the root goes, and the root's choice with them: teammates
+            # see that at depth 1 even when the root alone is on the stack (a primitive
+            # child of the root), and agents keep their view until an epoch moves.
+            for depth in range(1, max(len(self.stack), 2)):
                 self.team.epoch[depth] += 1
         del self.stack[1:]
         self.stack[0][1] = -1
@@ -1054,47 +1422,69 @@ class HierarchicalAgent:
         terminated = self._terminated[self.stack[depth][0]]
         return terminated is None or not terminated(state)
 
-    def _plain_leaf_step(self, state: State, now: float) -> int:
+    def _plain_leaf_step(self, state: State, now: float, alpha: float) -> int:
         """``_leaf_step`` for a non-cooperative leaf whose children's V have one key each
-        (navigation): the same updates and choice, with nothing the case does not need."""
+        (navigation): the same updates and choice, with nothing the case does not need, and
+        the all-goals updates of ``_share_transition``. ``alpha`` is the learning rate at
+        ``now`` (``step`` has just read it)."""
         frame = self.stack[-1]
         task_id = frame[0]
         last = frame[1]
-        task = self.tasks[task_id]
         plain = self._plain_leaf[task_id]
         assert plain is not None
-        n_children, child_values, options_of, key_of, table, actions = plain
+        n_children, child_values, options_of, key_of, table, actions, shared = plain
         options = options_of(state)
-        if not options:
-            raise RuntimeError(f"subtask {task.name} has no child to choose in state {state!r}")
         base = key_of(state, 0) * n_children
-        get = table.get
-        best = -math.inf
-        best_pos = -1
-        ties = 0
-        for pos in options:
-            q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
-            if q > best:
-                best, best_pos, ties = q, pos, 1
-            elif q == best:
-                ties += 1
-        # Equation 9 for the one state visited during the primitive.
+        # Every child's V has the one key 0; no update below changes a V.
+        values = [v.get(0, 0.0) for v in child_values]
         key = key_of(self.states[-1], 0) * n_children + last
         settings = self.settings
         if settings.discount == "time":
             discount = settings.gamma ** (now - self.times[-1])
         else:
             discount = settings.gamma
+        replace = self._replace_first
+        lowest = -math.inf
+        # ``_share_transition``, written out: equation 9 in every subtask this one shares
+        # its transitions with, before its own.
+        model = self.tables.model
+        for terminated, pseudo, other, other_get, other_id in shared:
+            if terminated is not None and terminated(state):
+                target = pseudo(state) if pseudo is not None else 0.0
+            elif options:
+                target = lowest
+                for pos in options:
+                    q = values[pos] + other_get(base + pos, 0.0)
+                    if q > target:
+                        target = q
+            else:
+                target = 0.0  # no option: as max(..., default=0.0)
+            old = other_get(key)
+            if old is None:
+                other[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
+            else:
+                other[key] = old + alpha * (discount * target - old)
+            if model is not None:
+                model[other_id][key] = (state, discount)
+        if not options:
+            name = self.tasks[task_id].name
+            raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
+        get = table.get
+        best = lowest
+        best_pos = -1
+        ties = 0
+        for pos in options:
+            q = values[pos] + get(base + pos, 0.0)
+            if q > best:
+                best, best_pos, ties = q, pos, 1
+            elif q == best:
+                ties += 1
+        # Equation 9 for the one state visited during the primitive.
         old = get(key)
-        fresh = self._alpha_from <= now < self._alpha_until
-        alpha = self._alpha if fresh else self._alpha_now(now)
         if old is None:
-            table[key] = (
-                discount * best if self._replace_first and alpha > 0.0 else alpha * discount * best
-            )
+            table[key] = discount * best if replace and alpha > 0.0 else alpha * discount * best
         else:
             table[key] = old + alpha * (discount * best - old)
-        model = self.tables.model
         if model is not None:
             model[task_id][key] = (state, discount)
         self.tables.version += 1
@@ -1102,7 +1492,7 @@ class HierarchicalAgent:
             # The update changed an entry s' reads: choose from fresh values.
             best, best_pos, ties = -math.inf, -1, 0
             for pos in options:
-                q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
+                q = values[pos] + get(base + pos, 0.0)
                 if q > best:
                     best, best_pos, ties = q, pos, 1
                 elif q == best:
@@ -1127,9 +1517,7 @@ class HierarchicalAgent:
             elif ties == 1:
                 pos = best_pos
             else:
-                tied = [
-                    p for p in options if child_values[p].get(0, 0.0) + get(base + p, 0.0) == best
-                ]
+                tied = [p for p in options if values[p] + get(base + p, 0.0) == best]
                 pos = tied[int(uniforms.pop() * len(tied))]
         else:
             pos = self._choose(task_id, state, now)
@@ -1151,8 +1539,7 @@ class HierarchicalAgent:
                 root_contexts.append(self._context(root))
         elif self.contexts:
             self._record_contexts()
-        child = task.children[pos]
-        self.pending = child
+        self.pending = self._children[task_id][pos]
         self.primitive_steps += 1
         return actions[pos]
 
@@ -1322,7 +1709,6 @@ class HierarchicalAgent:
         minutes, when every value read 0), and with nothing to correct it a greedy agent
         would repeat it for ever.
         """
-        settings = self.settings
         if task_id in self._com_tasks:
             if self._com_decided != task_id:
                 self._communicate(task_id, state, now)  # the first choice, no update before
@@ -1342,16 +1728,38 @@ class HierarchicalAgent:
             if best_other > once / (1.0 - loop_discount):
                 qs = dict(qs)
                 qs[looped] = once + loop_discount * best_other
+        return self._pick(task_id, qs, now)
+
+    def _pick(self, task_id: int, qs: dict[int, float], now: float) -> int:
+        """The child position chosen from ``qs`` (not empty): epsilon-greedy or softmax."""
+        if len(qs) == 1:
+            return next(iter(qs))
+        settings = self.settings
         options = list(qs)
-        if len(options) == 1:
-            return options[0]
-        epsilon = self._epsilon(task_id, now) if settings.exploring else settings.evaluation_epsilon
+        if settings.exploring:
+            known = self._epsilon_cache.get(task_id)
+            if known is not None and known[1] <= now < known[2]:
+                epsilon = known[0]  # ``_epsilon``'s cached value
+            else:
+                epsilon = self._epsilon(task_id, now)
+        else:
+            epsilon = settings.evaluation_epsilon
         if settings.exploration == "epsilon-greedy" or not settings.exploring:
             if epsilon > 0.0 and self._uniform() < epsilon:
                 return options[int(self._uniform() * len(options))]
-            best = max(qs.values())
-            ties = [pos for pos in options if qs[pos] == best]
-            return ties[0] if len(ties) == 1 else ties[int(self._uniform() * len(ties))]
+            # The greedy choice, ties broken at random (a draw only when there are ties).
+            best = -math.inf
+            best_pos = -1
+            ties = 0
+            for pos, q in qs.items():
+                if q > best:
+                    best, best_pos, ties = q, pos, 1
+                elif q == best:
+                    ties += 1
+            if ties == 1:
+                return best_pos
+            tied = [pos for pos in options if qs[pos] == best]
+            return tied[int(self._uniform() * len(tied))]
         # Softmax with temperature epsilon.
         top = max(qs.values())
         weights = [math.exp((qs[pos] - top) / max(epsilon, 1e-9)) for pos in options]
@@ -1375,33 +1783,31 @@ class HierarchicalAgent:
         if task_id in self._com_tasks:
             self._complete_com(depth, start, state, now, ended)
             return
-        task = self.tasks[task_id]
+        pseudo, table, children, key_of, per_child, cooperative = self._complete_info[task_id]
         if ended:
-            target = task.pseudo_reward(state) if task.pseudo_reward is not None else 0.0
+            target = pseudo(state) if pseudo is not None else 0.0
             qs = None
         else:
             # The frame goes on: it will choose its next child from these same Q values.
             qs = self._qs(task_id, state)
             target = max(qs.values()) if qs else 0.0
-        table = self.tables.c[task_id]
-        alpha = self._alpha_now(now)
-        gamma = self.settings.gamma
-        n_children = len(task.children)
-        team = self.team
-        contexts = self.contexts.get(depth) if task.cooperative else None
-        size = team.context_size(task_id) if contexts is not None and team is not None else 1
+        settings = self.settings
+        fresh = self._alpha_from <= now < self._alpha_until
+        alpha = self._alpha if fresh else self._alpha_now(now)
+        gamma = settings.gamma
+        n_children = len(children)
+        contexts = self.contexts.get(depth) if cooperative else None
+        size = self._context_sizes[task_id] if contexts is not None else 1
         states = self.states
-        by_time = self.settings.discount == "time"
+        by_time = settings.discount == "time"
         times = self.times
         discount = 1.0
-        key_of = task.key
-        key_pos = pos if task.key_per_child else 0
+        key_pos = pos if per_child else 0
         own_key = -1
         if qs is not None:
             own_key = key_of(state, key_pos)
             if contexts is not None:
-                assert team is not None
-                own_key = own_key * size + team.code(task_id, pos, self._context(task_id))
+                own_key = own_key * size + self._codes(task_id, self._context(task_id))[pos]
             own_key = own_key * n_children + pos
         replace = self._replace_first
         last_others: tuple[int, ...] | None = None
@@ -1430,6 +1836,24 @@ class HierarchicalAgent:
                     task_model[key] = (state, discount)
                 if key == own_key:
                     stale = True
+        elif not by_time:
+            # Step discounting with joint contexts (a cooperative subtask).
+            assert contexts is not None
+            codes_of = self._codes_cache[task_id]
+            for k in range(len(states) - 1, start - 1, -1):
+                discount *= gamma
+                others = contexts[k]
+                if others is not last_others:  # runs of states share one context object
+                    last_others = others
+                    last_code = (codes_of.get(others) or self._codes(task_id, others))[pos]
+                key = (key_of(states[k], key_pos) * size + last_code) * n_children + pos
+                old = get(key)
+                if old is None:
+                    table[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
+                else:
+                    table[key] = old + alpha * (discount * target - old)
+                if key == own_key:
+                    stale = True  # an entry s' reads has changed
         else:
             for k in range(len(states) - 1, start - 1, -1):
                 if by_time:
@@ -1438,11 +1862,10 @@ class HierarchicalAgent:
                     discount *= gamma
                 key = key_of(states[k], key_pos)
                 if contexts is not None:
-                    assert team is not None
                     others = contexts[k]
                     if others is not last_others:  # runs of states share one context object
                         last_others = others
-                        last_code = team.code(task_id, pos, others)
+                        last_code = self._codes(task_id, others)[pos]
                     key = key * size + last_code
                 key = key * n_children + pos
                 old = get(key)
@@ -1456,7 +1879,7 @@ class HierarchicalAgent:
                     stale = True  # an entry s' reads has changed
         if stale and qs is not None and pos in qs:
             # Refresh the one Q value that read the changed entry, before choosing.
-            qs[pos] = self.value(task.children[pos], state) + table[own_key]
+            qs[pos] = self.value(children[pos], state) + table[own_key]
         if not self._root_level[task_id]:
             self.tables.version += 1
         self._fresh_qs = (task_id, state, qs) if qs is not None else None
@@ -1638,7 +2061,7 @@ class HierarchicalAgent:
                 discount *= gamma
             key = key_of(states[k], key_pos)
             if contexts is not None:
-                key = key * size + team.code(task_id, pos, contexts[k])
+                key = key * size + self._codes(task_id, contexts[k])[pos]
             key = key * n_children + pos
             old = table.get(key)
             if old is None:

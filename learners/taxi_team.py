@@ -350,15 +350,16 @@ class TaxiHRL:
 
     def act(self, taxi: int, reward: float, now: int) -> int:
         """The taxi's next primitive, after learning from its last one."""
-        if taxi >= len(self._steps):
+        steps = self._steps
+        if taxi >= len(steps):
             return 4  # a parked taxi waits (Action.WAIT)
-        sim = self.sim
+        sim = self.sim  # read each time: a caller may hand the agents another simulator
         assert sim is not None
         station = sim.station
         state = (sim.pos[taxi] * 5 + sim.carry[taxi]) * 625 + (
             station[0] + 5 * station[1] + 25 * station[2] + 125 * station[3]
         )
-        return self._steps[taxi](state, reward, now)
+        return steps[taxi](state, reward, now)
 
     # --------------------------------------------------------------- runner hooks
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import statistics
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -56,24 +57,46 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--taxis", type=int, action="append", help="taxi counts (2, 3, 4)")
     parser.add_argument("--mode", action="append", help="learner modes (all by default)")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="runs per row: the row is the run with the most steps per CPU second (best of "
+        "N, as fms-bench bench), and 'median' the median of that figure over the N runs",
+    )
     args = parser.parse_args(argv)
+    if args.repeat < 1:
+        parser.error(f"--repeat must be at least 1 (got {args.repeat})")
     counts = args.taxis or [2, 3, 4]
     modes = args.mode or ["nearest-passenger", "selfish", "coop", "com-coop"]
     load = os.getloadavg()[0]
-    print(f"taxi-rate10, {args.steps:,} steps per run, seed {args.seed}, load {load:.2f}")
+    print(
+        f"taxi-rate10, {args.steps:,} steps per run, seed {args.seed}, best of {args.repeat}, "
+        f"load {load:.2f}"
+    )
     print(
         f"{'learner':<18}{'taxis':>6}{'steps/s':>12}{'last chunk':>12}"
-        f"{'steps/cpu-s':>13}{'last chunk':>12}"
+        f"{'steps/cpu-s':>13}{'last chunk':>12}{'median':>10}"
         f"{'entries':>11}{'values/agent':>14}{'thr/5000':>10}"
     )
     for mode in modes:
         for taxis in counts:
-            controller: Any = (
-                NearestPassenger() if mode == "nearest-passenger" else TaxiHRL(mode=mode)
-            )
-            row = time_run(
-                controller, taxis=taxis, steps=args.steps, chunks=args.chunks, seed=args.seed
-            )
+            rows = []
+            for _ in range(args.repeat):
+                controller: Any = (
+                    NearestPassenger() if mode == "nearest-passenger" else TaxiHRL(mode=mode)
+                )
+                rows.append(
+                    time_run(
+                        controller,
+                        taxis=taxis,
+                        steps=args.steps,
+                        chunks=args.chunks,
+                        seed=args.seed,
+                    )
+                )
+            row = max(rows, key=lambda r: r["actions_per_cpu_s"])
+            median = statistics.median(r["actions_per_cpu_s"] for r in rows)
             entries = row["table_entries"]
             values = row["values_per_agent"]
             print(
@@ -81,6 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"{row['last_chunk_actions_per_s']:>12,.0f}"
                 f"{row['actions_per_cpu_s']:>13,.0f}"
                 f"{row['last_chunk_actions_per_cpu_s']:>12,.0f}"
+                f"{median:>10,.0f}"
                 f"{entries if entries is not None else '-':>11}"
                 f"{values if values is not None else '-':>14}"
                 f"{row['throughput_per_5000_steps']:>10.1f}",

@@ -319,7 +319,8 @@ def _protocol_parsers(commands: Any) -> None:
         dest="settings",
         metavar="[NAME:]KEY=VALUE",
         help="a setting of the evaluated learners on top of their training settings, VALUE "
-        "in TOML (--set evaluation_epsilon=0 evaluates the purely greedy policy); NAME: for "
+        "in TOML (--set evaluation_epsilon=0.01 keeps a little exploration in the AGV learners' "
+        "greedy evaluation); NAME: for "
         "one dispatcher only",
     )
     what.add_argument(

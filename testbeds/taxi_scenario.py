@@ -8,19 +8,15 @@ and ranges are checked; errors are ``ScenarioError`` naming the file and the key
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar
 
 import tomli_w
 
 from fms.scenario import ScenarioError
-
-_MAX_EXTENDS_DEPTH = 16
+from testbeds.scenario_files import ScenarioFiles, fail, unknown_key
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -78,8 +74,7 @@ class TaxiScenario:
         _check(self)
 
 
-def _fail(key: str, rule: str) -> ScenarioError:
-    return ScenarioError(f"{key} {rule}", key=key)
+_fail = fail
 
 
 def _check(scenario: TaxiScenario) -> None:
@@ -121,10 +116,7 @@ def _typed(value: Any, expected: type, key: str) -> Any:
 
 
 def _unknown(key: str, allowed: tuple[str, ...], prefix: str = "") -> ScenarioError:
-    close = difflib.get_close_matches(key, allowed, n=1)
-    hint = f"; did you mean {prefix}{close[0]!r}?" if close else ""
-    names = ", ".join(prefix + name for name in allowed)
-    return _fail(f"{prefix}{key}", f"is not a taxi scenario key{hint} (allowed: {names})")
+    return unknown_key(key, allowed, "taxi", prefix)
 
 
 def scenario_from_dict(data: dict[str, Any]) -> TaxiScenario:
@@ -155,80 +147,17 @@ def scenario_from_dict(data: dict[str, Any]) -> TaxiScenario:
     return TaxiScenario(**kwargs)
 
 
-def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    merged = dict(base)
-    for key, value in over.items():
-        if isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key] = {**merged[key], **value}
-        else:
-            merged[key] = value
-    return merged
-
-
-def _builtin_dir() -> Any:
-    return resources.files("testbeds.data")
+_FILES = ScenarioFiles("taxi", "taxi")
 
 
 def builtin_scenarios() -> list[str]:
     """The built-in taxi scenarios, by name."""
-    return sorted(
-        entry.name.removesuffix(".toml")
-        for entry in _builtin_dir().iterdir()
-        if entry.name.startswith("taxi") and entry.name.endswith(".toml")
-    )
-
-
-def _read(text: str, label: str) -> dict[str, Any]:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ScenarioError(f"not valid TOML: {error}", source=label) from None
-
-
-def _resolve(source: str | Path, depth: int) -> dict[str, Any]:
-    if depth > _MAX_EXTENDS_DEPTH:
-        raise ScenarioError(f"extends nests deeper than {_MAX_EXTENDS_DEPTH} files", key="extends")
-    if isinstance(source, str) and source in builtin_scenarios():
-        label = f"{source}.toml"
-        data = _read((_builtin_dir() / label).read_text(encoding="utf-8"), label)
-        here: Path | None = None
-    else:
-        path = Path(source)
-        label = str(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as error:
-            allowed = ", ".join(builtin_scenarios())
-            raise ScenarioError(
-                f"cannot read scenario ({error.strerror or error}); built-in taxi scenarios: "
-                f"{allowed}",
-                source=label,
-            ) from None
-        data = _read(text, label)
-        here = path.parent
-    base = data.pop("extends", None)
-    if base is None:
-        return data
-    if not isinstance(base, str):
-        raise ScenarioError("extends must be a string", key="extends", source=label)
-    if base in builtin_scenarios() or here is None:
-        parent = _resolve(base, depth + 1)
-    else:
-        parent = _resolve(here / base, depth + 1)
-    return _merge(parent, data)
+    return _FILES.builtin()
 
 
 def load_scenario(source: str | Path) -> TaxiScenario:
     """A taxi scenario from a built-in name or a TOML path (``extends`` resolved)."""
-    label = (
-        f"{source}.toml"
-        if isinstance(source, str) and source in builtin_scenarios()
-        else str(source)
-    )
-    try:
-        return scenario_from_dict(_resolve(source, 0))
-    except ScenarioError as error:
-        raise error.with_source(label) from None
+    return _FILES.load(source, scenario_from_dict)
 
 
 def scenario_to_dict(scenario: TaxiScenario) -> dict[str, Any]:

@@ -8,16 +8,14 @@ errors are ``ScenarioError`` naming the file and the key.
 from __future__ import annotations
 
 import dataclasses
-import difflib
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar
 
 import tomli_w
 
 from fms.scenario import ScenarioError
+from testbeds.scenario_files import ScenarioFiles, fail, unknown_key
 from testbeds.trash import (
     FIGURE_1,
     PAPER_STARTS,
@@ -27,7 +25,6 @@ from testbeds.trash import (
     Pose,
 )
 
-_MAX_EXTENDS_DEPTH = 16
 PREFIX = "trash"
 """Built-in trash scenarios are ``testbeds/data/trash*.toml``."""
 
@@ -96,8 +93,7 @@ class TrashScenario:
         _check(self)
 
 
-def _fail(key: str, rule: str) -> ScenarioError:
-    return ScenarioError(f"{key} {rule}", key=key)
+_fail = fail
 
 
 _CELLS = frozenset(FIGURE_1.cells())
@@ -156,10 +152,7 @@ def _pose(value: Any, key: str) -> Pose:
 
 
 def _unknown(key: str, allowed: tuple[str, ...], prefix: str = "") -> ScenarioError:
-    close = difflib.get_close_matches(key, allowed, n=1)
-    hint = f"; did you mean {prefix}{close[0]!r}?" if close else ""
-    names = ", ".join(prefix + name for name in allowed)
-    return _fail(f"{prefix}{key}", f"is not a trash scenario key{hint} (allowed: {names})")
+    return unknown_key(key, allowed, "trash", prefix)
 
 
 def _table(value: Any, key: str, allowed: tuple[str, ...]) -> dict[str, Any]:
@@ -222,77 +215,17 @@ def scenario_from_dict(data: dict[str, Any]) -> TrashScenario:
     return TrashScenario(**kwargs)
 
 
-def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    merged = dict(base)
-    for key, value in over.items():
-        if isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key] = {**merged[key], **value}
-        else:
-            merged[key] = value
-    return merged
-
-
-def _builtin_dir() -> Any:
-    return resources.files("testbeds.data")
+_FILES = ScenarioFiles(PREFIX, "trash")
 
 
 def builtin_scenarios() -> list[str]:
     """The built-in trash scenarios, by name."""
-    return sorted(
-        entry.name.removesuffix(".toml")
-        for entry in _builtin_dir().iterdir()
-        if entry.name.startswith(PREFIX) and entry.name.endswith(".toml")
-    )
-
-
-def _read(text: str, label: str) -> dict[str, Any]:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ScenarioError(f"not valid TOML: {error}", source=label) from None
-
-
-def _resolve(source: str | Path, depth: int) -> dict[str, Any]:
-    if depth > _MAX_EXTENDS_DEPTH:
-        raise ScenarioError(f"extends nests deeper than {_MAX_EXTENDS_DEPTH} files", key="extends")
-    here: Path | None = None
-    if isinstance(source, str) and source in builtin_scenarios():
-        label = f"{source}.toml"
-        data = _read((_builtin_dir() / label).read_text(encoding="utf-8"), label)
-    else:
-        path = Path(source)
-        label = str(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as error:
-            allowed = ", ".join(builtin_scenarios())
-            raise ScenarioError(
-                f"cannot read scenario ({error.strerror or error}); built-in trash scenarios: "
-                f"{allowed}",
-                source=label,
-            ) from None
-        data = _read(text, label)
-        here = path.parent
-    base = data.pop("extends", None)
-    if base is None:
-        return data
-    if not isinstance(base, str):
-        raise ScenarioError("extends must be a string", key="extends", source=label)
-    if base in builtin_scenarios() or here is None:
-        parent = _resolve(base, depth + 1)
-    else:
-        parent = _resolve(here / base, depth + 1)
-    return _merge(parent, data)
+    return _FILES.builtin()
 
 
 def load_scenario(source: str | Path) -> TrashScenario:
     """A trash scenario from a built-in name or a TOML path (``extends`` resolved)."""
-    builtin = isinstance(source, str) and source in builtin_scenarios()
-    label = f"{source}.toml" if builtin else str(source)
-    try:
-        return scenario_from_dict(_resolve(source, 0))
-    except ScenarioError as error:
-        raise error.with_source(label) from None
+    return _FILES.load(source, scenario_from_dict)
 
 
 def _pose_dict(pose: Pose) -> dict[str, Any]:

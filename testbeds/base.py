@@ -116,3 +116,22 @@ def check_names(names: Sequence[str]) -> None:
     """Built-in scenario names are unique across testbeds (one ``--scenario`` namespace)."""
     if len(set(names)) != len(names):
         raise ValueError(f"built-in scenario names repeat across testbeds: {sorted(names)}")
+
+
+def controller_entry(
+    dispatcher_id: str, controllers: Mapping[str, tuple[str, dict[str, Any]]], testbed: str
+) -> tuple[Callable[..., Any], dict[str, Any]]:
+    """The controller class a testbed's ``controllers`` table names for ``dispatcher_id``
+    (``"module:attribute"``, imported now) and the kwargs that replace the registry's plant
+    defaults; a dispatcher the table lacks is a ``TestbedError`` naming the allowed ones."""
+    import importlib
+
+    name = dispatcher_id.rsplit("-v", 1)[0]
+    if name not in controllers:
+        allowed = ", ".join(sorted(controllers))
+        raise TestbedError(
+            f"dispatcher {dispatcher_id!r} does not run on the {testbed} (allowed: {allowed})"
+        )
+    entry, defaults = controllers[name]
+    module, _, attribute = entry.partition(":")
+    return getattr(importlib.import_module(module), attribute), dict(defaults)

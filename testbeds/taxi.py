@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from testbeds import taxi_scenario
-from testbeds.base import Outcome, ProgressCallback, TestbedError
+from testbeds.base import Outcome, ProgressCallback, controller_entry
 from testbeds.taxi_scenario import TaxiScenario
 
 SIZE = 5
@@ -347,17 +347,7 @@ class TaxiTestbed:
     ) -> tuple[Callable[..., Any], dict[str, Any]]:
         """The taxi controller of ``CONTROLLERS`` for the dispatcher's name, and the kwargs
         that replace the registry's plant defaults (``mode``)."""
-        import importlib
-
-        name = dispatcher_id.rsplit("-v", 1)[0]
-        if name not in CONTROLLERS:
-            allowed = ", ".join(sorted(CONTROLLERS))
-            raise TestbedError(
-                f"dispatcher {dispatcher_id!r} does not run on the taxi (allowed: {allowed})"
-            )
-        entry, defaults = CONTROLLERS[name]
-        module, _, attribute = entry.partition(":")
-        return getattr(importlib.import_module(module), attribute), dict(defaults)
+        return controller_entry(dispatcher_id, CONTROLLERS, "taxi")
 
     def controller(
         self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]

@@ -21,7 +21,6 @@ and optionally ``set_evaluation(on)`` with an ``evaluating`` property (the froze
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -29,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from testbeds import trash_scenario
-from testbeds.base import Outcome, ProgressCallback, TestbedError
+from testbeds.base import Outcome, ProgressCallback, controller_entry
 from testbeds.trash import (
     FIGURE_1,
     N_CANS,
@@ -202,15 +201,7 @@ class TrashTestbed:
     ) -> tuple[Callable[..., Any], dict[str, Any]]:
         """The trash controller of ``CONTROLLERS`` for the dispatcher's name, and the kwargs
         that replace the registry's plant defaults (``mode``)."""
-        name = dispatcher_id.rsplit("-v", 1)[0]
-        if name not in CONTROLLERS:
-            allowed = ", ".join(sorted(CONTROLLERS))
-            raise TestbedError(
-                f"dispatcher {dispatcher_id!r} does not run on the trash task (allowed: {allowed})"
-            )
-        entry, defaults = CONTROLLERS[name]
-        module, _, attribute = entry.partition(":")
-        return getattr(importlib.import_module(module), attribute), dict(defaults)
+        return controller_entry(dispatcher_id, CONTROLLERS, "trash task")
 
     def controller(
         self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]

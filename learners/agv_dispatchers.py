@@ -197,8 +197,7 @@ class HierarchicalLearner:
             )
         if joint not in JOINT_CONTEXTS:
             raise ValueError(f"joint must be one of {', '.join(JOINT_CONTEXTS)} (got {joint!r})")
-        if not isinstance(legal_only, bool):
-            raise ValueError(f"legal_only must be true or false (got {legal_only!r})")
+        _flag("legal_only", legal_only)
         self.mode = mode
         self.settings = Settings(
             alpha=_alpha_setting(alpha),
@@ -247,9 +246,7 @@ class HierarchicalLearner:
                 f"(got {task_abstraction!r})"
             )
         self.task_abstraction = task_abstraction
-        if not isinstance(share_navigation, bool):
-            raise ValueError(f"share_navigation must be true or false (got {share_navigation!r})")
-        self.share_navigation = share_navigation
+        self.share_navigation = _flag("share_navigation", share_navigation)
         self.joint = joint
         self.legal_only = legal_only
         self.plant: Plant | None = None
@@ -420,9 +417,7 @@ class FlatQLearner:
         _check_range("epsilon", epsilon_schedule, 0.0, None)
         self.epsilon = epsilon_schedule
         self.gamma = _number("gamma", gamma, 0.0, 1.0)
-        if not isinstance(legal_only, bool):
-            raise ValueError(f"legal_only must be true or false (got {legal_only!r})")
-        self.legal_only = legal_only
+        self.legal_only = _flag("legal_only", legal_only)
         self.config = {
             "alpha": alpha,
             "epsilon": PAPER_EPSILON if epsilon is None else epsilon,

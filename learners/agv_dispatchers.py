@@ -56,7 +56,20 @@ PAPER_EPSILON: dict[str, Any] = {
     "every": 60.0,
     "divisor": 1.01,
 }
-"""The paper's exploration: 0.3, held (here for 2,000 s), then divided by 1.01 every 60 s."""
+"""The paper's exploration as the project's design notes give it: 0.3, held (here for
+2,000 s), then divided by 1.01 every 60 s (below 0.01 after about 22,500 s)."""
+
+ROOT_EPSILON: dict[str, Any] = {**PAPER_EPSILON, "divisor": 1.003}
+"""Root's exploration: as ``PAPER_EPSILON`` but divided by 1.003 every 60 s (below 0.01 after
+about 70,000 s). Which station an AGV serves is learned at Root, and once exploration stops
+an AGV keeps the station cycle it has; navigation needs no such time (every move teaches all
+ten destinations, ``share_navigation``, and planning makes the tables consistent), and a
+random move there costs a lap of the one-way loop. docs/model.md section 9.6 has the
+measurements that chose it."""
+
+DEFAULT_EPSILON: dict[str, Any] = {"Root": ROOT_EPSILON, "*": PAPER_EPSILON}
+"""The hierarchical learners' default exploration: ``ROOT_EPSILON`` at Root,
+``PAPER_EPSILON`` at every other subtask."""
 
 MODES = ("single", "selfish", "coop", "coop-nav", "com-coop")
 """The hierarchical learners' modes."""
@@ -155,6 +168,9 @@ class HierarchicalLearner:
             at the end. Ignored with ``planning = "none"``.
         frozen_self_loops: a frozen agent values repeating a primitive that changed nothing
             as what it is (``learners.maxq.Settings.frozen_self_loops``).
+        frozen_joint_backoff: a frozen agent reads a joint value it never updated as the
+            mean of that state's values under the teammate contexts it saw
+            (``learners.maxq.Settings.frozen_joint_backoff``).
         comm_cost: com-coop only: the price of a communication, >= 0
             (``learners.maxq.Settings.comm_cost``).
         communicate: com-coop only: ``"learned"``, ``"always"`` or ``"never"``.
@@ -175,13 +191,14 @@ class HierarchicalLearner:
         legal_only: bool = True,
         first_update: str = "target",
         evaluation_epsilon: float = 0.0,
-        frozen_unseen: str = "mean",
+        frozen_unseen: str = "worst",
         share_navigation: bool = True,
         root_abstraction: str = "paper",
         task_abstraction: str = "located",
         planning: str = "end",
         planning_every_s: float = 10000.0,
         frozen_self_loops: bool = True,
+        frozen_joint_backoff: bool = True,
         comm_cost: float = 0.0,
         communicate: str = "learned",
     ) -> None:
@@ -201,7 +218,7 @@ class HierarchicalLearner:
         self.mode = mode
         self.settings = Settings(
             alpha=_alpha_setting(alpha),
-            epsilon=_epsilon_setting(PAPER_EPSILON if epsilon is None else epsilon),
+            epsilon=_epsilon_setting(DEFAULT_EPSILON if epsilon is None else epsilon),
             gamma=_number("gamma", gamma, 0.0, 1.0),
             discount=discount,
             exploration=exploration,
@@ -212,11 +229,12 @@ class HierarchicalLearner:
             frozen_unseen=frozen_unseen,
             planning=planning,
             frozen_self_loops=_flag("frozen_self_loops", frozen_self_loops),
+            frozen_joint_backoff=_flag("frozen_joint_backoff", frozen_joint_backoff),
         )
         self.config = {
             "mode": mode,
             "alpha": alpha,
-            "epsilon": PAPER_EPSILON if epsilon is None else epsilon,
+            "epsilon": DEFAULT_EPSILON if epsilon is None else epsilon,
             "gamma": gamma,
             "discount": discount,
             "exploration": exploration,
@@ -231,6 +249,7 @@ class HierarchicalLearner:
             "planning": planning,
             "planning_every_s": planning_every_s,
             "frozen_self_loops": frozen_self_loops,
+            "frozen_joint_backoff": frozen_joint_backoff,
         }
         if mode == "com-coop":
             self.config.update(comm_cost=comm_cost, communicate=communicate)

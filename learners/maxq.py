@@ -244,6 +244,11 @@ class Settings:
             every completion entry (``Tables.model``), so that ``HierarchicalAgent.
             consolidate`` can plan on it when training ends (Dyna-Q's deterministic model,
             Sutton and Barto section 8.2, swept to a fixed point below the root).
+        frozen_joint_backoff: a frozen agent reading a joint completion value it never
+            updated (a cooperative subtask's state seen, but never with the teammates doing
+            what they do now) reads the mean of that state's values over the teammate
+            contexts it did see, and applies ``frozen_unseen`` only to a state it never saw
+            under any context (``HierarchicalAgent._joint_backoff``).
     """
 
     alpha: Schedule = field(default_factory=lambda: Constant(0.2))
@@ -261,6 +266,7 @@ class Settings:
     abort_without_update: bool = True
     planning: str = "none"
     frozen_self_loops: bool = True
+    frozen_joint_backoff: bool = True
 
     def __post_init__(self) -> None:
         if self.discount not in ("step", "time"):
@@ -572,6 +578,7 @@ class HierarchicalAgent:
         # while learning (one shared list per subtask, never written).
         self._zeros = [[0.0] * len(task.children) for task in self.tasks]
         self._unseen: dict[int, Sequence[float]] = {}
+        self._backoff: dict[int, dict[int, float]] = {}
         self._replace_first = settings.first_update == "target"
         # COM-Cooperative HRL (Settings.communication): per cooperative subtask, whether
         # the choice now running there was made after communicating, and the belief: what
@@ -812,6 +819,31 @@ class HierarchicalAgent:
             self._unseen[task_id] = known
         return known
 
+    def _joint_backoff(self, task_id: int, own: int, fallback: float) -> float:
+        """A frozen agent's C at cooperative ``task_id`` for a joint entry it never updated.
+
+        ``own`` is the entry's own-state key times the children plus the child's position,
+        the key without the teammates' context. The value read is the mean over the
+        contexts under which that state and child were updated: what the agent learned of
+        the choice whatever its teammates did, a better guess than a table-wide prior
+        (``fallback``, ``Settings.frozen_unseen``), which is read only for a state and
+        child never updated under any context. Built once: a frozen agent's tables never
+        change.
+        """
+        means = self._backoff.get(task_id)
+        if means is None:
+            n_children = len(self.tasks[task_id].children)
+            size = self._context_sizes[task_id]
+            sums: dict[int, float] = {}
+            counts: dict[int, int] = {}
+            for key, value in self.tables.c[task_id].items():
+                rest, pos = divmod(key, n_children)
+                marginal = rest // size * n_children + pos
+                sums[marginal] = sums.get(marginal, 0.0) + value
+                counts[marginal] = counts.get(marginal, 0) + 1
+            means = self._backoff[task_id] = {k: sums[k] / counts[k] for k in sums}
+        return means.get(own, fallback)
+
     def _startable(self, task_id: int, state: State) -> bool:
         if self._is_primitive[task_id]:
             return True
@@ -995,8 +1027,16 @@ class HierarchicalAgent:
                     fill[pos] = v
             k = key(state, pos) if per_child else own
             if cooperative:
-                k = k * size + codes[pos]
-            qs[pos] = v + get(k * n_children + pos, unseen[pos])
+                c = get((k * size + codes[pos]) * n_children + pos)
+                if c is None:
+                    c = (
+                        unseen[pos]
+                        if learning or not self.settings.frozen_joint_backoff
+                        else self._joint_backoff(task_id, k * n_children + pos, unseen[pos])
+                    )
+                qs[pos] = v + c
+            else:
+                qs[pos] = v + get(k * n_children + pos, unseen[pos])
         if fill is not None:
             self._child_values[task_id] = (version, state, fill)
         if reuse:

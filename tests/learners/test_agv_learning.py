@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -10,7 +12,8 @@ import pytest
 from dispatchers import make
 from fms.run import simulate
 from fms.scenario import load_scenario, replace_in
-from learners.agv_dispatchers import HierarchicalLearner
+from learners.agv_dispatchers import PAPER_EPSILON, HierarchicalLearner
+from learners.maxq import HierarchicalAgent
 
 
 def _frozen_throughput(learner: HierarchicalLearner, seed: int, horizon_s: float) -> float:
@@ -235,11 +238,11 @@ def test_planning_removes_every_navigation_loop() -> None:
         learner.set_evaluation(True)
         loops[name] = _greedy_navigation_loops(learner)
         stats[name] = {key: value for key, value in learner.stats().items() if "planning" in key}
-    assert loops == {"none": (934, 4160), "end": (0, 4160), "periodic": (0, 4160)}
+    assert loops == {"none": (892, 4160), "end": (0, 4160), "periodic": (0, 4160)}
     assert stats == {
         "none": {},
         "end": {"planning_sweeps": [74, 74, 75, 74]},
-        "periodic": {"planning_sweeps": [4, 5, 4, 5], "periodic_planning_sweeps": 315},
+        "periodic": {"planning_sweeps": [5, 5, 4, 5], "periodic_planning_sweeps": 317},
     }
 
 
@@ -309,3 +312,92 @@ def test_a_frozen_agent_leaves_a_loop_that_changes_nothing(tmp_path: Path) -> No
     assert delivered == {False: 0, True: 480}
     with pytest.raises(ValueError, match="frozen_self_loops must be true or false"):
         HierarchicalLearner(frozen_self_loops="yes")
+
+
+def _root_states_of_agent_0(learner: HierarchicalLearner, seed: int) -> list[tuple[int, ...]]:
+    """The states AGV 0 chooses at Root in, over 5,000 s of ``learner``'s run."""
+    seen: list[tuple[int, ...]] = []
+    agent_step = HierarchicalAgent.step
+
+    def step(agent: HierarchicalAgent, state: Any, reward: float, now: float) -> int:
+        if agent.index == 0 and len(agent.stack) == 1:
+            seen.append(state)
+        return agent_step(agent, state, reward, now)
+
+    HierarchicalAgent.step = step  # type: ignore[method-assign]
+    try:
+        simulate(load_scenario("paper-slow"), learner, seed=seed, horizon_s=5000.0)
+    finally:
+        HierarchicalAgent.step = agent_step  # type: ignore[method-assign]
+    return seen
+
+
+def test_a_frozen_agent_backs_off_from_an_unseen_joint_value_to_its_other_contexts(
+    tmp_path: Path,
+) -> None:
+    # A frozen coop agent meets a Root state under a teammate context it never learned in:
+    # it reads the mean of that state's values under the contexts it did learn in, and the
+    # frozen_unseen rule ("worst", the worst value of the table) only without backoff.
+    learner = HierarchicalLearner(mode="coop")
+    simulate(load_scenario("paper-slow"), learner, seed=2, horizon_s=5000.0)
+    learner.save_policy(tmp_path / "coop.npz")
+    frozen = {}
+    for backoff in (True, False):
+        frozen[backoff] = HierarchicalLearner(mode="coop", frozen_joint_backoff=backoff)
+        frozen[backoff].load_policy(tmp_path / "coop.npz")
+        frozen[backoff].set_evaluation(True)
+    states = _root_states_of_agent_0(frozen[True], 1001)
+    simulate(load_scenario("paper-slow"), frozen[False], seed=1001, horizon_s=1.0)
+    agent, plain = frozen[True].agents[0], frozen[False].agents[0]
+    root = learner.graph.root
+    team = agent.team
+    assert team is not None
+    _, n_children, table, key, per_child, cooperative, *_ = agent._qs_info[root]
+    assert cooperative and per_child
+    size = agent._context_sizes[root]
+    children = learner.graph.subtasks[root].children
+    contexts = list(itertools.product(range(-1, 8), repeat=3))  # what 3 teammates may run
+    checked = 0
+    for state in dict.fromkeys(states):
+        for pos in agent._qs(root, state):
+            own = key(state, pos)
+            codes = [table.get((own * size + code) * n_children + pos) for code in range(size)]
+            learned = [value for value in codes if value is not None]
+            if not learned or len(learned) == size:
+                continue
+            others = next((c for c in contexts if codes[team.code(root, pos, c)] is None), None)
+            if others is None:
+                continue  # idle's values are not joint: one code only
+            v = agent.value(children[pos], state)
+            assert agent._qs(root, state, others=others)[pos] == pytest.approx(
+                v + sum(learned) / len(learned)
+            )
+            assert plain._qs(root, state, others=others)[pos] == pytest.approx(
+                v + min(table.values())
+            )
+            checked += 1
+    assert checked == 2  # (state, child) pairs of this seeded run with an unseen joint entry
+    with pytest.raises(ValueError, match="frozen_joint_backoff must be true or false"):
+        HierarchicalLearner(frozen_joint_backoff=1)
+
+
+def test_root_explores_longer_than_navigation_so_no_agv_keeps_a_poor_station(
+    tmp_path: Path,
+) -> None:
+    # With the old default (every subtask on PAPER_EPSILON, exploration over by 22,500 s)
+    # this training seed settles on a poor allocation of AGVs to stations and keeps it.
+    scenario = load_scenario("paper-slow")
+    frozen = {}
+    for name, settings in {"default": {}, "paper": {"epsilon": PAPER_EPSILON}}.items():
+        learner = HierarchicalLearner(mode="coop", **settings)
+        simulate(scenario, learner, seed=19, horizon_s=100000.0)
+        learner.save_policy(tmp_path / f"{name}.npz")
+        evaluated = HierarchicalLearner(mode="coop", **settings)
+        evaluated.load_policy(tmp_path / f"{name}.npz")
+        evaluated.set_evaluation(True)
+        result = simulate(scenario, evaluated, seed=1009, horizon_s=20000.0)
+        frozen[name] = round(float(result.summary["throughput_per_min"]), 3)  # type: ignore[arg-type]
+    assert frozen == {"default": 1.794, "paper": 1.292}
+    epsilon = HierarchicalLearner().settings.epsilon
+    assert isinstance(epsilon, dict)
+    assert [round(epsilon[name].value(30000.0), 4) for name in ("Root", "*")] == [0.0743, 0.0029]

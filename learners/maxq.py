@@ -1125,8 +1125,7 @@ class HierarchicalAgent:
         root's choice (``_choose``), written out: the same update, draws and choice.
         ``alpha`` is the learning rate at ``now`` (``step`` has just read it).
         """
-        stack = self.stack
-        frame = stack[0]
+        frame = self.stack[0]
         root, pos = frame[0], frame[1]
         (
             children,
@@ -1141,9 +1140,23 @@ class HierarchicalAgent:
             child_key,
             v_tables,
         ) = self._qs_info[root]
-        size = self._context_sizes[root] if cooperative else 1
-        # What the teammates run now: the same before and after this agent's own choice.
-        others = self._context(root) if cooperative else ()
+        states = self.states
+        if cooperative:
+            size = self._context_sizes[root]
+            # What the teammates run now (``_context``, its kept view read here): the same
+            # before and after this agent's own choice.
+            view = self._context_cache.get(root)
+            team = self.team
+            assert team is not None
+            if view is not None and view[0] == team.epoch[self._joint_depths[root]]:
+                others = view[1]
+            else:
+                others = self._context(root)
+            by_context = self._codes_cache[root]
+            codes = by_context.get(others) or self._codes(root, others)
+        else:
+            size = 1
+            others = ()
         cached = self._child_values[root]
         if (
             self._child_values_cacheable[root]
@@ -1162,8 +1175,6 @@ class HierarchicalAgent:
             else:
                 positions = range(n_children)
             base = key_of(state, 0) * size
-            if cooperative:
-                codes = self._codes_cache[root].get(others) or self._codes(root, others)
             get = table.get
             qs: dict[int, float] = {}
             for p in positions:
@@ -1175,35 +1186,38 @@ class HierarchicalAgent:
                     continue  # not startable in this state
                 k = base + codes[p] if cooperative else base
                 qs[p] = v + get(k * n_children + p, 0.0)  # unseen: 0
+            own_key = ((base + codes[pos]) if cooperative else base) * n_children + pos
         else:
             qs = self._qs(root, state)
+            own_key = key_of(state, pos if per_child else 0)
+            if cooperative:
+                own_key = own_key * size + codes[pos]
+            own_key = own_key * n_children + pos
         target = max(qs.values()) if qs else 0.0
         settings = self.settings
-        states = self.states
         if settings.discount == "time":
             discount = settings.gamma ** (now - self.times[-1])
         else:
             discount = settings.gamma
-        key_pos = pos if per_child else 0
         # Only the state the primitive started in is on the trajectory (the root keeps
         # nothing older than its current child).
-        key = key_of(states[-1], key_pos)
-        own_key = key_of(state, key_pos)
+        key = key_of(states[-1], pos if per_child else 0)
         if cooperative:
-            by_context = self._codes_cache[root]
             visited = self.contexts[0][-1]
-            key = key * size + (by_context.get(visited) or self._codes(root, visited))[pos]
-            own_key = own_key * size + (by_context.get(others) or self._codes(root, others))[pos]
+            if visited is others:  # runs of steps share one context object
+                key = key * size + codes[pos]
+            else:
+                key = key * size + (by_context.get(visited) or self._codes(root, visited))[pos]
         key = key * n_children + pos
-        own_key = own_key * n_children + pos
         old = table.get(key)
         if old is None:
             table[key] = (1.0 if self._replace_first and alpha > 0.0 else alpha) * discount * target
         else:
             table[key] = old + alpha * (discount * target - old)
-        if key == own_key and pos in qs:
-            # Refresh the one Q value that read the changed entry, before choosing; the
-            # child's V is as ``value`` reads it while learning (the update left it as it was).
+        if key == own_key and len(qs) > 1 and pos in qs:
+            # Refresh the one Q value that read the changed entry, before choosing (a lone
+            # choice needs no values); the child's V is as ``value`` reads it while
+            # learning (the update left it as it was).
             if primitive[pos]:
                 v = v_tables[pos].get(child_key[pos](state, 0), 0.0)
             else:
@@ -1218,15 +1232,17 @@ class HierarchicalAgent:
         if not qs:
             name = self.tasks[root].name
             raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
-        choice = self._pick(root, qs, now)
+        choice = next(iter(qs)) if len(qs) == 1 else self._pick(root, qs, now)
         child = children[choice]
         root_contexts = self._root_contexts
         if root_contexts is None or not self._is_primitive[child]:
             return self._descend(state, now, choice)
         # ``_descend`` for a primitive child where only the root is cooperative.
         frame[1] = choice
-        if 1 in self._watched_depths:
+        if choice != pos and 1 in self._watched_depths:
             # ``_bump_own(1)``: what teammates see at that depth, this agent's view kept.
+            # The same child again changes nothing they see (``Team.others`` reads this
+            # frame's choice), so their kept views of this agent stay true without one.
             epoch = self.team.epoch  # type: ignore[union-attr]
             before = epoch[1]
             epoch[1] = before + 1

@@ -36,6 +36,9 @@ from learners.schedules import Constant, Schedule
 State = Any
 """A domain state, opaque to the core; the graph's functions read it."""
 
+_LOWEST = -math.inf
+"""Where a search for the best value starts."""
+
 
 @dataclass(frozen=True)
 class Subtask:
@@ -643,6 +646,9 @@ class HierarchicalAgent:
         root_only = set(self.contexts) == {0} and self.tasks[graph.root].cooperative
         self._root_contexts = self.contexts[0] if root_only else None
         self._root_joint_depth = graph.joint_depth(graph.root) if root_only else -1
+        self._root = graph.root
+        # The team's epochs (``Team.epoch``, one list for the team's life), for kept views.
+        self._epochs: list[int] = team.epoch if team is not None else []
         self._context_sizes = (
             {t: team.context_size(t) for t in graph.joint_values} if team is not None else {}
         )
@@ -696,6 +702,8 @@ class HierarchicalAgent:
                     task.key,
                     tables.c[task_id],
                     [self.tasks[c].action for c in task.children],
+                    task.children,
+                    task_id,
                     tuple(
                         (
                             self.tasks[o].terminated,
@@ -1064,11 +1072,13 @@ class HierarchicalAgent:
                     break
             top_task = stack[-1][0]
             goes_on = learning and ended == frames and self._leafy[top_task]
-            if goes_on and self._plain_leaf[top_task] is not None:
-                # The hot path (navigation): the primitive's parent goes on and chooses
-                # another primitive. Equation 9 for one state (in the parent and in every
-                # subtask it shares its transitions with), then the choice, inline.
-                return self._plain_leaf_step(state, now, alpha)
+            if goes_on:
+                plain = self._plain_leaf[top_task]
+                if plain is not None:
+                    # The hot path (navigation): the primitive's parent goes on and chooses
+                    # another primitive. Equation 9 for one state (in the parent and in every
+                    # subtask it shares its transitions with), then the choice, inline.
+                    return self._plain_leaf_step(state, now, alpha, plain)
             if learning and self._shared[top_task]:
                 self._share_transition(stack[-1], state, now)
             if goes_on:
@@ -1438,29 +1448,30 @@ class HierarchicalAgent:
         terminated = self._terminated[self.stack[depth][0]]
         return terminated is None or not terminated(state)
 
-    def _plain_leaf_step(self, state: State, now: float, alpha: float) -> int:
+    def _plain_leaf_step(
+        self, state: State, now: float, alpha: float, plain: tuple[Any, ...]
+    ) -> int:
         """``_leaf_step`` for a non-cooperative leaf whose children's V have one key each
         (navigation): the same updates and choice, with nothing the case does not need, and
         the all-goals updates of ``_share_transition``. ``alpha`` is the learning rate at
-        ``now`` (``step`` has just read it)."""
+        ``now`` (``step`` has just read it), ``plain`` the leaf's ``_plain_leaf`` entry."""
         frame = self.stack[-1]
-        task_id = frame[0]
         last = frame[1]
-        plain = self._plain_leaf[task_id]
-        assert plain is not None
-        n_children, child_values, options_of, key_of, table, actions, shared = plain
+        n_children, child_values, options_of, key_of, table, actions, children, task_id, shared = (
+            plain
+        )
         options = options_of(state)
         base = key_of(state, 0) * n_children
         # Every child's V has the one key 0; no update below changes a V.
         values = [v.get(0, 0.0) for v in child_values]
-        key = key_of(self.states[-1], 0) * n_children + last
+        states = self.states
+        key = key_of(states[-1], 0) * n_children + last
         settings = self.settings
         if settings.discount == "time":
             discount = settings.gamma ** (now - self.times[-1])
         else:
             discount = settings.gamma
         replace = self._replace_first
-        lowest = -math.inf
         # ``_share_transition``, written out: equation 9 in every subtask this one shares
         # its transitions with, before its own.
         model = self.tables.model
@@ -1468,7 +1479,7 @@ class HierarchicalAgent:
             if terminated is not None and terminated(state):
                 target = pseudo(state) if pseudo is not None else 0.0
             elif options:
-                target = lowest
+                target = _LOWEST
                 for pos in options:
                     q = values[pos] + other_get(base + pos, 0.0)
                     if q > target:
@@ -1486,7 +1497,7 @@ class HierarchicalAgent:
             name = self.tasks[task_id].name
             raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
         get = table.get
-        best = lowest
+        best = _LOWEST
         best_pos = -1
         ties = 0
         for pos in options:
@@ -1506,14 +1517,13 @@ class HierarchicalAgent:
         self.tables.version += 1
         if key == base + last and last in options:
             # The update changed an entry s' reads: choose from fresh values.
-            best, best_pos, ties = -math.inf, -1, 0
+            best, best_pos, ties = _LOWEST, -1, 0
             for pos in options:
                 q = values[pos] + get(base + pos, 0.0)
                 if q > best:
                     best, best_pos, ties = q, pos, 1
                 elif q == best:
                     ties += 1
-        self.pending = -1
         if len(options) == 1:
             pos = options[0]
         elif settings.exploration == "epsilon-greedy":
@@ -1536,26 +1546,25 @@ class HierarchicalAgent:
                 tied = [p for p in options if values[p] + get(base + p, 0.0) == best]
                 pos = tied[int(uniforms.pop() * len(tied))]
         else:
+            self.pending = -1
             pos = self._choose(task_id, state, now)
         if pos != last and len(self.stack) in self._watched_depths:
             self.team.epoch[len(self.stack)] += 1  # type: ignore[union-attr]
         frame[1] = pos
-        self.states.append(state)
+        states.append(state)
         self.times.append(now)
         root_contexts = self._root_contexts
         if root_contexts is not None:
-            # Cooperative HRL's usual case: only Root is cooperative.
-            root = self.graph.root
-            context = self._context_cache.get(root)
-            team = self.team
-            assert team is not None
-            if context is not None and context[0] == team.epoch[self._root_joint_depth]:
-                root_contexts.append(context[1])
+            # Cooperative HRL's usual case: only Root is cooperative. Its context as
+            # ``_context`` keeps it, read here.
+            view = self._context_cache.get(self._root)
+            if view is not None and view[0] == self._epochs[self._root_joint_depth]:
+                root_contexts.append(view[1])
             else:
-                root_contexts.append(self._context(root))
+                root_contexts.append(self._context(self._root))
         elif self.contexts:
             self._record_contexts()
-        self.pending = self._children[task_id][pos]
+        self.pending = children[pos]
         self.primitive_steps += 1
         return actions[pos]
 

@@ -23,6 +23,8 @@ The simulator is ``testbeds/taxi.py``; the controller protocol is its ``bind``/`
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -78,6 +80,45 @@ def _waiting_mask(code: int) -> int:
 
 
 _MASK = tuple(_waiting_mask(code) for code in range(_STATION_CODES))
+
+_STATES = CELLS * 5 * _STATION_CODES
+"""The learners' states run from 0 to this (exclusive)."""
+
+
+@functools.cache
+def _tabulated(function: Callable[[int], Any]) -> tuple[Any, ...]:
+    """``function`` of every state, as a tuple indexed by the state.
+
+    Root's and Put's keys and Root's options are read several times per step (the
+    update, the choice, every state of a finished child's trajectory): an index is
+    cheaper than the arithmetic. Built once per function (78,125 states, ~15 ms).
+    """
+    return tuple(function(s) for s in range(_STATES))
+
+
+def _put_key(s: int) -> int:
+    # The passenger's destination and the station the taxi is at, if any.
+    return ((s // 625) % 5 - 1) * 5 + STATION_AT[s // 3125] + 1
+
+
+def _waiting_root_key(s: int) -> int:
+    # The taxi's cell, whether it is carrying, which stations have a waiting passenger.
+    return (s // 3125 * 2 + ((s // 625) % 5 > 0)) * 16 + _MASK[s % 625]
+
+
+def _paper_root_key(s: int) -> int:
+    # The taxi's cell, whether it is carrying, every station's status.
+    return (s // 3125 * 2 + ((s // 625) % 5 > 0)) * _STATION_CODES + s % 625
+
+
+_ROOT_CHOICES = tuple(tuple([k for k in range(4) if mask >> k & 1] + [4]) for mask in range(16))
+"""Root's choices per waiting mask when not carrying: a Get per waiting passenger, Wait."""
+
+
+def _root_options(s: int) -> tuple[int, ...]:
+    if (s // 625) % 5:
+        return (5,)  # carrying: Put is the only choice
+    return _ROOT_CHOICES[_MASK[s % 625]]
 
 
 def taxi_graph(*, cooperative: bool, root_state: str = "waiting") -> TaskGraph:
@@ -166,8 +207,10 @@ def taxi_graph(*, cooperative: bool, root_state: str = "waiting") -> TaskGraph:
             )
         )
 
+    put_keys = _tabulated(_put_key)
+
     def put_key(s: int, pos: int) -> int:
-        return ((s // 625) % 5 - 1) * 5 + STATION_AT[s // 3125] + 1
+        return put_keys[s]
 
     def put_over(s: int) -> bool:
         return (s // 625) % 5 == 0
@@ -193,26 +236,19 @@ def taxi_graph(*, cooperative: bool, root_state: str = "waiting") -> TaskGraph:
     )
 
     if root_state == "waiting":
-
-        def root_key(s: int, pos: int) -> int:
-            return (s // 3125 * 2 + ((s // 625) % 5 > 0)) * 16 + _MASK[s % 625]
-
+        root_keys = _tabulated(_waiting_root_key)
         root_size = CELLS * 2 * 16
     else:
-
-        def root_key(s: int, pos: int) -> int:
-            return (s // 3125 * 2 + ((s // 625) % 5 > 0)) * _STATION_CODES + s % 625
-
+        root_keys = _tabulated(_paper_root_key)
         root_size = CELLS * 2 * _STATION_CODES
 
-    root_choices = []
-    for mask in range(16):
-        root_choices.append(tuple([k for k in range(4) if mask >> k & 1] + [4]))
+    def root_key(s: int, pos: int) -> int:
+        return root_keys[s]
+
+    root_choices = _tabulated(_root_options)
 
     def root_options(s: int) -> tuple[int, ...]:
-        if (s // 625) % 5:
-            return (5,)  # carrying: Put is the only choice
-        return root_choices[_MASK[s % 625]]
+        return root_choices[s]
 
     tasks[0] = Subtask(
         name="Root",

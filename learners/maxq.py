@@ -548,17 +548,17 @@ class HierarchicalAgent:
         # Primitives whose V has a single key (key_size 1) need no key call on the hot path.
         self._is_primitive = [task.primitive for task in self.tasks]
         self._terminated = [task.terminated for task in self.tasks]
-        # Per subtask, the test a parent runs before starting it (None: always startable).
-        self._start_check: list[Callable[[State], bool] | None] = []
+        # Per subtask, the test a parent runs before starting it: true where it may not
+        # start (None: always startable). Its termination itself where it has no
+        # initiation predicate, not a wrapper around it: a call less per child valued.
+        self._start_blocked: list[Callable[[State], bool] | None] = []
         for task in self.tasks:
             if task.primitive:
-                self._start_check.append(None)
+                self._start_blocked.append(None)
             elif task.initiable is not None:
-                self._start_check.append(task.initiable)
-            elif task.terminated is not None:
-                self._start_check.append(_not(task.terminated))
+                self._start_blocked.append(_not(task.initiable))
             else:
-                self._start_check.append(None)
+                self._start_blocked.append(task.terminated)
         # Updates to Root's completion values and to its primitive children's values leave
         # every subtask's value unchanged; all others move tables.version.
         parents: dict[int, set[int]] = {}
@@ -853,8 +853,6 @@ class HierarchicalAgent:
             known = memo.get(task_id)
             if known is not None:
                 return known
-        else:
-            memo = {}
         plain = self._plain_leaf[task_id]
         if plain is not None and self.settings.learning:
             # A plain leaf (navigation): the best of ``_qs``'s values while learning,
@@ -872,8 +870,11 @@ class HierarchicalAgent:
                         best = q
                 if best == -math.inf:
                     best = 0.0  # no option: as max(..., default=0.0)
-            memo[task_id] = best
+            if memo is not None:
+                memo[task_id] = best
             return best
+        if memo is None:
+            memo = {}
         # While learning, ``_qs`` keeps a cacheable subtask's Q values for the last state;
         # a frozen agent's tables never change, so its values are kept for every state.
         cacheable = self._cacheable[task_id] and not self.settings.learning
@@ -960,7 +961,7 @@ class HierarchicalAgent:
         own = 0 if per_child else key(state, 0)
         qs: dict[int, float] = {}
         unseen = self._zeros[task_id] if learning else self._unseen_completion(unseen_key)
-        start_check = self._start_check
+        start_blocked = self._start_blocked
         if options is not None:
             positions: Sequence[int] = options(state)
         elif available is not None:
@@ -993,8 +994,8 @@ class HierarchicalAgent:
                 v = known[pos]
             else:
                 child = children[pos]
-                check = start_check[child]
-                if check is not None and not check(state):
+                blocked = start_blocked[child]
+                if blocked is not None and blocked(state):
                     continue
                 if memo is None:
                     memo = {}
@@ -1747,7 +1748,9 @@ class HierarchicalAgent:
         if not qs:
             name = self.tasks[task_id].name
             raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
-        if looped in qs and len(qs) > 1 and loop_discount < 1.0:
+        if len(qs) == 1:
+            return next(iter(qs))  # as ``_pick``: a lone choice
+        if looped in qs and loop_discount < 1.0:
             best_other = max(q for pos, q in qs.items() if pos != looped)
             once = self.value(self.tasks[task_id].children[looped], state)
             if best_other > once / (1.0 - loop_discount):

@@ -468,6 +468,21 @@ class Team:
         return size
 
 
+def _leaf_best(plain: tuple[Any, ...], state: State) -> float:
+    """V(i, s) of a plain leaf (``HierarchicalAgent._plain_leaf``) that has not terminated
+    in ``state``, while learning: the best of ``_qs``'s values, untried children and unseen
+    entries reading 0 (0 where no child may be chosen, as max(..., default=0.0))."""
+    n_children, child_values, options_of, key_of, table = plain[:5]
+    base = key_of(state, 0) * n_children
+    get = table.get
+    best = _LOWEST
+    for pos in options_of(state):
+        q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
+        if q > best:
+            best = q
+    return 0.0 if best == _LOWEST else best
+
+
 def _not(predicate: Callable[[State], bool]) -> Callable[[State], bool]:
     """The negation of ``predicate``."""
 
@@ -611,7 +626,8 @@ class HierarchicalAgent:
         self._child_values: list[tuple[int, State, dict[int, float]] | None] = [None] * len(
             self.tasks
         )
-        # Per subtask, what ``_complete`` reads.
+        # Per subtask, what ``_complete`` reads; last, whether its successors may be
+        # recorded for planning (not the root's, nor a cooperative subtask's).
         self._complete_info = [
             (
                 task.pseudo_reward,
@@ -620,6 +636,7 @@ class HierarchicalAgent:
                 task.key,
                 task.key_per_child,
                 task.cooperative,
+                task_id != graph.root and not task.cooperative,
             )
             for task_id, task in enumerate(self.tasks)
         ]
@@ -860,16 +877,7 @@ class HierarchicalAgent:
             if task.terminated is not None and task.terminated(state):
                 best = 0.0
             else:
-                n_children, child_values, options_of, key_of, table = plain[:5]
-                base = key_of(state, 0) * n_children
-                get = table.get
-                best = -math.inf
-                for pos in options_of(state):
-                    q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
-                    if q > best:
-                        best = q
-                if best == -math.inf:
-                    best = 0.0  # no option: as max(..., default=0.0)
+                best = _leaf_best(plain, state)
             if memo is not None:
                 memo[task_id] = best
             return best
@@ -962,6 +970,8 @@ class HierarchicalAgent:
         qs: dict[int, float] = {}
         unseen = self._zeros[task_id] if learning else self._unseen_completion(unseen_key)
         start_blocked = self._start_blocked
+        plain_leaf = self._plain_leaf
+        terminated_of = self._terminated
         if options is not None:
             positions: Sequence[int] = options(state)
         elif available is not None:
@@ -997,9 +1007,15 @@ class HierarchicalAgent:
                 blocked = start_blocked[child]
                 if blocked is not None and blocked(state):
                     continue
-                if memo is None:
-                    memo = {}
-                v = self.value(child, state, memo)
+                leaf = plain_leaf[child] if learning else None
+                if leaf is not None and blocked is terminated_of[child]:
+                    # ``value`` of a plain leaf (navigation) that has not terminated (its
+                    # start check is its termination), read directly.
+                    v = _leaf_best(leaf, state)
+                else:
+                    if memo is None:
+                        memo = {}
+                    v = self.value(child, state, memo)
                 if fill is not None:
                     fill[pos] = v
             k = key(state, pos) if per_child else own
@@ -1811,7 +1827,9 @@ class HierarchicalAgent:
         if task_id in self._com_tasks:
             self._complete_com(depth, start, state, now, ended)
             return
-        pseudo, table, children, key_of, per_child, cooperative = self._complete_info[task_id]
+        pseudo, table, children, key_of, per_child, cooperative, records = self._complete_info[
+            task_id
+        ]
         if ended:
             target = pseudo(state) if pseudo is not None else 0.0
             qs = None
@@ -1828,28 +1846,23 @@ class HierarchicalAgent:
         size = self._context_sizes[task_id] if contexts is not None else 1
         states = self.states
         by_time = settings.discount == "time"
-        times = self.times
         discount = 1.0
         key_pos = pos if per_child else 0
         own_key = -1
         if qs is not None:
             own_key = key_of(state, key_pos)
             if contexts is not None:
-                own_key = own_key * size + self._codes(task_id, self._context(task_id))[pos]
+                others = self._context(task_id)
+                codes = self._codes_cache[task_id].get(others) or self._codes(task_id, others)
+                own_key = own_key * size + codes[pos]
             own_key = own_key * n_children + pos
         replace = self._replace_first
-        last_others: tuple[int, ...] | None = None
-        last_code = 0
         stale = False
         get = table.get
         model = self.tables.model
         # Planning (consolidate) leaves the root and cooperative subtasks alone: their
         # successors are not recorded.
-        task_model = (
-            model[task_id]
-            if model is not None and contexts is None and task_id != self.graph.root
-            else None
-        )
+        task_model = model[task_id] if model is not None and records else None
         if contexts is None and not by_time:
             # The common case, written out: step discounting, no joint context.
             for k in range(len(states) - 1, start - 1, -1):
@@ -1868,6 +1881,8 @@ class HierarchicalAgent:
             # Step discounting with joint contexts (a cooperative subtask).
             assert contexts is not None
             codes_of = self._codes_cache[task_id]
+            last_others: tuple[int, ...] | None = None
+            last_code = 0
             for k in range(len(states) - 1, start - 1, -1):
                 discount *= gamma
                 others = contexts[k]
@@ -1883,6 +1898,9 @@ class HierarchicalAgent:
                 if key == own_key:
                     stale = True  # an entry s' reads has changed
         else:
+            times = self.times
+            last_others = None
+            last_code = 0
             for k in range(len(states) - 1, start - 1, -1):
                 if by_time:
                     discount = gamma ** (now - times[k])

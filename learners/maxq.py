@@ -1317,9 +1317,13 @@ class HierarchicalAgent:
                 self.times.append(now)
                 root_contexts = self._root_contexts
                 if root_contexts is not None:
-                    # Only the root is cooperative: its context, cached until a teammate
-                    # changes what it runs.
-                    root_contexts.append(self._context(self.graph.root))
+                    # Only the root is cooperative: its context, kept until a teammate
+                    # changes what it runs (``_context``, its kept view read here).
+                    view = self._context_cache.get(self._root)
+                    if view is not None and view[0] == self._epochs[self._root_joint_depth]:
+                        root_contexts.append(view[1])
+                    else:
+                        root_contexts.append(self._context(self._root))
                 else:
                     for depth, values in self.contexts.items():
                         owner = stack[depth][0] if depth < len(stack) else -1
@@ -1779,7 +1783,6 @@ class HierarchicalAgent:
         if len(qs) == 1:
             return next(iter(qs))
         settings = self.settings
-        options = list(qs)
         if settings.exploring:
             known = self._epsilon_cache.get(task_id)
             if known is not None and known[1] <= now < known[2]:
@@ -1789,8 +1792,13 @@ class HierarchicalAgent:
         else:
             epsilon = settings.evaluation_epsilon
         if settings.exploration == "epsilon-greedy" or not settings.exploring:
-            if epsilon > 0.0 and self._uniform() < epsilon:
-                return options[int(self._uniform() * len(options))]
+            if epsilon > 0.0:
+                uniforms = self._uniforms  # ``_uniform``, written out
+                if not uniforms:
+                    uniforms.extend(self.rng.random(1024).tolist())
+                if uniforms.pop() < epsilon:
+                    options = list(qs)
+                    return options[int(self._uniform() * len(options))]
             # The greedy choice, ties broken at random (a draw only when there are ties).
             best = -math.inf
             best_pos = -1
@@ -1802,9 +1810,10 @@ class HierarchicalAgent:
                     ties += 1
             if ties == 1:
                 return best_pos
-            tied = [pos for pos in options if qs[pos] == best]
+            tied = [pos for pos in qs if qs[pos] == best]
             return tied[int(self._uniform() * len(tied))]
         # Softmax with temperature epsilon.
+        options = list(qs)
         top = max(qs.values())
         weights = [math.exp((qs[pos] - top) / max(epsilon, 1e-9)) for pos in options]
         pick = self._uniform() * sum(weights)

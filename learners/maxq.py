@@ -1437,7 +1437,8 @@ class HierarchicalAgent:
             discount = settings.gamma ** (now - self.times[-1])
         else:
             discount = settings.gamma
-        alpha = self._alpha_now(now)
+        fresh = self._alpha_from <= now < self._alpha_until
+        alpha = self._alpha if fresh else self._alpha_now(now)
         replace = self._replace_first
         model = self.tables.model
         for other, table, other_id in self._shared[task_id]:
@@ -1446,12 +1447,12 @@ class HierarchicalAgent:
                 target = pseudo(state) if pseudo is not None else 0.0
             else:
                 get = table.get
-                target = -math.inf
+                target = _LOWEST
                 for pos in options:
                     q = child_v[pos] + get(base + pos, 0.0)
                     if q > target:
                         target = q
-                if target == -math.inf:
+                if target == _LOWEST:
                     target = 0.0  # no option: as max(..., default=0.0)
             old = table.get(key)
             if old is None:

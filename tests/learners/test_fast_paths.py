@@ -24,7 +24,8 @@ import pytest
 from fms.run import simulate
 from fms.scenario import load_scenario
 from learners.agv_dispatchers import HierarchicalLearner
-from learners.maxq import HierarchicalAgent, Settings, Tables, Team
+from learners.maxq import HierarchicalAgent, Settings, Subtask, Tables, TaskGraph, Team
+from learners.schedules import Constant
 from learners.taxi_team import TaxiHRL, encode, taxi_graph
 from testbeds import load_scenario as load_testbed_scenario
 from testbeds.taxi import TESTBED as TAXI
@@ -237,3 +238,78 @@ def test_a_teammate_that_ends_its_episode_at_root_is_seen_to_run_nothing() -> No
     other.finish(idle, -1.0, 1.0, False)
     me.step(idle, -1.0, 1.0)  # my own choice at Root: my view of the team is kept
     assert me._context(graph.root) == team.others(0, graph.root) == (-1,)
+
+
+def _two_idles_graph() -> TaskGraph:
+    """A cooperative Root with two primitive children (two kinds of idling) and a plain
+    leaf that may start where it has already terminated (its initiation predicate is not
+    the negation of its termination), so the fast paths meet what the taxi never shows."""
+    idle_a = Subtask(name="idleA", action=0)
+    idle_b = Subtask(name="idleB", action=1)
+    left = Subtask(name="left", action=2)
+    right = Subtask(name="right", action=3)
+    both = (0, 1)
+
+    def moves(s: int) -> tuple[int, ...]:
+        return both
+
+    leaf = Subtask(
+        name="Walk",
+        children=(3, 4),
+        key=lambda s, pos: s,
+        key_size=12,
+        terminated=lambda s: s % 3 == 0,
+        initiable=lambda s: s % 2 == 0,
+        options=moves,
+    )
+    root = Subtask(
+        name="Root",
+        children=(1, 2, 5),
+        key=lambda s, pos: s % 6,
+        key_size=6,
+        cooperative=True,
+    )
+    return TaskGraph([root, idle_a, idle_b, left, right, leaf], root=0)
+
+
+def _two_idles_run(general: bool, steps: int = 4000) -> tuple[list[int], list[dict[int, Any]]]:
+    graph = _two_idles_graph()
+    team = Team(graph, 2)
+    agents = [
+        HierarchicalAgent(
+            graph,
+            Tables(graph),
+            Settings(epsilon=Constant(0.3)),
+            np.random.default_rng(k),
+            team=team,
+            index=k,
+        )
+        for k in range(2)
+    ]
+    _prepare(agents, general)
+    world = np.random.default_rng(11)
+    states = [int(world.integers(12)) for _ in range(2)]
+    actions = []
+    for t in range(steps):
+        k = t % 2
+        action = agents[k].step(states[k], -1.0 - action_cost(states[k]), float(t))
+        actions.append(action)
+        if world.random() < 0.5:
+            states[k] = int(world.integers(12))  # else the state stays as it was
+    return actions, _tables(agents)
+
+
+def action_cost(state: int) -> float:
+    return (state % 4) / 4.0
+
+
+def test_two_primitive_children_of_a_cooperative_root_and_an_initiable_leaf() -> None:
+    # The root's fast step switches between its two primitive children (teammates must see
+    # each switch, and only then may a kept view of the other go unrefreshed), and values
+    # the leaf where it may start although it has terminated (there its value is 0, not
+    # its best Q).
+    fast = _two_idles_run(general=False)
+    general = _two_idles_run(general=True)
+    assert fast[0] == general[0]
+    assert fast[1] == general[1]
+    assert {0, 1, 2, 3} <= set(fast[0])

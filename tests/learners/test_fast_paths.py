@@ -292,14 +292,14 @@ def _two_idles_run(general: bool, steps: int = 4000) -> tuple[list[int], list[di
     actions = []
     for t in range(steps):
         k = t % 2
-        action = agents[k].step(states[k], -1.0 - action_cost(states[k]), float(t))
+        action = agents[k].step(states[k], -1.0 - _action_cost(states[k]), float(t))
         actions.append(action)
         if world.random() < 0.5:
             states[k] = int(world.integers(12))  # else the state stays as it was
     return actions, _tables(agents)
 
 
-def action_cost(state: int) -> float:
+def _action_cost(state: int) -> float:
     return (state % 4) / 4.0
 
 

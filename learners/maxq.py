@@ -1250,11 +1250,6 @@ class HierarchicalAgent:
             else:
                 v = self.value(children[pos], state)
             qs[pos] = v + table[own_key]
-        states.clear()
-        self.times.clear()
-        for values in self._context_lists:
-            values.clear()
-        self.pending = -1
         self._fresh_qs = None
         if not qs:
             name = self.tasks[root].name
@@ -1263,8 +1258,16 @@ class HierarchicalAgent:
         child = children[choice]
         root_contexts = self._root_contexts
         if root_contexts is None or not self._is_primitive[child]:
+            states.clear()
+            self.times.clear()
+            for values in self._context_lists:
+                values.clear()
+            self.pending = -1
             return self._descend(state, now, choice)
-        # ``_descend`` for a primitive child where only the root is cooperative.
+        # ``_descend`` for a primitive child where only the root is cooperative. The
+        # trajectory holds the one state the last child started in (the root keeps nothing
+        # older than its current child): the new child's state, time and context replace
+        # it in place.
         frame[1] = choice
         if choice != pos and 1 in self._watched_depths:
             # ``_bump_own(1)``: what teammates see at that depth, this agent's view kept.
@@ -1278,9 +1281,9 @@ class HierarchicalAgent:
                 view = cache.get(task_id)
                 if view is not None and view[0] == before:
                     cache[task_id] = (before + 1, view[1])
-        states.append(state)
-        self.times.append(now)
-        root_contexts.append(others)
+        states[0] = state
+        self.times[0] = now
+        root_contexts[0] = others
         self.pending = child
         self.primitive_steps += 1
         return self._actions[child]

@@ -1487,8 +1487,11 @@ class HierarchicalAgent:
         )
         options = options_of(state)
         base = key_of(state, 0) * n_children
-        # Every child's V has the one key 0; no update below changes a V.
-        values = [v.get(0, 0.0) for v in child_values]
+        # Every child's V has the one key 0; no update below changes a V. (A loop, not a
+        # comprehension: Python 3.11 runs a comprehension as a call of its own.)
+        values = []
+        for v in child_values:
+            values.append(v.get(0, 0.0))
         states = self.states
         key = key_of(states[-1], 0) * n_children + last
         settings = self.settings

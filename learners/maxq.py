@@ -503,9 +503,11 @@ class HierarchicalAgent:
     written out for the steps agents spend most of their time in, with the same updates,
     draws and choices: a primitive child of the root that ends (``_root_step``: an idle
     at Root, the taxi's Wait), navigation that goes on (``_plain_leaf_step``, with its
-    all-goals updates), and values kept until the tables or the teammates change (the Q
-    values of a subtask with no cooperative subtask below, the values of the root's
-    children, the teammates' joint context). ``_use_general_path`` turns all of it off;
+    all-goals updates), a navigation child's value read directly where a parent values its
+    children (``_leaf_best``), and values kept until the tables or the teammates change
+    (the Q values of a subtask with no cooperative subtask below, the values of the root's
+    children, the teammates' joint context, which an agent's own repeated choice leaves
+    as it was). ``_use_general_path`` turns all of it off;
     ``tests/learners/test_fast_paths.py`` checks that both paths learn the same tables.
 
     Args:

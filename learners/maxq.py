@@ -36,6 +36,9 @@ from learners.schedules import Constant, Schedule
 State = Any
 """A domain state, opaque to the core; the graph's functions read it."""
 
+_LOWEST = -math.inf
+"""Where a search for the best value starts."""
+
 
 @dataclass(frozen=True)
 class Subtask:
@@ -471,6 +474,21 @@ class Team:
         return size
 
 
+def _leaf_best(plain: tuple[Any, ...], state: State) -> float:
+    """V(i, s) of a plain leaf (``HierarchicalAgent._plain_leaf``) that has not terminated
+    in ``state``, while learning: the best of ``_qs``'s values, untried children and unseen
+    entries reading 0 (0 where no child may be chosen, as max(..., default=0.0))."""
+    n_children, child_values, options_of, key_of, table = plain[:5]
+    base = key_of(state, 0) * n_children
+    get = table.get
+    best = _LOWEST
+    for pos in options_of(state):
+        q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
+        if q > best:
+            best = q
+    return 0.0 if best == _LOWEST else best
+
+
 def _not(predicate: Callable[[State], bool]) -> Callable[[State], bool]:
     """The negation of ``predicate``."""
 
@@ -491,9 +509,11 @@ class HierarchicalAgent:
     written out for the steps agents spend most of their time in, with the same updates,
     draws and choices: a primitive child of the root that ends (``_root_step``: an idle
     at Root, the taxi's Wait), navigation that goes on (``_plain_leaf_step``, with its
-    all-goals updates), and values kept until the tables or the teammates change (the Q
-    values of a subtask with no cooperative subtask below, the values of the root's
-    children, the teammates' joint context). ``_use_general_path`` turns all of it off;
+    all-goals updates), a navigation child's value read directly where a parent values its
+    children (``_leaf_best``), and values kept until the tables or the teammates change
+    (the Q values of a subtask with no cooperative subtask below, the values of the root's
+    children, the teammates' joint context, which an agent's own repeated choice leaves
+    as it was). ``_use_general_path`` turns all of it off;
     ``tests/learners/test_fast_paths.py`` checks that both paths learn the same tables.
 
     Args:
@@ -551,17 +571,17 @@ class HierarchicalAgent:
         # Primitives whose V has a single key (key_size 1) need no key call on the hot path.
         self._is_primitive = [task.primitive for task in self.tasks]
         self._terminated = [task.terminated for task in self.tasks]
-        # Per subtask, the test a parent runs before starting it (None: always startable).
-        self._start_check: list[Callable[[State], bool] | None] = []
+        # Per subtask, the test a parent runs before starting it: true where it may not
+        # start (None: always startable). Its termination itself where it has no
+        # initiation predicate, not a wrapper around it: a call less per child valued.
+        self._start_blocked: list[Callable[[State], bool] | None] = []
         for task in self.tasks:
             if task.primitive:
-                self._start_check.append(None)
+                self._start_blocked.append(None)
             elif task.initiable is not None:
-                self._start_check.append(task.initiable)
-            elif task.terminated is not None:
-                self._start_check.append(_not(task.terminated))
+                self._start_blocked.append(_not(task.initiable))
             else:
-                self._start_check.append(None)
+                self._start_blocked.append(task.terminated)
         # Updates to Root's completion values and to its primitive children's values leave
         # every subtask's value unchanged; all others move tables.version.
         parents: dict[int, set[int]] = {}
@@ -615,7 +635,8 @@ class HierarchicalAgent:
         self._child_values: list[tuple[int, State, dict[int, float]] | None] = [None] * len(
             self.tasks
         )
-        # Per subtask, what ``_complete`` reads.
+        # Per subtask, what ``_complete`` reads; last, whether its successors may be
+        # recorded for planning (not the root's, nor a cooperative subtask's).
         self._complete_info = [
             (
                 task.pseudo_reward,
@@ -624,6 +645,7 @@ class HierarchicalAgent:
                 task.key,
                 task.key_per_child,
                 task.cooperative,
+                task_id != graph.root and not task.cooperative,
             )
             for task_id, task in enumerate(self.tasks)
         ]
@@ -650,6 +672,9 @@ class HierarchicalAgent:
         root_only = set(self.contexts) == {0} and self.tasks[graph.root].cooperative
         self._root_contexts = self.contexts[0] if root_only else None
         self._root_joint_depth = graph.joint_depth(graph.root) if root_only else -1
+        self._root = graph.root
+        # The team's epochs (``Team.epoch``, one list for the team's life), for kept views.
+        self._epochs: list[int] = team.epoch if team is not None else []
         self._context_sizes = (
             {t: team.context_size(t) for t in graph.joint_values} if team is not None else {}
         )
@@ -703,6 +728,8 @@ class HierarchicalAgent:
                     task.key,
                     tables.c[task_id],
                     [self.tasks[c].action for c in task.children],
+                    task.children,
+                    task_id,
                     tuple(
                         (
                             self.tasks[o].terminated,
@@ -877,8 +904,6 @@ class HierarchicalAgent:
             known = memo.get(task_id)
             if known is not None:
                 return known
-        else:
-            memo = {}
         plain = self._plain_leaf[task_id]
         if plain is not None and self.settings.learning:
             # A plain leaf (navigation): the best of ``_qs``'s values while learning,
@@ -886,18 +911,12 @@ class HierarchicalAgent:
             if task.terminated is not None and task.terminated(state):
                 best = 0.0
             else:
-                n_children, child_values, options_of, key_of, table = plain[:5]
-                base = key_of(state, 0) * n_children
-                get = table.get
-                best = -math.inf
-                for pos in options_of(state):
-                    q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
-                    if q > best:
-                        best = q
-                if best == -math.inf:
-                    best = 0.0  # no option: as max(..., default=0.0)
-            memo[task_id] = best
+                best = _leaf_best(plain, state)
+            if memo is not None:
+                memo[task_id] = best
             return best
+        if memo is None:
+            memo = {}
         # While learning, ``_qs`` keeps a cacheable subtask's Q values for the last state;
         # a frozen agent's tables never change, so its values are kept for every state.
         cacheable = self._cacheable[task_id] and not self.settings.learning
@@ -984,7 +1003,9 @@ class HierarchicalAgent:
         own = 0 if per_child else key(state, 0)
         qs: dict[int, float] = {}
         unseen = self._zeros[task_id] if learning else self._unseen_completion(unseen_key)
-        start_check = self._start_check
+        start_blocked = self._start_blocked
+        plain_leaf = self._plain_leaf
+        terminated_of = self._terminated
         if options is not None:
             positions: Sequence[int] = options(state)
         elif available is not None:
@@ -1017,12 +1038,18 @@ class HierarchicalAgent:
                 v = known[pos]
             else:
                 child = children[pos]
-                check = start_check[child]
-                if check is not None and not check(state):
+                blocked = start_blocked[child]
+                if blocked is not None and blocked(state):
                     continue
-                if memo is None:
-                    memo = {}
-                v = self.value(child, state, memo)
+                leaf = plain_leaf[child] if learning else None
+                if leaf is not None and blocked is terminated_of[child]:
+                    # ``value`` of a plain leaf (navigation) that has not terminated (its
+                    # start check is its termination), read directly.
+                    v = _leaf_best(leaf, state)
+                else:
+                    if memo is None:
+                        memo = {}
+                    v = self.value(child, state, memo)
                 if fill is not None:
                     fill[pos] = v
             k = key(state, pos) if per_child else own
@@ -1104,11 +1131,13 @@ class HierarchicalAgent:
                     break
             top_task = stack[-1][0]
             goes_on = learning and ended == frames and self._leafy[top_task]
-            if goes_on and self._plain_leaf[top_task] is not None:
-                # The hot path (navigation): the primitive's parent goes on and chooses
-                # another primitive. Equation 9 for one state (in the parent and in every
-                # subtask it shares its transitions with), then the choice, inline.
-                return self._plain_leaf_step(state, now, alpha)
+            if goes_on:
+                plain = self._plain_leaf[top_task]
+                if plain is not None:
+                    # The hot path (navigation): the primitive's parent goes on and chooses
+                    # another primitive. Equation 9 for one state (in the parent and in every
+                    # subtask it shares its transitions with), then the choice, inline.
+                    return self._plain_leaf_step(state, now, alpha, plain)
             if learning and self._shared[top_task]:
                 self._share_transition(stack[-1], state, now)
             if goes_on:
@@ -1165,8 +1194,7 @@ class HierarchicalAgent:
         root's choice (``_choose``), written out: the same update, draws and choice.
         ``alpha`` is the learning rate at ``now`` (``step`` has just read it).
         """
-        stack = self.stack
-        frame = stack[0]
+        frame = self.stack[0]
         root, pos = frame[0], frame[1]
         (
             children,
@@ -1181,9 +1209,23 @@ class HierarchicalAgent:
             child_key,
             v_tables,
         ) = self._qs_info[root]
-        size = self._context_sizes[root] if cooperative else 1
-        # What the teammates run now: the same before and after this agent's own choice.
-        others = self._context(root) if cooperative else ()
+        states = self.states
+        if cooperative:
+            size = self._context_sizes[root]
+            # What the teammates run now (``_context``, its kept view read here): the same
+            # before and after this agent's own choice.
+            view = self._context_cache.get(root)
+            team = self.team
+            assert team is not None
+            if view is not None and view[0] == team.epoch[self._joint_depths[root]]:
+                others = view[1]
+            else:
+                others = self._context(root)
+            by_context = self._codes_cache[root]
+            codes = by_context.get(others) or self._codes(root, others)
+        else:
+            size = 1
+            others = ()
         cached = self._child_values[root]
         if (
             self._child_values_cacheable[root]
@@ -1202,8 +1244,6 @@ class HierarchicalAgent:
             else:
                 positions = range(n_children)
             base = key_of(state, 0) * size
-            if cooperative:
-                codes = self._codes_cache[root].get(others) or self._codes(root, others)
             get = table.get
             qs: dict[int, float] = {}
             for p in positions:
@@ -1215,58 +1255,66 @@ class HierarchicalAgent:
                     continue  # not startable in this state
                 k = base + codes[p] if cooperative else base
                 qs[p] = v + get(k * n_children + p, 0.0)  # unseen: 0
+            own_key = ((base + codes[pos]) if cooperative else base) * n_children + pos
         else:
             qs = self._qs(root, state)
+            own_key = key_of(state, pos if per_child else 0)
+            if cooperative:
+                own_key = own_key * size + codes[pos]
+            own_key = own_key * n_children + pos
         target = max(qs.values()) if qs else 0.0
         settings = self.settings
-        states = self.states
         if settings.discount == "time":
             discount = settings.gamma ** (now - self.times[-1])
         else:
             discount = settings.gamma
-        key_pos = pos if per_child else 0
         # Only the state the primitive started in is on the trajectory (the root keeps
         # nothing older than its current child).
-        key = key_of(states[-1], key_pos)
-        own_key = key_of(state, key_pos)
+        key = key_of(states[-1], pos if per_child else 0)
         if cooperative:
-            by_context = self._codes_cache[root]
             visited = self.contexts[0][-1]
-            key = key * size + (by_context.get(visited) or self._codes(root, visited))[pos]
-            own_key = own_key * size + (by_context.get(others) or self._codes(root, others))[pos]
+            if visited is others:  # runs of steps share one context object
+                key = key * size + codes[pos]
+            else:
+                key = key * size + (by_context.get(visited) or self._codes(root, visited))[pos]
         key = key * n_children + pos
-        own_key = own_key * n_children + pos
         old = table.get(key)
         if old is None:
             table[key] = (1.0 if self._replace_first and alpha > 0.0 else alpha) * discount * target
         else:
             table[key] = old + alpha * (discount * target - old)
-        if key == own_key and pos in qs:
-            # Refresh the one Q value that read the changed entry, before choosing; the
-            # child's V is as ``value`` reads it while learning (the update left it as it was).
+        if key == own_key and len(qs) > 1 and pos in qs:
+            # Refresh the one Q value that read the changed entry, before choosing (a lone
+            # choice needs no values); the child's V is as ``value`` reads it while
+            # learning (the update left it as it was).
             if primitive[pos]:
                 v = v_tables[pos].get(child_key[pos](state, 0), 0.0)
             else:
                 v = self.value(children[pos], state)
             qs[pos] = v + table[own_key]
-        states.clear()
-        self.times.clear()
-        for values in self._context_lists:
-            values.clear()
-        self.pending = -1
         self._fresh_qs = None
         if not qs:
             name = self.tasks[root].name
             raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
-        choice = self._pick(root, qs, now)
+        choice = next(iter(qs)) if len(qs) == 1 else self._pick(root, qs, now)
         child = children[choice]
         root_contexts = self._root_contexts
         if root_contexts is None or not self._is_primitive[child]:
+            states.clear()
+            self.times.clear()
+            for values in self._context_lists:
+                values.clear()
+            self.pending = -1
             return self._descend(state, now, choice)
-        # ``_descend`` for a primitive child where only the root is cooperative.
+        # ``_descend`` for a primitive child where only the root is cooperative. The
+        # trajectory holds the one state the last child started in (the root keeps nothing
+        # older than its current child): the new child's state, time and context replace
+        # it in place.
         frame[1] = choice
-        if 1 in self._watched_depths:
+        if choice != pos and 1 in self._watched_depths:
             # ``_bump_own(1)``: what teammates see at that depth, this agent's view kept.
+            # The same child again changes nothing they see (``Team.others`` reads this
+            # frame's choice), so their kept views of this agent stay true without one.
             epoch = self.team.epoch  # type: ignore[union-attr]
             before = epoch[1]
             epoch[1] = before + 1
@@ -1275,9 +1323,9 @@ class HierarchicalAgent:
                 view = cache.get(task_id)
                 if view is not None and view[0] == before:
                     cache[task_id] = (before + 1, view[1])
-        states.append(state)
-        self.times.append(now)
-        root_contexts.append(others)
+        states[0] = state
+        self.times[0] = now
+        root_contexts[0] = others
         self.pending = child
         self.primitive_steps += 1
         return self._actions[child]
@@ -1314,9 +1362,13 @@ class HierarchicalAgent:
                 self.times.append(now)
                 root_contexts = self._root_contexts
                 if root_contexts is not None:
-                    # Only the root is cooperative: its context, cached until a teammate
-                    # changes what it runs.
-                    root_contexts.append(self._context(self.graph.root))
+                    # Only the root is cooperative: its context, kept until a teammate
+                    # changes what it runs (``_context``, its kept view read here).
+                    view = self._context_cache.get(self._root)
+                    if view is not None and view[0] == self._epochs[self._root_joint_depth]:
+                        root_contexts.append(view[1])
+                    else:
+                        root_contexts.append(self._context(self._root))
                 else:
                     for depth, values in self.contexts.items():
                         owner = stack[depth][0] if depth < len(stack) else -1
@@ -1430,7 +1482,8 @@ class HierarchicalAgent:
             discount = settings.gamma ** (now - self.times[-1])
         else:
             discount = settings.gamma
-        alpha = self._alpha_now(now)
+        fresh = self._alpha_from <= now < self._alpha_until
+        alpha = self._alpha if fresh else self._alpha_now(now)
         replace = self._replace_first
         model = self.tables.model
         for other, table, other_id in self._shared[task_id]:
@@ -1439,12 +1492,12 @@ class HierarchicalAgent:
                 target = pseudo(state) if pseudo is not None else 0.0
             else:
                 get = table.get
-                target = -math.inf
+                target = _LOWEST
                 for pos in options:
                     q = child_v[pos] + get(base + pos, 0.0)
                     if q > target:
                         target = q
-                if target == -math.inf:
+                if target == _LOWEST:
                     target = 0.0  # no option: as max(..., default=0.0)
             old = table.get(key)
             if old is None:
@@ -1462,29 +1515,33 @@ class HierarchicalAgent:
         terminated = self._terminated[self.stack[depth][0]]
         return terminated is None or not terminated(state)
 
-    def _plain_leaf_step(self, state: State, now: float, alpha: float) -> int:
+    def _plain_leaf_step(
+        self, state: State, now: float, alpha: float, plain: tuple[Any, ...]
+    ) -> int:
         """``_leaf_step`` for a non-cooperative leaf whose children's V have one key each
         (navigation): the same updates and choice, with nothing the case does not need, and
         the all-goals updates of ``_share_transition``. ``alpha`` is the learning rate at
-        ``now`` (``step`` has just read it)."""
+        ``now`` (``step`` has just read it), ``plain`` the leaf's ``_plain_leaf`` entry."""
         frame = self.stack[-1]
-        task_id = frame[0]
         last = frame[1]
-        plain = self._plain_leaf[task_id]
-        assert plain is not None
-        n_children, child_values, options_of, key_of, table, actions, shared = plain
+        n_children, child_values, options_of, key_of, table, actions, children, task_id, shared = (
+            plain
+        )
         options = options_of(state)
         base = key_of(state, 0) * n_children
-        # Every child's V has the one key 0; no update below changes a V.
-        values = [v.get(0, 0.0) for v in child_values]
-        key = key_of(self.states[-1], 0) * n_children + last
+        # Every child's V has the one key 0; no update below changes a V. (A loop, not a
+        # comprehension: Python 3.11 runs a comprehension as a call of its own.)
+        values = []
+        for v in child_values:
+            values.append(v.get(0, 0.0))
+        states = self.states
+        key = key_of(states[-1], 0) * n_children + last
         settings = self.settings
         if settings.discount == "time":
             discount = settings.gamma ** (now - self.times[-1])
         else:
             discount = settings.gamma
         replace = self._replace_first
-        lowest = -math.inf
         # ``_share_transition``, written out: equation 9 in every subtask this one shares
         # its transitions with, before its own.
         model = self.tables.model
@@ -1492,7 +1549,7 @@ class HierarchicalAgent:
             if terminated is not None and terminated(state):
                 target = pseudo(state) if pseudo is not None else 0.0
             elif options:
-                target = lowest
+                target = _LOWEST
                 for pos in options:
                     q = values[pos] + other_get(base + pos, 0.0)
                     if q > target:
@@ -1510,7 +1567,7 @@ class HierarchicalAgent:
             name = self.tasks[task_id].name
             raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
         get = table.get
-        best = lowest
+        best = _LOWEST
         best_pos = -1
         ties = 0
         for pos in options:
@@ -1530,14 +1587,13 @@ class HierarchicalAgent:
         self.tables.version += 1
         if key == base + last and last in options:
             # The update changed an entry s' reads: choose from fresh values.
-            best, best_pos, ties = -math.inf, -1, 0
+            best, best_pos, ties = _LOWEST, -1, 0
             for pos in options:
                 q = values[pos] + get(base + pos, 0.0)
                 if q > best:
                     best, best_pos, ties = q, pos, 1
                 elif q == best:
                     ties += 1
-        self.pending = -1
         if len(options) == 1:
             pos = options[0]
         elif settings.exploration == "epsilon-greedy":
@@ -1560,26 +1616,25 @@ class HierarchicalAgent:
                 tied = [p for p in options if values[p] + get(base + p, 0.0) == best]
                 pos = tied[int(uniforms.pop() * len(tied))]
         else:
+            self.pending = -1
             pos = self._choose(task_id, state, now)
         if pos != last and len(self.stack) in self._watched_depths:
             self.team.epoch[len(self.stack)] += 1  # type: ignore[union-attr]
         frame[1] = pos
-        self.states.append(state)
+        states.append(state)
         self.times.append(now)
         root_contexts = self._root_contexts
         if root_contexts is not None:
-            # Cooperative HRL's usual case: only Root is cooperative.
-            root = self.graph.root
-            context = self._context_cache.get(root)
-            team = self.team
-            assert team is not None
-            if context is not None and context[0] == team.epoch[self._root_joint_depth]:
-                root_contexts.append(context[1])
+            # Cooperative HRL's usual case: only Root is cooperative. Its context as
+            # ``_context`` keeps it, read here.
+            view = self._context_cache.get(self._root)
+            if view is not None and view[0] == self._epochs[self._root_joint_depth]:
+                root_contexts.append(view[1])
             else:
-                root_contexts.append(self._context(root))
+                root_contexts.append(self._context(self._root))
         elif self.contexts:
             self._record_contexts()
-        self.pending = self._children[task_id][pos]
+        self.pending = children[pos]
         self.primitive_steps += 1
         return actions[pos]
 
@@ -1762,7 +1817,9 @@ class HierarchicalAgent:
         if not qs:
             name = self.tasks[task_id].name
             raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
-        if looped in qs and len(qs) > 1 and loop_discount < 1.0:
+        if len(qs) == 1:
+            return next(iter(qs))  # as ``_pick``: a lone choice
+        if looped in qs and loop_discount < 1.0:
             best_other = max(q for pos, q in qs.items() if pos != looped)
             once = self.value(self.tasks[task_id].children[looped], state)
             if best_other > once / (1.0 - loop_discount):
@@ -1775,7 +1832,6 @@ class HierarchicalAgent:
         if len(qs) == 1:
             return next(iter(qs))
         settings = self.settings
-        options = list(qs)
         if settings.exploring:
             known = self._epsilon_cache.get(task_id)
             if known is not None and known[1] <= now < known[2]:
@@ -1785,8 +1841,13 @@ class HierarchicalAgent:
         else:
             epsilon = settings.evaluation_epsilon
         if settings.exploration == "epsilon-greedy" or not settings.exploring:
-            if epsilon > 0.0 and self._uniform() < epsilon:
-                return options[int(self._uniform() * len(options))]
+            if epsilon > 0.0:
+                uniforms = self._uniforms  # ``_uniform``, written out
+                if not uniforms:
+                    uniforms.extend(self.rng.random(1024).tolist())
+                if uniforms.pop() < epsilon:
+                    options = list(qs)
+                    return options[int(self._uniform() * len(options))]
             # The greedy choice, ties broken at random (a draw only when there are ties).
             best = -math.inf
             best_pos = -1
@@ -1798,9 +1859,10 @@ class HierarchicalAgent:
                     ties += 1
             if ties == 1:
                 return best_pos
-            tied = [pos for pos in options if qs[pos] == best]
+            tied = [pos for pos in qs if qs[pos] == best]
             return tied[int(self._uniform() * len(tied))]
         # Softmax with temperature epsilon.
+        options = list(qs)
         top = max(qs.values())
         weights = [math.exp((qs[pos] - top) / max(epsilon, 1e-9)) for pos in options]
         pick = self._uniform() * sum(weights)
@@ -1823,7 +1885,9 @@ class HierarchicalAgent:
         if task_id in self._com_tasks:
             self._complete_com(depth, start, state, now, ended)
             return
-        pseudo, table, children, key_of, per_child, cooperative = self._complete_info[task_id]
+        pseudo, table, children, key_of, per_child, cooperative, records = self._complete_info[
+            task_id
+        ]
         if ended:
             target = pseudo(state) if pseudo is not None else 0.0
             qs = None
@@ -1840,28 +1904,23 @@ class HierarchicalAgent:
         size = self._context_sizes[task_id] if contexts is not None else 1
         states = self.states
         by_time = settings.discount == "time"
-        times = self.times
         discount = 1.0
         key_pos = pos if per_child else 0
         own_key = -1
         if qs is not None:
             own_key = key_of(state, key_pos)
             if contexts is not None:
-                own_key = own_key * size + self._codes(task_id, self._context(task_id))[pos]
+                others = self._context(task_id)
+                codes = self._codes_cache[task_id].get(others) or self._codes(task_id, others)
+                own_key = own_key * size + codes[pos]
             own_key = own_key * n_children + pos
         replace = self._replace_first
-        last_others: tuple[int, ...] | None = None
-        last_code = 0
         stale = False
         get = table.get
         model = self.tables.model
         # Planning (consolidate) leaves the root and cooperative subtasks alone: their
         # successors are not recorded.
-        task_model = (
-            model[task_id]
-            if model is not None and contexts is None and task_id != self.graph.root
-            else None
-        )
+        task_model = model[task_id] if model is not None and records else None
         if contexts is None and not by_time:
             # The common case, written out: step discounting, no joint context.
             for k in range(len(states) - 1, start - 1, -1):
@@ -1880,6 +1939,8 @@ class HierarchicalAgent:
             # Step discounting with joint contexts (a cooperative subtask).
             assert contexts is not None
             codes_of = self._codes_cache[task_id]
+            last_others: tuple[int, ...] | None = None
+            last_code = 0
             for k in range(len(states) - 1, start - 1, -1):
                 discount *= gamma
                 others = contexts[k]
@@ -1895,6 +1956,9 @@ class HierarchicalAgent:
                 if key == own_key:
                     stale = True  # an entry s' reads has changed
         else:
+            times = self.times
+            last_others = None
+            last_code = 0
             for k in range(len(states) - 1, start - 1, -1):
                 if by_time:
                     discount = gamma ** (now - times[k])

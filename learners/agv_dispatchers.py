@@ -191,7 +191,7 @@ class HierarchicalLearner:
         legal_only: bool = True,
         first_update: str = "target",
         evaluation_epsilon: float = 0.0,
-        frozen_unseen: str = "worst",
+        frozen_unseen: str = "mean",
         share_navigation: bool = True,
         root_abstraction: str = "paper",
         task_abstraction: str = "located",

@@ -337,13 +337,15 @@ def test_a_frozen_agent_backs_off_from_an_unseen_joint_value_to_its_other_contex
 ) -> None:
     # A frozen coop agent meets a Root state under a teammate context it never learned in:
     # it reads the mean of that state's values under the contexts it did learn in, and the
-    # frozen_unseen rule ("worst", the worst value of the table) only without backoff.
+    # frozen_unseen rule (here "worst", the worst value of the table) only without backoff.
     learner = HierarchicalLearner(mode="coop")
     simulate(load_scenario("paper-slow"), learner, seed=2, horizon_s=5000.0)
     learner.save_policy(tmp_path / "coop.npz")
     frozen = {}
     for backoff in (True, False):
-        frozen[backoff] = HierarchicalLearner(mode="coop", frozen_joint_backoff=backoff)
+        frozen[backoff] = HierarchicalLearner(
+            mode="coop", frozen_joint_backoff=backoff, frozen_unseen="worst"
+        )
         frozen[backoff].load_policy(tmp_path / "coop.npz")
         frozen[backoff].set_evaluation(True)
     states = _root_states_of_agent_0(frozen[True], 1001)
@@ -397,7 +399,7 @@ def test_root_explores_longer_than_navigation_so_no_agv_keeps_a_poor_station(
         evaluated.set_evaluation(True)
         result = simulate(scenario, evaluated, seed=1009, horizon_s=20000.0)
         frozen[name] = round(float(result.summary["throughput_per_min"]), 3)  # type: ignore[arg-type]
-    assert frozen == {"default": 1.794, "paper": 1.292}
+    assert frozen == {"default": 1.794, "paper": 1.301}
     epsilon = HierarchicalLearner().settings.epsilon
     assert isinstance(epsilon, dict)
     assert [round(epsilon[name].value(30000.0), 4) for name in ("Root", "*")] == [0.0743, 0.0029]

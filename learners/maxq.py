@@ -1360,20 +1360,8 @@ class HierarchicalAgent:
                     self._bump_own(len(stack))  # what teammates see at that depth
                 self.states.append(state)
                 self.times.append(now)
-                root_contexts = self._root_contexts
-                if root_contexts is not None:
-                    # Only the root is cooperative: its context, kept until a teammate
-                    # changes what it runs (``_context``, its kept view read here).
-                    view = self._context_cache.get(self._root)
-                    if view is not None and view[0] == self._epochs[self._root_joint_depth]:
-                        root_contexts.append(view[1])
-                    else:
-                        root_contexts.append(self._context(self._root))
-                else:
-                    for depth, values in self.contexts.items():
-                        owner = stack[depth][0] if depth < len(stack) else -1
-                        cooperative = owner >= 0 and tasks[owner].cooperative
-                        values.append(self._context(owner) if cooperative else ())
+                if self.contexts:
+                    self._record_contexts()
                 self.pending = child
                 self.primitive_steps += 1
                 return self._actions[child]
@@ -1623,23 +1611,24 @@ class HierarchicalAgent:
         frame[1] = pos
         states.append(state)
         self.times.append(now)
-        root_contexts = self._root_contexts
-        if root_contexts is not None:
-            # Cooperative HRL's usual case: only Root is cooperative. Its context as
-            # ``_context`` keeps it, read here.
-            view = self._context_cache.get(self._root)
-            if view is not None and view[0] == self._epochs[self._root_joint_depth]:
-                root_contexts.append(view[1])
-            else:
-                root_contexts.append(self._context(self._root))
-        elif self.contexts:
+        if self.contexts:
             self._record_contexts()
         self.pending = children[pos]
         self.primitive_steps += 1
         return actions[pos]
 
     def _record_contexts(self) -> None:
-        """Append, per cooperative depth, the joint context of the state just visited."""
+        """Append, per cooperative depth, the joint context of the state just visited
+        (``_context``, its kept view read here)."""
+        root_contexts = self._root_contexts
+        if root_contexts is not None:
+            # Cooperative HRL's usual case: only the root is cooperative.
+            view = self._context_cache.get(self._root)
+            if view is not None and view[0] == self._epochs[self._root_joint_depth]:
+                root_contexts.append(view[1])
+            else:
+                root_contexts.append(self._context(self._root))
+            return
         stack = self.stack
         tasks = self.tasks
         team = self.team

@@ -11,6 +11,7 @@ import pytest
 
 import fms.scenario
 from fms.layout import load_layout
+from fms.metrics import ceiling
 from fms.scenario import (
     AgvConfig,
     ArrivalConfig,
@@ -101,6 +102,7 @@ def test_builtin_names() -> None:
         "paper-fleet",
         "paper-rush",
         "paper-slow",
+        "paper-slow-6agv",
         "paper-slow-zones",
         "plant8",
         "plant8-zones",
@@ -133,6 +135,17 @@ def test_paper_slow_zones_builtin() -> None:
         dataclasses.replace(s, name="paper-slow", description=slow.description, agvs=slow.agvs)
         == slow
     )
+
+
+def test_paper_slow_6agv_builtin_needs_the_fleet_split_between_two_stations() -> None:
+    s = load_scenario("paper-slow-6agv")
+    slow = load_scenario("paper-slow")
+    assert s.name == "paper-slow-6agv" and not s.suite
+    assert s.agvs == dataclasses.replace(slow.agvs, count=6, start=())
+    bound = ceiling(s, load_layout(s.layout))
+    # M4's 2 per minute takes 2/60 x 132 = 4.4 AGVs; the other 1.6 serve M1 at 140 s each.
+    assert bound.fleet_bound
+    assert bound.per_min == pytest.approx(2.0 + 60 * (6 - 4.4) / 140)
 
 
 def test_paper_cap1_builtin() -> None:

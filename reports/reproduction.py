@@ -90,10 +90,16 @@ def read_plan(directory: Path) -> dict[str, Any]:
 
 def clock(frame: pd.DataFrame) -> str:
     """The time column of a run's time series: ``t_s`` for the plant, the first column named
-    ``t_...`` for another testbed (``t_steps``)."""
-    if "t_s" in frame:
-        return "t_s"
-    return next(str(c) for c in frame.columns if str(c).startswith("t_"))
+    ``t_...`` for another testbed (``t_steps``).
+
+    Runs of one horizon share a folder whatever their testbed (200,000 s on the plant and
+    200,000 steps on the taxi), so the folder's table holds both clocks: the column is the
+    one these rows fill, not merely one that exists.
+    """
+    columns = [str(c) for c in frame.columns if str(c).startswith("t_")]
+    columns.sort(key=lambda c: c != "t_s")  # the plant's clock first
+    filled = [c for c in columns if frame[c].notna().any()]
+    return (filled or columns)[0]
 
 
 def level(frame: pd.DataFrame, metric: str, over: str, share: float) -> float:

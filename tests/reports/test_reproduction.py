@@ -133,6 +133,18 @@ def test_another_testbed_s_clock_orders_its_windows() -> None:
     assert level(frame, "mean_wait_steps", "first", 0.5) == 9.0
 
 
+def test_the_clock_is_the_one_the_rows_fill_when_testbeds_share_a_folder() -> None:
+    # 200,000 s on the plant and 200,000 steps on the taxi share runs/default-200000s/: the
+    # taxi's rows there carry an empty t_s beside their t_steps.
+    taxi = pd.DataFrame(
+        {"t_s": [float("nan")] * 2, "t_steps": [10000, 5000], "mean_wait_steps": [3.0, 9.0]}
+    )
+    assert clock(taxi) == "t_steps"
+    assert level(taxi, "mean_wait_steps", "first", 0.5) == 9.0
+    plant = pd.DataFrame({"t_steps": [float("nan")] * 2, "t_s": [600.0, 1200.0]})
+    assert clock(plant) == "t_s"
+
+
 def test_a_figure_names_its_scenario_and_metric_when_neighbours_could_be_confused() -> None:
     # Figure 15 tests one pair on three scenarios, Figure 13 on two metrics.
     stub = _Stub({"a": {1: 2.0, 2: 4.0}, "b": {1: 3.0, 2: 4.0}})

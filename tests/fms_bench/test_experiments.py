@@ -33,6 +33,7 @@ def test_every_builtin_experiment_loads_and_the_issue_s_list_is_there() -> None:
         "fig03-trash",
         "fig06-coop-fast",
         "fig07-coop-slow",
+        "fig07b-coop-split-fleet",
         "fig08-flat-cap1",
         "fig09-coop-vs-rules",
         "fig10-coop-nav",

@@ -172,7 +172,7 @@ def test_the_quick_reproduction_decides_every_experiment(tmp_path: Path) -> None
     assert main(["reproduce", "--quick", "--quiet", "--out", str(out)]) == 0
     rows = _summary_rows((out / "reproduction.md").read_text(encoding="utf-8"))
     plan = json.loads((out / "reproduction.json").read_text(encoding="utf-8"))
-    assert len(rows) == len(plan["experiments"]) == 13
+    assert len(rows) == len(plan["experiments"]) == 14
     decided = ("reproduced", "contradicted", "inconclusive")
     for entry in plan["experiments"]:
         name = entry["definition"]["name"]

@@ -94,14 +94,14 @@ def test_section_8_3_legs_are_the_ceilings(layout: Layout) -> None:
         assert float(row[7].removesuffix(" s")) == pytest.approx(slow[i - 1])
 
 
-def test_section_8_5_snippet_prints_what_the_document_says() -> None:
-    text = section("8.5")
+def test_section_8_6_snippet_prints_what_the_document_says() -> None:
+    text = section("8.6")
     code = re.search(r"```python\n(.*?)```", text, flags=re.DOTALL)
     printed = re.search(r"```text\n(.*?)```", text, flags=re.DOTALL)
     assert code and printed
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
-        exec(compile(code.group(1), "docs/model.md section 8.5", "exec"), {})
+        exec(compile(code.group(1), "docs/model.md section 8.6", "exec"), {})
     assert out.getvalue() == printed.group(1)
 
 

@@ -23,16 +23,24 @@ class Ceiling:
     """The best throughput any dispatcher could reach (docs/model.md section 8).
 
     Attributes:
-        per_min: the ceiling, assemblies per minute.
+        per_min: the ceiling, assemblies per minute, whatever their mix (section 8.2).
         rate_limit_per_min: per type, min(arrival rate, machine rate), per minute.
         fleet_seconds: per type, the least AGV time one assembly costs, seconds.
         fleet_bound: whether the fleet, not the machines and arrivals, sets the ceiling.
+        mix_per_min: the ceiling of the demanded mix (section 8.3): the most assemblies per
+            minute that can be delivered with every type in its demand share.
+        demand_share: per type, its share of the arrivals (the demanded mix).
+        mix_fleet_bound: whether the fleet, not a type's machine or arrivals, sets
+            ``mix_per_min``.
     """
 
     per_min: float
     rate_limit_per_min: tuple[float, ...]
     fleet_seconds: tuple[float, ...]
     fleet_bound: bool
+    mix_per_min: float
+    demand_share: tuple[float, ...]
+    mix_fleet_bound: bool
 
 
 def travel_times(scenario: Scenario, layout: Layout) -> list[list[float]]:
@@ -83,13 +91,15 @@ def ceiling(
     agvs: int | None = None,
     window: tuple[float, float] | None = None,
 ) -> Ceiling:
-    """The throughput ceiling: a small linear programme solved greedily.
+    """The throughput ceilings: two small linear programmes, solved in closed form.
 
-    Maximise sum x_i subject to x_i <= min(arrival rate i, 1 / mean assembly time i) and
-    sum x_i t_i <= N, where t_i is the least AGV time an assembly of type i costs: the loaded
-    legs Load -> Di and Pi -> Unload, after each drop an empty leg to the nearest pick-up
-    point (Load or any Pj), and four load/unload actions, every one at its mean time. With a
-    single resource constraint, filling the cheapest t_i first is optimal.
+    Both have x_i <= min(arrival rate i, 1 / mean assembly time i) and sum x_i t_i <= N,
+    where t_i is the least AGV time an assembly of type i costs: the loaded legs Load -> Di
+    and Pi -> Unload, after each drop an empty leg to the nearest pick-up point (Load or any
+    Pj), and four load/unload actions, every one at its mean time. ``per_min`` maximises
+    sum x_i: with a single resource constraint, filling the cheapest t_i first is optimal.
+    ``mix_per_min`` adds x_i = lambda s_i, every type in its demand share s_i, and maximises
+    lambda: the least of u_i / s_i and N / sum s_i t_i (docs/model.md section 8.3).
 
     Args:
         scenario: the plant.
@@ -143,11 +153,20 @@ def ceiling(
             fleet_bound = True
         total += x
         budget -= x * costs[i]
+    fleet = float(scenario.agvs.count if agvs is None else agvs)
+    demand = sum(rates)
+    shares = [rate / demand for rate in rates] if demand > 0 else [0.0] * n
+    served = [i for i in range(n) if shares[i] > 0]
+    by_rates = min((limits[i] / shares[i] for i in served), default=0.0)
+    by_fleet = fleet / sum(shares[i] * costs[i] for i in served) if served else 0.0
     return Ceiling(
         per_min=total * 60.0,
         rate_limit_per_min=tuple(x * 60.0 for x in limits),
         fleet_seconds=tuple(costs),
         fleet_bound=fleet_bound,
+        mix_per_min=min(by_rates, by_fleet) * 60.0,
+        demand_share=tuple(shares),
+        mix_fleet_bound=by_fleet < by_rates,
     )
 
 
@@ -190,11 +209,21 @@ TIMESERIES_COLUMNS = (
     "wip",
     "reward",
 )
-"""Columns of ``timeseries.csv``; one row per throughput window."""
+"""The first columns of ``timeseries.csv``; one row per throughput window. Per part type i
+(from 1) two cumulative counts follow, ``arrived_t<i>`` (parts that arrived, refused ones
+included) and ``delivered_t<i>``: the served mix over any span of windows
+(:func:`timeseries_columns`)."""
+
+
+def timeseries_columns(n_types: int) -> tuple[str, ...]:
+    """Every column of a plant run's ``timeseries.csv`` with ``n_types`` part types."""
+    per_type = [f"arrived_t{i + 1}" for i in range(n_types)]
+    per_type += [f"delivered_t{i + 1}" for i in range(n_types)]
+    return (*TIMESERIES_COLUMNS, *per_type)
 
 
 class TimeseriesRecorder:
-    """Records one row of ``TIMESERIES_COLUMNS`` at the end of every throughput window.
+    """Records one row of :func:`timeseries_columns` at the end of every throughput window.
 
     Start ``process()`` as a SimPy process; call ``sample()`` once the run has stopped, to
     close the last window (a run stopped at a window's end has not yet processed that
@@ -202,10 +231,12 @@ class TimeseriesRecorder:
 
     Attributes:
         rows: the rows recorded so far.
+        columns: their column names.
     """
 
     def __init__(self, plant: Plant, window_s: float) -> None:
         self.plant = plant
+        self.columns = timeseries_columns(plant.n_types)
         self.window_s = window_s
         self.rows: list[tuple[float, ...]] = []
         self._window_start = 0.0
@@ -234,6 +265,8 @@ class TimeseriesRecorder:
                 sum(len(q) for q in plant.warehouse),
                 plant.shop_wip(),
                 sum(plant.reward_total),
+                *plant.offered_by_type,
+                *plant.delivered_by_type,
             )
         )
         self._window_start = now
@@ -253,7 +286,7 @@ def working_agvs(plant: Plant) -> int:
     return plant.n_agvs
 
 
-SCORE_FIELDS = {"throughput": "throughput_credited_per_min", "flow_time": "flow_time_little_s"}
+SCORE_FIELDS = {"throughput": "throughput_mix_per_min", "flow_time": "flow_time_little_s"}
 """Per ``metrics.score``, the summary field that is the run's ``score``."""
 
 HIGHER_IS_BETTER = {"throughput": True, "flow_time": False}
@@ -269,11 +302,43 @@ class WindowMeasures:
         credited: per type, min(deliveries, accepted arrivals, machine starts) in the window.
         arrived: parts accepted into the warehouse in the window.
         in_system_integral: the time integral of parts in the system over the window.
+        offered: per type, parts that arrived in the window, refused ones included.
+        delivered: per type, assemblies delivered in the window (not credited).
     """
 
     credited: tuple[int, ...]
     arrived: int
     in_system_integral: float
+    offered: tuple[int, ...]
+    delivered: tuple[int, ...]
+
+    @property
+    def served_share(self) -> tuple[float, ...]:
+        """Per type, the credited deliveries over the parts that arrived (NaN for a type
+        that had no arrivals in the window)."""
+        return tuple(
+            c / a if a > 0 else math.nan for c, a in zip(self.credited, self.offered, strict=True)
+        )
+
+    def mix_count(self) -> float:
+        """Assemblies of the demanded mix delivered in the window: the total arrivals times
+        the worst-served type's share (docs/model.md section 7.2). A type left unserved
+        makes it 0; a dispatcher that delivers every type in proportion scores its total."""
+        shares = [x for x in self.served_share if not math.isnan(x)]
+        return sum(self.offered) * min(shares) if shares else 0.0
+
+    def underserved(self) -> tuple[int, ...]:
+        """The types (numbered from 1) served below half the overall served share: their share
+        of the deliveries is below half their share of the demand."""
+        total = sum(self.offered)
+        if total == 0:
+            return ()
+        overall = sum(self.credited) / total
+        return tuple(
+            i + 1
+            for i, share in enumerate(self.served_share)
+            if not math.isnan(share) and share < 0.5 * overall
+        )
 
 
 def window_measures(plant: Plant, *, warmup_s: float) -> WindowMeasures:
@@ -289,6 +354,7 @@ def window_measures(plant: Plant, *, warmup_s: float) -> WindowMeasures:
     start = plant.at_warmup if warmup_s > 0 else None
     zero = (0,) * n
     arrived0 = start.arrived if start else zero
+    offered0 = start.offered if start else zero
     started0 = start.started if start else zero
     delivered0 = start.delivered if start else zero
     credited = tuple(
@@ -304,6 +370,8 @@ def window_measures(plant: Plant, *, warmup_s: float) -> WindowMeasures:
         arrived=sum(plant.arrived_by_type) - sum(arrived0),
         in_system_integral=plant.in_system_integral()
         - (start.in_system_integral if start else 0.0),
+        offered=tuple(plant.offered_by_type[i] - offered0[i] for i in range(n)),
+        delivered=tuple(plant.delivered_by_type[i] - delivered0[i] for i in range(n)),
     )
 
 
@@ -312,8 +380,12 @@ def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
 
     ``bound_per_min`` is the ceiling of the AGVs the controller works with
     (:func:`working_agvs`); ``bound_full_fleet_per_min`` is the whole fleet's.
-    ``score_name`` is the scenario's ``metrics.score`` and ``score`` its value: the credited
-    throughput per minute, or the flow time by Little's law in seconds.
+    ``score_name`` is the scenario's ``metrics.score`` and ``score`` its value: the demanded
+    mix delivered per minute (docs/model.md section 7.2), or the flow time by Little's law in
+    seconds. ``throughput_per_min`` (every delivery, the paper's measure) and
+    ``throughput_credited_per_min`` (section 7.1) stay beside it, with the served mix:
+    ``arrivals_by_type``, ``delivered_by_type``, ``served_share_by_type`` and
+    ``underserved_types``.
     """
     plant.advance_to_now()
     scenario = plant.scenario
@@ -345,20 +417,26 @@ def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
         )
     horizon = horizon_s or 1.0
     measures = window_measures(plant, warmup_s=warmup)
-    credited = sum(measures.credited) * 60.0 / measured_s if measured_s > 0 else math.nan
+    per_window_min = 60.0 / measured_s if measured_s > 0 else math.nan
+    credited = sum(measures.credited) * per_window_min
+    mix = measures.mix_count() * per_window_min
     # Little's law over the window: mean parts in the system / arrival rate = mean time a
     # part spends in it, counting the parts not yet delivered (a dispatcher cannot shorten
     # it by leaving old parts behind).
     little = measures.in_system_integral / measures.arrived if measures.arrived else math.nan
     score_name = scenario.metrics.score
     figures: dict[str, object] = {
+        "throughput_mix_per_min": mix,
+        "mix_share_of_bound": mix / bound.mix_per_min if bound.mix_per_min > 0 else math.nan,
+        "bound_mix_per_min": bound.mix_per_min,
         "throughput_credited_per_min": credited,
         "credited_share_of_bound": credited / bound.per_min if bound.per_min > 0 else math.nan,
         "flow_time_little_s": little,
     }
     floor = flow_time_bound(scenario, plant.layout, window=window)
-    # The score's bound for the leaderboard: the whole fleet's ceiling, or the flow-time bound.
-    score_bound = full.per_min if score_name == "throughput" else floor
+    # The score's bound for the leaderboard: the whole fleet's mix ceiling, or the flow-time
+    # bound.
+    score_bound = full.mix_per_min if score_name == "throughput" else floor
     return {
         "score_name": score_name,
         "score": figures[SCORE_FIELDS[score_name]],
@@ -375,6 +453,14 @@ def summarize(plant: Plant, *, horizon_s: float) -> dict[str, object]:
         "fleet_bound": bound.fleet_bound,
         "working_agvs": working,
         "bound_full_fleet_per_min": full.per_min,
+        "bound_mix_full_fleet_per_min": full.mix_per_min,
+        "arrivals_by_type": list(measures.offered),
+        "delivered_by_type": list(measures.delivered),
+        "served_share_by_type": list(measures.served_share),
+        "served_share_min": min(
+            (x for x in measures.served_share if not math.isnan(x)), default=math.nan
+        ),
+        "underserved_types": list(measures.underserved()),
         "assemblies_delivered": plant.assemblies_delivered,
         "assemblies_after_warmup": counted,
         "parts_arrived": plant.parts_arrived,

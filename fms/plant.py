@@ -66,12 +66,14 @@ class WindowStart:
 
     Attributes:
         arrived: per type, parts accepted into the warehouse so far.
+        offered: per type, parts that arrived so far, refused ones included (the demand).
         started: per type, assemblies the machine has started so far.
         delivered: per type, assemblies unloaded so far.
         in_system_integral: the time integral of parts in the system so far.
     """
 
     arrived: tuple[int, ...]
+    offered: tuple[int, ...]
     started: tuple[int, ...]
     delivered: tuple[int, ...]
     in_system_integral: float
@@ -347,7 +349,9 @@ class Plant:
         self.max_output = [0] * n
         # Per type: parts accepted into the warehouse, assemblies started, assemblies
         # delivered; with their values at the warm-up, what the credited throughput counts.
+        # Parts that arrived, refused ones included, are the demand the mix is scored on.
         self.arrived_by_type = [0] * n
+        self.offered_by_type = [0] * n
         self.started_by_type = [0] * n
         self.delivered_by_type = [0] * n
         self.at_warmup: WindowStart | None = None
@@ -643,6 +647,7 @@ class Plant:
         yield self.env.timeout(warmup_s)
         self.at_warmup = WindowStart(
             arrived=tuple(self.arrived_by_type),
+            offered=tuple(self.offered_by_type),
             started=tuple(self.started_by_type),
             delivered=tuple(self.delivered_by_type),
             in_system_integral=self.in_system_integral(),
@@ -692,6 +697,7 @@ class Plant:
                     phase += 1
                 i = int(np.searchsorted(mixes[phase], next(unit), side="right"))
             self.parts_arrived += 1
+            self.offered_by_type[i] += 1
             queue = self.warehouse[i]
             if len(queue) >= capacity:
                 self.parts_rejected += 1

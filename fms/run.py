@@ -28,7 +28,7 @@ class RunResult:
 
     Attributes:
         summary: the figures of ``fms.metrics.summarize``.
-        timeseries: one row of ``fms.metrics.TIMESERIES_COLUMNS`` per window.
+        timeseries: one row of ``fms.metrics.timeseries_columns`` per window.
         plant: the plant at the end of the run, for inspection.
         trace: the run's trace (``fms.trace``) if it was traced, else None.
     """

@@ -417,6 +417,14 @@ def execute(
 def row_from_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
     """The ``results.csv`` row of a complete run, from its summary."""
     row = {column: summary.get(column) for column in RESULT_COLUMNS}
+    for column in ("served_share_by_type", "underserved_types"):
+        # Per part type: one cell, space-separated (the plant's types; other testbeds have none).
+        values = row[column]
+        if isinstance(values, list):
+            row[column] = " ".join(
+                "nan" if x is None else (f"{x:.6g}" if isinstance(x, float) else str(x))
+                for x in values
+            )
     row["status"] = "ok"
     save_error = summary.get("policy_save_error")
     row["error"] = f"policy not saved: {save_error}" if save_error else ""

@@ -288,7 +288,18 @@ def leaderboard_rows(
         }
         found = row_of(spec.directory(out))
         summary = _summary(spec.directory(out))
-        if found is not None and found["status"] == "ok" and summary is not None:
+        if (
+            found is not None
+            and found["status"] == "ok"
+            and summary is not None
+            and score_name == "throughput"
+            and "throughput_mix_per_min" not in summary
+        ):
+            row["error"] = (
+                "run written before the served-mix score (docs/model.md section 7.2); "
+                "run it again into a new --out"
+            )
+        elif found is not None and found["status"] == "ok" and summary is not None:
             bound = summary.get("score_bound")
             if bound is None:  # a run written before summaries carried it
                 bound = _score_bound(scenario, summary)
@@ -297,6 +308,8 @@ def leaderboard_rows(
                 score=summary.get("score"),
                 bound=math.nan if bound is None else bound,
                 error="",
+                served_share_by_type=_cell(summary.get("served_share_by_type")),
+                underserved_types=_cell(summary.get("underserved_types")),
             )
         elif found is not None:
             row["error"] = found["error"]
@@ -338,11 +351,20 @@ def untrained_rows(
 
 def _score_bound(scenario: Scenario, summary: dict[str, Any]) -> float:
     if scenario.metrics.score == "throughput":
-        return float(summary.get("bound_full_fleet_per_min", summary["bound_per_min"]))
+        return float(summary["bound_mix_full_fleet_per_min"])
     if "flow_time_bound_s" in summary:
         return float(summary["flow_time_bound_s"])
     window = (float(summary["warmup_s"]), float(summary["horizon_s"]))
     return flow_time_bound(scenario, load_layout(scenario.layout), window=window)
+
+
+def _cell(values: Any) -> str:
+    """A per-type list of a summary as one space-separated CSV cell."""
+    if not isinstance(values, list):
+        return ""
+    return " ".join(
+        "nan" if x is None else (f"{x:.6g}" if isinstance(x, float) else str(x)) for x in values
+    )
 
 
 def _nan(value: Any) -> float:

@@ -31,6 +31,10 @@ RESULT_COLUMNS = (
     "bound_per_min",
     "share_of_bound",
     "throughput_credited_per_min",
+    "throughput_mix_per_min",
+    "served_share_min",
+    "served_share_by_type",
+    "underserved_types",
     "flow_time_little_s",
     "flow_time_bound_s",
     "assemblies_delivered",
@@ -45,7 +49,10 @@ RESULT_COLUMNS = (
     "headline",
     "headline_value",
 )
-"""Columns of ``results.csv``: one row per run (``transfer``: the run loaded a policy trained
+"""Columns of ``results.csv``: one row per run (``served_share_by_type``: each part type's
+share of its own arrivals delivered in the measured window, space-separated, type 1 first;
+``underserved_types``: the types served below half the overall share, space-separated;
+``transfer``: the run loaded a policy trained
 on another scenario, see ``fms_bench.protocol``; ``headline``: the name of the measure that
 the run's testbed leads with, ``headline_value`` its value, so a table of any testbed's runs
 needs no knowledge of which testbed they ran on)."""

@@ -24,6 +24,7 @@ import pandas as pd
 
 from fms.files import write_atomic
 from fms.layout import Layout, LayoutError, load_layout
+from fms.metrics import HIGHER_IS_BETTER
 from fms.scenario import ScenarioError, load_scenario
 from reports import ReportError
 from reports.figures import (
@@ -40,6 +41,7 @@ from reports.measures import (
     measures_table,
     testbed_of,
 )
+from reports.mix import UNSERVED_NOTE, mix_cell, unserved_mark
 from reports.routes import routes_figure
 from reports.runs import RunSet, load_runs
 from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
@@ -167,94 +169,136 @@ def _share(value: float) -> str:
     return "—" if math.isnan(value) else f"{value:.1%}"
 
 
+SCORE_HEADERS = {
+    "throughput": "score: demanded mix /min",
+    "flow_time": "score: flow time (s)",
+}
+"""The comparison table's score column, per ``metrics.score`` (docs/model.md §7.2)."""
+
+
 def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
-    """Per dispatcher: throughput (mean, t-interval), share of the ceiling, flow time, WIP,
-    AGV utilisation, seeds; the best marked; the paired difference from ``baseline``."""
+    """Per dispatcher: the scenario's score (mean, t-interval) and its share of the bound, the
+    served mix, raw throughput and its share of the ceiling, flow time, WIP, AGV
+    utilisation, seeds; the best marked; the paired score difference from ``baseline`` and
+    from the best rule."""
     frame = runs.summaries[runs.summaries["scenario"] == scenario]
     dispatchers = runs.dispatchers(scenario)
+    names = frame["score_name"].dropna() if "score_name" in frame else pd.Series(dtype=object)
+    score_name = str(names.iloc[0]) if len(names) else "throughput"
+    higher = HIGHER_IS_BETTER.get(score_name, True)
+    # Runs written before summaries carried a score rank by raw throughput, as they did.
+    column = "score" if frame["score"].notna().any() else "throughput_per_min"
     per_seed = {
-        d: dict(
-            zip(
-                frame.loc[frame["dispatcher"] == d, "seed"].astype(int),
-                frame.loc[frame["dispatcher"] == d, "throughput_per_min"].astype(float),
+        d: {
+            int(seed): float(value)
+            for seed, value in zip(
+                frame.loc[frame["dispatcher"] == d, "seed"],
+                frame.loc[frame["dispatcher"] == d, column],
                 strict=True,
             )
-        )
+            if not math.isnan(float(value))
+        }
         for d in dispatchers
     }
     intervals = {d: t_interval(list(per_seed[d].values())) for d in dispatchers}
-    best = max((iv.mean for iv in intervals.values()), default=math.nan)
+    means = [iv.mean for iv in intervals.values() if not math.isnan(iv.mean)]
+    best = (max if higher else min)(means, default=math.nan)
     has_baseline = baseline in dispatchers
     # The best rule (summary.json's dispatcher_family): what learners and plugins must beat.
     families = {str(r.get("dispatcher")): r.get("dispatcher_family") for r in runs.records}
-    rules = [d for d in dispatchers if families.get(d) == "rule"]
-    best_rule = max(rules, key=lambda d: intervals[d].mean) if rules else None
+    records = {
+        d: [r for r in runs.records if r.get("scenario") == scenario and r.get("dispatcher") == d]
+        for d in dispatchers
+    }
+    rules = [d for d in dispatchers if families.get(d) == "rule" and per_seed[d]]
+    sign = 1.0 if higher else -1.0
+    best_rule = max(rules, key=lambda d: sign * intervals[d].mean) if rules else None
     vs_best_rule = best_rule is not None and best_rule != baseline
     level = f"{CONFIDENCE:.0%}"
     # A scenario scored by throughput is overloaded or fleet-bound: parts pile up in the
     # warehouse, so flow time and WIP grow with the horizon (docs/model.md §7.2).
-    grows = "score_name" in frame and bool((frame["score_name"] == "throughput").any())
+    grows = score_name == "throughput"
     growing = f" {GROWS}" if grows else ""
+    score_header = (
+        SCORE_HEADERS.get(score_name, "score") if column == "score" else ("throughput /min")
+    )
     header = [
         "dispatcher",
         "seeds",
-        f"throughput /min, mean [{level} CI]",
+        f"{score_header}, mean [{level} CI]",
+        "share of bound",
+        "served mix",
+        "throughput /min (all types)",
         "share of ceiling",
-        "credited share",
         f"flow time (s){growing}",
         f"WIP (items){growing}",
         "AGV utilisation",
     ]
     if has_baseline:
-        header += [f"Δ throughput vs {baseline} [{level} CI]", "pairs"]
+        header += [f"Δ score vs {baseline} [{level} CI]", "pairs"]
     if vs_best_rule:
-        header += [f"Δ throughput vs best rule {best_rule} [{level} CI]"]
+        header += [f"Δ score vs best rule {best_rule} [{level} CI]"]
     rows = []
     for d in dispatchers:
         sub = frame[frame["dispatcher"] == d]
         iv = intervals[d]
         mark = f" {BEST}" if iv.mean == best else ""
+        bound = _mean(sub, "score_bound")
+        if math.isnan(bound) or math.isnan(iv.mean) or iv.mean == 0:
+            share = math.nan
+        else:
+            share = iv.mean / bound if higher else bound / iv.mean
         row = [
-            f"{d}{mark}",
+            f"{d}{mark}{unserved_mark(records[d])}",
             str(iv.n),
-            _ci(iv),
-            f"{_mean(sub, 'share_of_bound'):.1%}",
-            _share(_mean(sub, "credited_share_of_bound")),
+            _ci(iv, 1 if score_name == "flow_time" else 3),
+            _share(share),
+            mix_cell(records[d]),
+            _num(_mean(sub, "throughput_per_min")),
+            _share(_mean(sub, "share_of_bound")),
             _num(_mean(sub, "flow_time_mean_s"), 1),
             _num(_mean(sub, "wip_mean"), 2),
-            f"{_mean(sub, 'agv_utilisation'):.1%}",
+            _share(_mean(sub, "agv_utilisation")),
         ]
+        digits = 1 if score_name == "flow_time" else 3
         if has_baseline:
             if d == baseline:
                 row += ["(baseline) (best rule)" if d == best_rule else "(baseline)", ""]
             else:
                 diff = paired_difference(per_seed[d], per_seed[baseline])
                 flag = " *" if diff.excludes(0.0) else ""
-                row += [_ci(diff, signed=True) + flag, str(diff.n)]
+                row += [_ci(diff, digits, signed=True) + flag, str(diff.n)]
         if vs_best_rule and best_rule is not None:
             if d == best_rule:
                 row.append("(best rule)")
             else:
                 diff = paired_difference(per_seed[d], per_seed[best_rule])
-                row.append(_ci(diff, signed=True) + (" *" if diff.excludes(0.0) else ""))
+                row.append(_ci(diff, digits, signed=True) + (" *" if diff.excludes(0.0) else ""))
         rows.append(row)
+    better = "highest" if higher else "lowest"
     note = (
-        f"{BEST} highest mean throughput. Intervals are two-sided {level} Student-t intervals "
-        "over seeds (none from a single seed). The share is of the ceiling of the AGVs the "
-        "dispatcher works with (one for a single-agent learner)."
-    )
-    note += (
-        " The credited share counts, per part type, no more deliveries than the measured "
-        "window's own arrivals and machine starts (docs/model.md §7.1), so no dispatcher can "
-        "push it above 100 % beyond sampling noise."
+        f"{BEST} {better} mean score. The score is the scenario's (docs/model.md §7.2): "
+        + (
+            "the demanded mix delivered per minute, that is the window's arrivals times the "
+            "worst-served part type's share of its own arrivals delivered (credited as in "
+            "§7.1), so a dispatcher that abandons a part type scores 0 however much it "
+            "delivers of the others; its bound is the ceiling with every type in its demand "
+            "share (§8.2). "
+            if score_name == "throughput"
+            else "the mean flow time by Little's law, lower is better; its share of the bound "
+            "is the flow-time floor over it (§8.2). "
+        )
+        + f"Intervals are two-sided {level} Student-t intervals over seeds (none from a single "
+        "seed). The throughput of all types counts every delivery after the warm-up, the "
+        "paper's measure, and its share is of the ceiling whatever the mix (§8.2) of the AGVs "
+        "the dispatcher works with (one for a single-agent learner). " + UNSERVED_NOTE
     )
     if bool((frame["share_of_bound"].astype(float) > 1.0).any()):
         note += (
             " A share of the ceiling above 100 % is not a dispatcher beating the ceiling: "
             "the raw throughput also counts assemblies of parts that waited since before the "
             "warm-up ended (a backlog drained inside the window), and the window's arrivals "
-            "and assembly times vary around their means; the credited share leaves the "
-            "backlog out."
+            "and assembly times vary around their means; the score leaves the backlog out."
         )
     if grows:
         note += (
@@ -264,13 +308,13 @@ def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
         )
     if has_baseline:
         note += (
-            f" Δ is the mean paired difference from {baseline} over the seeds both ran "
+            f" Δ is the mean paired score difference from {baseline} over the seeds both ran "
             "(common random numbers: seed i gives every dispatcher the same arrivals, part "
             f"types and assembly times); * marks an interval that excludes 0."
         )
     if best_rule is not None:
         note += (
-            f" The best rule is the rule with the highest mean throughput here ({best_rule}); "
+            f" The best rule is the rule with the best mean score here ({best_rule}); "
             "every dispatcher's paired difference from it is shown"
             + ("." if vs_best_rule else " as the baseline's.")
         )

@@ -7,12 +7,14 @@ writes as ``leaderboard-runs.csv`` beside ``leaderboard.md``; the README's table
 
 Definitions (docs/model.md section 13):
 
-- score: the scenario's declared score (``metrics.score``): credited throughput per minute
-  (higher is better) or flow time in seconds (lower is better), mean over seeds with its
-  95% Student-t interval;
+- score: the scenario's declared score (``metrics.score``): the demanded mix delivered per
+  minute (higher is better; docs/model.md section 7.2) or flow time in seconds (lower is
+  better), mean over seeds with its 95% Student-t interval;
 - share of bound: throughput / ceiling, or flow-time bound / flow time, so that 100 % is the
   bound either way;
 - rank: 1 for the best mean; equal means share a rank;
+- served mix: each part type's share of its own arrivals delivered, mean over seeds, and
+  ``reports.mix.UNSERVED`` on a dispatcher that left a type underserved on some seed;
 - Δ vs best rule: the paired difference from the best rule of that scenario (the best
   dispatcher of family ``rule``) over the seeds both ran (common random numbers);
 - normalised score: (score - random's score) / (bound - random's score) on each scenario,
@@ -31,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from reports.mix import UNSERVED, mean_served_shares, underserved_types
 from reports.stats import Interval, paired_difference, t_interval
 
 LEADERBOARD_COLUMNS = (
@@ -44,8 +47,12 @@ LEADERBOARD_COLUMNS = (
     "score",
     "bound",
     "error",
+    "served_share_by_type",
+    "underserved_types",
 )
-"""Columns of ``leaderboard-runs.csv``: one row per evaluated run."""
+"""Columns of ``leaderboard-runs.csv``: one row per evaluated run (``served_share_by_type``:
+each part type's share of its own arrivals delivered, space-separated, type 1 first;
+``underserved_types``: the types served below half the overall share, space-separated)."""
 
 RANDOM_RULE = "random-v0"
 """The rule that scores 0 on the normalised scale."""
@@ -69,6 +76,8 @@ class Entry:
         family: ``rule``, ``learner`` or ``plugin``.
         score: mean score over its seeds, with the interval.
         per_seed: seed -> score.
+        served: per part type, the mean served share over its seeds (empty if unknown).
+        underserved: the part types it left underserved on some seed.
         share: its share of the bound (nan without a bound).
         rank: 1 for the best.
         normalised: its normalised score (nan without random's runs or a bound).
@@ -78,6 +87,8 @@ class Entry:
     family: str
     score: Interval
     per_seed: Mapping[int, float]
+    served: tuple[float, ...]
+    underserved: tuple[int, ...]
     share: float
     rank: int
     normalised: float
@@ -133,6 +144,13 @@ def read_runs_csv(path: Path) -> list[dict[str, Any]]:
         return list(csv.DictReader(handle))
 
 
+def _numbers(cell: Any) -> list[float]:
+    """A space-separated cell of ``leaderboard-runs.csv`` (or a list) as floats."""
+    if isinstance(cell, list | tuple):
+        return [_float(x) for x in cell]
+    return [_float(x) for x in str(cell or "").split()]
+
+
 def _rank(means: list[float], higher_is_better: bool) -> list[int]:
     """Competition ranks (1, 1, 3) of ``means``; equal means share a rank."""
     sign = -1.0 if higher_is_better else 1.0
@@ -154,9 +172,16 @@ def scenario_boards(rows: Sequence[Mapping[str, Any]]) -> list[ScenarioBoard]:
         bound = bounds[0] if bounds else math.nan
         per_dispatcher: dict[str, dict[int, float]] = {}
         families: dict[str, str] = {}
+        mixes: dict[str, list[dict[str, Any]]] = {}
         for r in ok:
             per_dispatcher.setdefault(str(r["dispatcher"]), {})[int(r["seed"])] = _float(r["score"])
             families[str(r["dispatcher"])] = str(r["family"])
+            mixes.setdefault(str(r["dispatcher"]), []).append(
+                {
+                    "served_share_by_type": _numbers(r.get("served_share_by_type")),
+                    "underserved_types": [int(t) for t in _numbers(r.get("underserved_types"))],
+                }
+            )
         not_ranked: dict[str, str] = {}
         for r in runs:
             d = str(r["dispatcher"])
@@ -188,6 +213,8 @@ def scenario_boards(rows: Sequence[Mapping[str, Any]]) -> list[ScenarioBoard]:
                     family=families[d],
                     score=iv,
                     per_seed=per_dispatcher[d],
+                    served=tuple(mean_served_shares(mixes[d])),
+                    underserved=tuple(underserved_types(mixes[d])),
                     share=share,
                     rank=rank,
                     normalised=normalised,
@@ -231,7 +258,17 @@ def _table(header: Sequence[str], lines: Sequence[Sequence[str]]) -> list[str]:
 def _name(entry: Entry, best_rule: str | None) -> str:
     mark = f" {BEST_RULE_MARK}" if entry.dispatcher == best_rule else ""
     family = "" if entry.family == "rule" else f" ({entry.family})"
-    return f"`{entry.dispatcher}`{mark}{family}"
+    unserved = f" {UNSERVED}" if entry.underserved else ""
+    return f"`{entry.dispatcher}`{mark}{family}{unserved}"
+
+
+def _mix(entry: Entry) -> str:
+    if not entry.served:
+        return "-"
+    text = "/".join("-" if math.isnan(x) else f"{100 * x:.0f}" for x in entry.served) + " %"
+    if entry.underserved:
+        text += f" {UNSERVED} " + " ".join(str(t) for t in entry.underserved)
+    return text
 
 
 def scenario_markdown(board: ScenarioBoard) -> list[str]:
@@ -259,6 +296,7 @@ def scenario_markdown(board: ScenarioBoard) -> list[str]:
                 _name(e, board.best_rule),
                 _interval(e.score, digits),
                 share,
+                _mix(e),
                 delta,
                 str(e.score.n),
             ]
@@ -269,6 +307,7 @@ def scenario_markdown(board: ScenarioBoard) -> list[str]:
             "dispatcher",
             "score [95% CI]",
             "share of bound",
+            "served mix",
             "Δ vs best rule [95% CI]",
             "seeds",
         ],
@@ -284,10 +323,13 @@ def overall_markdown(boards: Sequence[ScenarioBoard]) -> list[str]:
     names = [b.scenario for b in boards]
     values: dict[str, dict[str, float]] = {}
     families: dict[str, str] = {}
+    unserved: dict[str, list[str]] = {}
     for board in boards:
         for e in board.entries:
             values.setdefault(e.dispatcher, {})[board.scenario] = e.normalised
             families[e.dispatcher] = e.family
+            if e.underserved:
+                unserved.setdefault(e.dispatcher, []).append(board.scenario)
     means = {}
     for d, per in values.items():
         known = [v for v in per.values() if not math.isnan(v)]
@@ -304,12 +346,16 @@ def overall_markdown(boards: Sequence[ScenarioBoard]) -> list[str]:
         count = sum(not math.isnan(per.get(s, math.nan)) for s in names)
         note = "" if count == len(names) else f" ({count} of {len(names)})"
         family = "" if families[d] == "rule" else f" ({families[d]})"
+        marked = set(unserved.get(d, []))
         rows.append(
             [
                 str(rank) if rank else "-",
-                f"`{d}`{family}",
+                f"`{d}`{family}" + (f" {UNSERVED}" if marked else ""),
                 _num(means[d], 3) + note,
-                *(_num(per.get(s, math.nan), 3) for s in names),
+                *(
+                    _num(per.get(s, math.nan), 3) + (f" {UNSERVED}" if s in marked else "")
+                    for s in names
+                ),
             ]
         )
     return _table(["rank", "dispatcher", "normalised score", *names], rows)
@@ -320,7 +366,9 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
     boards = scenario_boards(rows)
     lines = [
         "Normalised score: 0 = the random rule, 1 = the bound, mean over the scenarios "
-        f"({len(boards)}); per scenario, the normalised score there.",
+        f"({len(boards)}); per scenario, the normalised score there. {UNSERVED}: leaves a "
+        "part type underserved there (its share of the deliveries below half its share of "
+        "the demand) on some seed.",
         "",
         *overall_markdown(boards),
     ]

@@ -18,8 +18,9 @@ from typing import Any
 
 import pandas as pd
 
-from reports.build import Figure, Section, Table, _ci, _slug
+from reports.build import SCORE_HEADERS, Figure, Section, Table, _ci, _slug
 from reports.figures import Palette, learning_curves, save
+from reports.mix import UNSERVED_NOTE, mix_cell, unserved_mark
 from reports.runs import RunSet
 from reports.stats import CONFIDENCE, paired_difference, t_interval
 
@@ -27,7 +28,7 @@ PROTOCOL_FILE = "protocol.json"
 """Written by ``fms-bench evaluate`` (``fms_bench.protocol.PROTOCOL_FILE``)."""
 
 ONLINE_SHARE = 0.1
-"""The online result is the mean throughput of this last share of the training windows."""
+"""The online result is the score over this last share of the training windows."""
 
 
 def read_protocol(directory: Path) -> dict[str, Any] | None:
@@ -51,6 +52,42 @@ def online_throughput(timeseries: pd.DataFrame, share: float = ONLINE_SHARE) -> 
     return math.fsum(values[-k:]) / k
 
 
+def online_mix(timeseries: pd.DataFrame, share: float = ONLINE_SHARE) -> float:
+    """The demanded mix delivered per minute over the last ``share`` of a run's windows (at
+    least one): the span's arrivals times its worst-served type's share of its own arrivals
+    delivered (docs/model.md section 7.2, without the credited rule, which needs the
+    machines' starts). NaN for a time series without per-type counts."""
+    arrived = sorted(c for c in timeseries.columns if c.startswith("arrived_t"))
+    if not arrived or len(timeseries) == 0:
+        return math.nan
+    k = max(1, math.ceil(share * len(timeseries)))
+    end = timeseries.iloc[-1]
+    start = timeseries.iloc[-k - 1] if k < len(timeseries) else None
+    span = float(end["t_s"]) - (float(start["t_s"]) if start is not None else 0.0)
+    offered = []
+    served = []
+    for column in arrived:
+        delivered = "delivered_" + column.removeprefix("arrived_")
+        a = float(end[column]) - (float(start[column]) if start is not None else 0.0)
+        d = float(end[delivered]) - (float(start[delivered]) if start is not None else 0.0)
+        offered.append(a)
+        if a > 0:
+            served.append(min(d / a, 1.0))
+    if span <= 0 or not served:
+        return math.nan
+    return sum(offered) * min(served) * 60.0 / span
+
+
+def online_score(timeseries: pd.DataFrame, score_name: str) -> float:
+    """The online result in the scenario's score: the mix for throughput (raw throughput
+    for a run recorded before per-type counts), and the raw throughput otherwise (a flow
+    time needs the whole window; the frozen runs carry it)."""
+    if score_name == "throughput":
+        mix = online_mix(timeseries)
+        return online_throughput(timeseries) if math.isnan(mix) else mix
+    return online_throughput(timeseries)
+
+
 def _training_series(
     training: Path, scenario: str, learner: str, seeds: Sequence[int]
 ) -> dict[int, pd.DataFrame]:
@@ -66,14 +103,48 @@ def _training_series(
     return found
 
 
-def _held_out(runs: RunSet, scenario: str, dispatcher: str, seeds: set[int]) -> dict[int, float]:
+def _held_out(
+    runs: RunSet, scenario: str, dispatcher: str, seeds: set[int], column: str = "score"
+) -> dict[int, float]:
     frame = runs.summaries
     frame = frame[(frame["scenario"] == scenario) & (frame["dispatcher"] == dispatcher)]
     return {
         int(seed): float(value)
-        for seed, value in zip(frame["seed"], frame["throughput_per_min"], strict=True)
+        for seed, value in zip(frame["seed"], frame[column], strict=True)
         if int(seed) in seeds
     }
+
+
+def _records(runs: RunSet, scenario: str, dispatcher: str, seeds: set[int]) -> list[Any]:
+    return [
+        r
+        for r in runs.records
+        if r.get("scenario") == scenario
+        and r.get("dispatcher") == dispatcher
+        and int(r.get("seed", -1)) in seeds
+    ]
+
+
+def _held_row(
+    runs: RunSet,
+    scenario: str,
+    held: set[int],
+    digits: int,
+    dispatcher: str,
+    result: str,
+    values: dict[int, float],
+) -> list[str]:
+    """A held-out row of the protocol table: the score, the served mix, raw throughput."""
+    raw = _held_out(runs, scenario, dispatcher, held, "throughput_per_min")
+    records = _records(runs, scenario, dispatcher, held)
+    return [
+        dispatcher + unserved_mark(records),
+        result,
+        _seeds(list(values)),
+        _ci(t_interval(list(values.values())), digits),
+        mix_cell(records),
+        _ci(t_interval(list(raw.values()))),
+    ]
 
 
 def _seeds(seeds: Sequence[int]) -> str:
@@ -123,48 +194,65 @@ def protocol_sections(
             frozen: dict[str, dict[int, float]] = {}
             curves: list[pd.DataFrame] = []
             rows = []
+            names = runs.summaries.loc[
+                runs.summaries["scenario"] == scenario, "score_name"
+            ].dropna()
+            score_name = str(names.iloc[0]) if len(names) else "throughput"
+            # Runs written before summaries carried a score compare raw throughput, as then.
+            column = "score" if len(names) else "throughput_per_min"
+            digits = 1 if score_name == "flow_time" else 3
+
             for learner, pairs in learners.items():
                 trained_seeds = sorted(set(pairs.values()))
                 series = _training_series(training, scenario, learner, trained_seeds)
                 curves += series.values()
-                online = {seed: online_throughput(frame) for seed, frame in series.items()}
-                frozen[learner] = _held_out(runs, scenario, learner, held)
+                online = {seed: online_score(frame, score_name) for seed, frame in series.items()}
+                raw_online = {seed: online_throughput(frame) for seed, frame in series.items()}
+                frozen[learner] = _held_out(runs, scenario, learner, held, column)
+                online_value = (
+                    _ci(t_interval(list(online.values())), digits)
+                    if score_name == "throughput"
+                    else "—"
+                )
                 rows.append(
                     [
                         learner,
                         "online (last 10 % of training)",
                         _seeds(list(online)),
-                        _ci(t_interval(list(online.values()))),
+                        online_value,
+                        "—",
+                        _ci(t_interval(list(raw_online.values()))),
                     ]
                 )
                 rows.append(
-                    [
-                        learner,
-                        "frozen, held-out",
-                        _seeds(list(frozen[learner])),
-                        _ci(t_interval(list(frozen[learner].values()))),
-                    ]
+                    _held_row(
+                        runs, scenario, held, digits, learner, "frozen, held-out", frozen[learner]
+                    )
                 )
-            rule_values = {rule: _held_out(runs, scenario, rule, held) for rule in rules}
+            rule_values = {rule: _held_out(runs, scenario, rule, held, column) for rule in rules}
             for rule, values in rule_values.items():
-                rows.append(
-                    [
-                        rule,
-                        "rule, held-out",
-                        _seeds(list(values)),
-                        _ci(t_interval(list(values.values()))),
-                    ]
-                )
+                rows.append(_held_row(runs, scenario, held, digits, rule, "rule, held-out", values))
+            score_header = SCORE_HEADERS.get(score_name, "score")
             section.tables.append(
                 (
-                    "Online and frozen throughput",
+                    "Online and frozen: the score and the served mix",
                     Table(
-                        ["dispatcher", "result", "seeds", f"throughput /min, mean [{level} CI]"],
+                        [
+                            "dispatcher",
+                            "result",
+                            "seeds",
+                            f"{score_header}, mean [{level} CI]",
+                            "served mix",
+                            f"throughput /min (all types), mean [{level} CI]",
+                        ],
                         rows,
                         f"Two-sided {level} Student-t intervals over the seeds listed. Online: "
-                        "per training seed, the mean of the last 10 % of its time-series "
-                        "windows, while still exploring and learning. Frozen: the saved policy "
-                        "acting without learning on seeds it never saw.",
+                        "per training seed, the last 10 % of its time-series windows, while "
+                        "still exploring and learning (the mix over that span, without the "
+                        "credited rule; a flow time is shown for frozen runs only). Frozen: "
+                        "the saved policy acting without learning on seeds it never saw. The "
+                        "score is the scenario's (docs/model.md §7.2); the throughput of all "
+                        "types counts every delivery, whatever the mix. " + UNSERVED_NOTE,
                     ),
                 )
             )
@@ -176,7 +264,7 @@ def protocol_sections(
                     for rule in rules:
                         diff = paired_difference(values, rule_values[rule])
                         flag = " *" if diff.excludes(0.0) else ""
-                        row.append(f"{_ci(diff, signed=True)}{flag} ({diff.n} pairs)")
+                        row.append(f"{_ci(diff, digits, signed=True)}{flag} ({diff.n} pairs)")
                     diffs.append(row)
                 section.tables.append(
                     (
@@ -184,8 +272,8 @@ def protocol_sections(
                         Table(
                             header,
                             diffs,
-                            "Mean of (frozen learner − rule) over the held-out seeds both ran "
-                            "(common random numbers: the same arrivals, part types and "
+                            "Mean score of (frozen learner − rule) over the held-out seeds "
+                            "both ran (common random numbers: the same arrivals, part types and "
                             "assembly times); * marks an interval that excludes 0.",
                         ),
                     )
@@ -209,7 +297,8 @@ def protocol_sections(
                 section.figures.append(
                     Figure(
                         path,
-                        "Online: the training runs' learning curves (throughput per window, "
+                        "Online: the training runs' learning curves (throughput of all types "
+                        "per window, "
                         f"mean over training seeds with its {level} t-interval band); the "
                         "frozen, held-out results are in the first table.",
                     )

@@ -38,6 +38,9 @@ SUMMARY_COLUMNS = (
     "score_name",
     "score",
     "credited_share_of_bound",
+    "throughput_mix_per_min",
+    "served_share_min",
+    "score_bound",
 )
 """The summary fields the report's tables use, one column each."""
 

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from fms.layout import Layout, load_layout
-from fms.metrics import TIMESERIES_COLUMNS, TimeseriesRecorder, summarize
+from fms.metrics import TimeseriesRecorder, summarize
 from fms.plant import Plant
 from fms.scenario import Scenario, builtin_scenarios, check_layout, load_scenario, scenario_to_toml
 from fms.trace import Trace, TraceRecorder, save_trace
@@ -132,7 +132,7 @@ class PlantTestbed:
         summary.update(summarize(plant, horizon_s=horizon))
         summary["headline"] = "throughput_per_min"
         summary["headline_value"] = summary["throughput_per_min"]
-        return Outcome(summary=summary, columns=TIMESERIES_COLUMNS, rows=recorder.rows)
+        return Outcome(summary=summary, columns=recorder.columns, rows=recorder.rows)
 
 
 TESTBED = PlantTestbed()

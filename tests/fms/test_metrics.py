@@ -9,7 +9,7 @@ import pytest
 
 import dispatchers
 from fms.layout import Layout, load_layout
-from fms.metrics import TIMESERIES_COLUMNS, ceiling
+from fms.metrics import TIMESERIES_COLUMNS, ceiling, timeseries_columns
 from fms.plant import AgvActivity, MachineState
 from fms.run import RunResult, simulate
 from fms.scenario import Scenario, load_scenario, replace_in
@@ -170,11 +170,13 @@ def test_timeseries_rows_per_window(run: RunResult) -> None:
     plant = run.plant
     window = plant.scenario.metrics.window_s
     rows = run.timeseries
-    assert all(len(row) == len(TIMESERIES_COLUMNS) for row in rows)
+    columns = timeseries_columns(plant.n_types)
+    assert columns[: len(TIMESERIES_COLUMNS)] == TIMESERIES_COLUMNS
+    assert all(len(row) == len(columns) for row in rows)
     # 3000 s is five 600 s windows; the one that ends at the horizon is recorded too.
     assert [row[0] for row in rows] == [600.0, 1200.0, 1800.0, 2400.0, 3000.0]
     times = np.array(plant.delivery_times)
-    col = {name: i for i, name in enumerate(TIMESERIES_COLUMNS)}
+    col = {name: i for i, name in enumerate(columns)}
     for row in rows:
         end = row[col["t_s"]]
         in_window = int(np.sum((times > end - window) & (times <= end)))
@@ -184,6 +186,10 @@ def test_timeseries_rows_per_window(run: RunResult) -> None:
     assert rows[-1][col["parts_arrived"]] == plant.parts_arrived
     assert rows[-1][col["reward"]] == pytest.approx(sum(plant.reward_total))
     assert rows[-1][col["wip"]] == plant.shop_wip()
+    # The per-type counts are cumulative: the last row holds the run's totals.
+    n = plant.n_types
+    assert [rows[-1][col[f"arrived_t{i + 1}"]] for i in range(n)] == plant.offered_by_type
+    assert [rows[-1][col[f"delivered_t{i + 1}"]] for i in range(n)] == plant.delivered_by_type
 
 
 def test_timeseries_closes_a_short_last_window(paper: Scenario, layout: Layout) -> None:
@@ -284,7 +290,10 @@ def test_withholding_beats_the_ceiling_raw_but_not_credited(layout: Layout) -> N
         assert gain * 15_000 / 60 <= 16, (seed, gain)
         assert adversary["credited_share_of_bound"] < 1.01, seed
         assert adversary["score_name"] == "throughput"
-        assert adversary["score"] == adversary["throughput_credited_per_min"]
+        # The score, the demanded mix, is credited too: no gain beyond the same few parts.
+        assert adversary["score"] == adversary["throughput_mix_per_min"]
+        mix_gain = adversary["score"] - honest["score"]
+        assert mix_gain * 15_000 / 60 <= 16, (seed, mix_gain)
 
 
 def test_credited_throughput_of_an_honest_rule_is_the_raw_one_up_to_the_window_ends(

@@ -1,4 +1,5 @@
-"""The score's bound in ``summary.json``: the full fleet's ceiling, or the flow-time bound."""
+"""The score's bound in ``summary.json``: the full fleet's mix ceiling, or the flow-time
+bound."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ def test_a_flow_time_scenarios_bound_is_the_flow_time_bound_and_no_run_beats_it(
     assert summary["score"] > summary["score_bound"] > 0
 
 
-def test_a_throughput_scenarios_bound_is_the_full_fleets_ceiling() -> None:
+def test_a_throughput_scenarios_bound_is_the_full_fleets_mix_ceiling() -> None:
     summary = simulate(load_scenario("paper-fleet"), make("nsf"), seed=1, horizon_s=3000.0).summary
-    assert summary["score_bound"] == summary["bound_full_fleet_per_min"]
+    assert summary["score_bound"] == summary["bound_mix_full_fleet_per_min"]
+    assert summary["score"] == summary["throughput_mix_per_min"]

@@ -310,5 +310,7 @@ def test_suite_settings_together_keep_every_invariant(
     plant = result.plant
     where = plant.parts_in_system()
     assert sum(where.values()) == plant.parts_arrived  # broken loads and machines included
-    assert result.summary["score"] == result.summary["throughput_credited_per_min"]
+    assert result.summary["score"] == result.summary["throughput_mix_per_min"]
+    # The mix credits no more than every credited delivery.
+    assert result.summary["score"] <= result.summary["throughput_credited_per_min"] + 1e-12
     assert result.summary["throughput_credited_per_min"] <= result.summary["throughput_per_min"]

@@ -43,7 +43,7 @@ def test_suite_trains_then_evaluates_frozen_and_writes_the_leaderboard(
     assert [float(r["score"]) for r in nsf] == [
         _summary(out / "eval", "paper-slow", "nsf-v0", s)["score"] for s in (1001, 1002)
     ]
-    assert {r["bound"] for r in rows} == {repr(rule["bound_full_fleet_per_min"])}
+    assert {r["bound"] for r in rows} == {repr(rule["bound_mix_full_fleet_per_min"])}
     table = (out / "leaderboard.md").read_text()
     assert table == leaderboard_markdown(rows)
     assert table in capsys.readouterr().out

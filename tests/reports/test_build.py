@@ -57,7 +57,7 @@ def _summaries(sweep: Path, dispatcher: str) -> dict[int, float]:
     values = {}
     for path in (sweep / "paper-slow" / dispatcher).glob("seed-*/summary.json"):
         summary = json.loads(path.read_text())
-        values[summary["seed"]] = summary["throughput_per_min"]
+        values[summary["seed"]] = summary["score"]
     return values
 
 
@@ -114,15 +114,15 @@ def test_a_short_run_has_its_raw_curves_only(tmp_path: Path) -> None:
 def test_the_table_shows_means_intervals_and_paired_differences(sweep: Path, report: Path) -> None:
     text = report.with_suffix(".md").read_text()
     fcfs, nsf = _summaries(sweep, "fcfs-v0"), _summaries(sweep, "nsf-v0")
-    rows = {line.split(" | ")[0].strip("| ★"): line for line in text.splitlines() if "-v0" in line}
+    rows = {line.split(" | ")[0].strip("| ★⚠"): line for line in text.splitlines() if "-v0" in line}
     mean = t_interval(list(nsf.values()))
     assert f"| {mean.mean:.3f} [{mean.low:.3f}, {mean.high:.3f}] |" in rows["nsf-v0"]
     diff = paired_difference(fcfs, nsf)
     assert f"{diff.mean:+.3f} [{diff.low:+.3f}, {diff.high:+.3f}]" in rows["fcfs-v0"]
     assert "(baseline)" in rows["nsf-v0"]
     best = max(("fcfs-v0", "nsf-v0"), key=lambda d: statistics.mean(_summaries(sweep, d).values()))
-    assert f"| {best} ★ |" in text
-    assert "Δ throughput vs nsf-v0" in text
+    assert f"| {best} ★" in text
+    assert "Δ score vs nsf-v0" in text
 
 
 def test_failures_and_provenance_are_shown(report: Path) -> None:
@@ -138,7 +138,7 @@ def test_the_cli_report_takes_a_baseline_and_an_out(
 ) -> None:
     out = tmp_path / "elsewhere"
     assert main(["report", str(sweep), "--baseline", "fcfs", "--out", str(out)]) == 0
-    assert "Δ throughput vs fcfs-v0" in (out / "report.md").read_text()
+    assert "Δ score vs fcfs-v0" in (out / "report.md").read_text()
     assert str(out / "report.html") in capsys.readouterr().out
     assert main(["report", str(sweep), "--baseline", "hqf"]) == 2
     err = capsys.readouterr().err

@@ -66,4 +66,4 @@ def test_the_report_marks_what_grows_with_the_horizon_and_explains_shares(
     page = build_report([tmp_path], out=tmp_path / "r").with_suffix(".md").read_text()
     assert "flow time (s) ‡" in page and "WIP (items) ‡" in page
     assert "‡ grows with the horizon" in page
-    assert "credited share" in page
+    assert "served mix" in page and "throughput /min (all types)" in page

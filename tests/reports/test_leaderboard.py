@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+
+import pytest
 from typing import Any
 
 from reports.leaderboard import (
@@ -27,6 +29,8 @@ def run(
     bound: float = 2.0,
     status: str = "ok",
     error: str = "",
+    served: str = "",
+    underserved: str = "",
 ) -> dict[str, Any]:
     return {
         "scenario": scenario,
@@ -39,6 +43,8 @@ def run(
         "score": score,
         "bound": bound,
         "error": error,
+        "served_share_by_type": served,
+        "underserved_types": underserved,
     }
 
 
@@ -109,13 +115,29 @@ def test_the_markdown_shows_the_overall_and_each_scenario() -> None:
     nsf = t_interval([1.5, 1.7])
     diff = paired_difference({1: 1.2, 2: 1.0}, {1: 1.5, 2: 1.7})
     assert (
-        f"| 1 | `nsf-v0` ★ | 1.600 [{nsf.low:.3f}, {nsf.high:.3f}] | 80.0% | (best rule) | 2 |"
+        f"| 1 | `nsf-v0` ★ | 1.600 [{nsf.low:.3f}, {nsf.high:.3f}] | 80.0% | - | (best rule) | 2 |"
         in lines
     )
     assert "| 3 | `fcfs-v0` | 1.100 [" in text
-    assert f"| 55.0% | {diff.mean:+.3f} [{diff.low:+.3f}, {diff.high:+.3f}] | 2 |" in text
+    assert f"| 55.0% | - | {diff.mean:+.3f} [{diff.low:+.3f}, {diff.high:+.3f}] | 2 |" in text
     assert "**calm**: flow time s, lower is better; bound 100.0" in lines
     assert "Not ranked: `flat-q-v0`: 2 run(s) failed: E: no" in lines
+
+
+def test_a_dispatcher_that_leaves_a_type_unserved_is_marked_everywhere() -> None:
+    picker = [
+        run("busy", "picker-v0", 1, 1.0, served="0 0 0 0.9", underserved="1 2 3"),
+        run("busy", "picker-v0", 2, 1.2, served="0.1 0 0 0.7", underserved="2 3"),
+    ]
+    rows = [*ROWS, *picker]
+    lines = leaderboard_markdown(rows).splitlines()
+    (entry,) = [e for e in scenario_boards(rows)[0].entries if e.dispatcher == "picker-v0"]
+    assert entry.served == pytest.approx((0.05, 0.0, 0.0, 0.8))
+    assert entry.underserved == (1, 2, 3)
+    assert "| 3 | `picker-v0` ⚠ | 0.000 (1 of 2) | 0.000 ⚠ | - |" in lines
+    board = [line for line in lines if line.startswith("| 3 | `picker-v0` ⚠ | 1.100 [")]
+    assert len(board) == 1 and "| 55.0% | 5/0/0/80 % ⚠ 1 2 3 |" in board[0]
+    assert "| 1 | `nsf-v0` | " in "\n".join(lines)  # a dispatcher that serves every type: no mark
 
 
 def test_the_runs_csv_round_trips(tmp_path: Path) -> None:

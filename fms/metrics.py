@@ -328,8 +328,8 @@ class WindowMeasures:
         return sum(self.offered) * min(shares) if shares else 0.0
 
     def underserved(self) -> tuple[int, ...]:
-        """The types (numbered from 1) served below half the overall served share: their share
-        of the deliveries is below half their share of the demand."""
+        """The types (numbered from 1) served below half the overall served share (their share
+        of the deliveries is below half their share of the demand), or not at all."""
         total = sum(self.offered)
         if total == 0:
             return ()
@@ -337,7 +337,7 @@ class WindowMeasures:
         return tuple(
             i + 1
             for i, share in enumerate(self.served_share)
-            if not math.isnan(share) and share < 0.5 * overall
+            if not math.isnan(share) and (share < 0.5 * overall or share == 0.0)
         )
 
 

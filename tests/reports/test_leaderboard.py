@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import pytest
-from typing import Any
 
 from reports.leaderboard import (
     leaderboard_markdown,

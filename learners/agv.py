@@ -156,6 +156,7 @@ def build_graph(
     share_navigation: bool = True,
     root_abstraction: str = "paper",
     task_abstraction: str = "located",
+    lag_at_root: bool = False,
 ) -> AgvGraph:
     """The Figure 5 graph for ``plant``'s layout and capacities.
 
@@ -173,6 +174,11 @@ def build_graph(
             or Pi while empty, unload while loaded at the drop point of the load) and moves
             only along existing branches; without it the learners try them anywhere and
             learn the failures' penalty. Either way the plant itself enforces every rule.
+        root_abstraction: what Root's completion values key on (``ROOT_ABSTRACTIONS``).
+        task_abstraction: what DMi's and DAi's key on (``TASK_ABSTRACTIONS``).
+        lag_at_root: the state carries one more field after the event, the part type that
+            lags the demanded mix most (``learners.agv_reward``), and the subtasks whose
+            rewards it weighs key on it too (``_key_on_the_lagging_type``).
     """
     if joint not in JOINT_CONTEXTS:
         raise ValueError(f"joint must be one of {', '.join(JOINT_CONTEXTS)} (got {joint!r})")
@@ -470,7 +476,49 @@ def build_graph(
         joint_members=(*dm, *da),
         key_per_child=root_abstraction != "buffers",
     )
+    if lag_at_root:
+        _key_on_the_lagging_type(tasks, n, EV + 1)
     graph = TaskGraph(tasks, root=0)
     for level_members in graph.joint_values.values():
         members.update(level_members)
     return AgvGraph(graph=graph, n_types=n, root=0, dm=dm, da=da, nav=nav)
+
+
+def _key_on_the_lagging_type(tasks: list[Subtask], n: int, lag: int) -> None:
+    """Under the mix reward (``learners.agv_reward``) the value of serving type i depends on
+    whether i lags the demanded mix most, state field ``lag``: every subtask whose values hold
+    the weighted rewards keys on it. Root, DMi and DAi on whether the type they serve (at
+    Root: the child's) is the lagging one, load-i likewise, unload on whether the load it
+    puts down is; navigation earns step rewards only and stays as it is."""
+
+    def flagged(task: Subtask, lagging: Callable[[AgvState, int], bool]) -> Subtask:
+        plain = task.key
+
+        def key(s: AgvState, pos: int) -> int:
+            return plain(s, pos) * 2 + lagging(s, pos)
+
+        return replace(task, key=key, key_size=task.key_size * 2)
+
+    for t, task in enumerate(tasks):
+        name = task.name
+        if name == "Root":
+            if task.key_per_child:
+                tasks[t] = flagged(task, lambda s, pos: pos < 2 * n and s[lag] == pos % n)
+            else:  # one key for every child: the lagging type itself
+                plain_root = task.key
+
+                def root_key(
+                    s: AgvState, pos: int, plain: Callable[[AgvState, int], int] = plain_root
+                ) -> int:
+                    return plain(s, pos) * n + s[lag]
+
+                tasks[t] = replace(task, key=root_key, key_size=task.key_size * n)
+        elif name.startswith(("DM", "DA", "load-")):
+            served = int(name[5:] if name.startswith("load-") else name[2:]) - 1
+
+            def serves_lagging(s: AgvState, pos: int, i: int = served) -> bool:
+                return bool(s[lag] == i)
+
+            tasks[t] = flagged(task, serves_lagging)
+        elif name == "unload":
+            tasks[t] = flagged(task, lambda s, pos: s[2] != 0 and (s[2] - 1) % n == s[lag])

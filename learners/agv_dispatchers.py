@@ -30,6 +30,7 @@ from learners.agv import (
     build_graph,
     legal_primitive,
 )
+from learners.agv_reward import REWARDS, MixReward
 from learners.agv_zones import MakeWay
 from learners.flatq import FlatQ
 from learners.maxq import (
@@ -174,6 +175,11 @@ class HierarchicalLearner:
         comm_cost: com-coop only: the price of a communication, >= 0
             (``learners.maxq.Settings.comm_cost``).
         communicate: com-coop only: ``"learned"``, ``"always"`` or ``"never"``.
+        reward: ``"paper"`` (default): the plant's reward, +20 per successful load or
+            unload whatever the type; ``"mix"``: each success weighted by how far its part
+            type lags the demanded mix (``learners.agv_reward``, docs/model.md section 9.6).
+        mix_window_s: with ``reward = "mix"``, the span in seconds over which the served
+            mix is counted (0: the whole run; ``learners.agv_reward.MixReward``).
     """
 
     level = Level.PRIMITIVE
@@ -201,6 +207,8 @@ class HierarchicalLearner:
         frozen_joint_backoff: bool = True,
         comm_cost: float = 0.0,
         communicate: str = "learned",
+        reward: str = "paper",
+        mix_window_s: float = 3600.0,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)} (got {mode!r})")
@@ -214,6 +222,12 @@ class HierarchicalLearner:
             )
         if joint not in JOINT_CONTEXTS:
             raise ValueError(f"joint must be one of {', '.join(JOINT_CONTEXTS)} (got {joint!r})")
+        if reward not in REWARDS:
+            raise ValueError(f"reward must be one of {', '.join(REWARDS)} (got {reward!r})")
+        self.reward = reward
+        self.mix_window_s = _number("mix_window_s", mix_window_s, 0.0, math.inf)
+        if reward != "mix" and mix_window_s != 3600.0:
+            raise ValueError('mix_window_s is a setting of reward = "mix"')
         _flag("legal_only", legal_only)
         self.mode = mode
         self.settings = Settings(
@@ -251,6 +265,8 @@ class HierarchicalLearner:
             "frozen_self_loops": frozen_self_loops,
             "frozen_joint_backoff": frozen_joint_backoff,
         }
+        if reward != "paper":  # recorded when set, so the paper's policies read as before
+            self.config.update(reward=reward, mix_window_s=mix_window_s)
         if mode == "com-coop":
             self.config.update(comm_cost=comm_cost, communicate=communicate)
         if root_abstraction not in ROOT_ABSTRACTIONS:
@@ -288,6 +304,7 @@ class HierarchicalLearner:
             share_navigation=self.share_navigation,
             root_abstraction=self.root_abstraction,
             task_abstraction=self.task_abstraction,
+            lag_at_root=self.reward == "mix",
         )
         self.graph = agv_graph.graph
         learners = 1 if self.mode == "single" else plant.n_agvs
@@ -306,6 +323,7 @@ class HierarchicalLearner:
         self._previous_status = [0] * plant.n_agvs
         self._observe = Observer(plant)
         self._make_way = _make_way(plant)
+        self._mix_reward = MixReward(plant, self.mix_window_s) if self.reward == "mix" else None
         # The fleet this learner works with: the run's ceiling is that fleet's.
         self.working_agvs = learners
         if self._loaded is not None:
@@ -333,10 +351,15 @@ class HierarchicalLearner:
             *observe.levels,
             event,
         )
+        reward = plant.last_reward[agv]
+        mix = self._mix_reward
+        if mix is not None:
+            reward = mix(reward, previous, status)
+            state = (*state, mix.lagging())  # Root sees what the reward depends on
         now = plant.env.now
         if now >= self._next_planning:
             self._plan_now(now)
-        action = self.agents[agv].step(state, plant.last_reward[agv], now)
+        action = self.agents[agv].step(state, reward, now)
         if action == _IDLE and self._make_way is not None:
             return self._make_way(agv, action)  # make way rather than idle where one waits
         return action
@@ -409,6 +432,14 @@ class HierarchicalLearner:
             self._apply_policy(self._loaded)
 
     def _apply_policy(self, arrays: dict[str, np.ndarray]) -> None:
+        # Root's tables under the mix reward key on the lagging type as well: they read
+        # nothing meaningful under the other reward.
+        saved = json.loads(str(arrays["__meta__"])).get("config", {}).get("reward", "paper")
+        if saved != self.reward:
+            raise PolicyError(
+                f"{self._policy_path}: policy was trained with reward={saved!r}, this run has "
+                f"reward={self.reward!r} (set --set 'reward=\"{saved}\"')"
+            )
         load_team_tables(arrays, self.agents, self._signature(), self._policy_path)
 
 

@@ -66,3 +66,42 @@ def mix_cell(records: Sequence[Mapping[str, Any]]) -> str:
 def unserved_mark(records: Sequence[Mapping[str, Any]]) -> str:
     """``" ⚠"`` after a dispatcher's name if it left a type underserved, else ``""``."""
     return f" {UNSERVED}" if underserved_types(records) else ""
+
+
+def served_over_last(timeseries: Any, share: float) -> tuple[list[float], list[int]]:
+    """Per part type, its share of its own arrivals delivered over the last ``share`` of a
+    run's time-series windows (at least one), and the types underserved there; empty lists
+    for a time series without per-type counts (``fms.metrics.timeseries_columns``)."""
+    arrived = [c for c in timeseries.columns if c.startswith("arrived_t")]
+    if not arrived or len(timeseries) == 0:
+        return [], []
+    arrived.sort(key=lambda c: int(c.removeprefix("arrived_t")))
+    k = max(1, math.ceil(share * len(timeseries)))
+    end = timeseries.iloc[-1]
+    start = timeseries.iloc[-k - 1] if k < len(timeseries) else None
+    shares: list[float] = []
+    offered = delivered_total = 0.0
+    for column in arrived:
+        delivered = "delivered_" + column.removeprefix("arrived_")
+        a = float(end[column]) - (float(start[column]) if start is not None else 0.0)
+        d = float(end[delivered]) - (float(start[delivered]) if start is not None else 0.0)
+        offered += a
+        delivered_total += min(d, a)
+        shares.append(min(d / a, 1.0) if a > 0 else math.nan)
+    overall = delivered_total / offered if offered else 0.0
+    under = [
+        i + 1
+        for i, x in enumerate(shares)
+        if not math.isnan(x) and (x < 0.5 * overall or x == 0.0)
+    ]
+    return shares, under
+
+
+def shares_cell(shares: Sequence[float], under: Sequence[int]) -> str:
+    """Per-type served shares as one cell, with the mark (see ``mix_cell``)."""
+    if not shares:
+        return "—"
+    text = "/".join("—" if math.isnan(x) else f"{100 * x:.0f}" for x in shares) + " %"
+    if under:
+        text += f" {UNSERVED} " + " ".join(str(t) for t in under)
+    return text

@@ -35,6 +35,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from fms.files import write_atomic
@@ -51,6 +52,7 @@ from reports.build import (
 )
 from reports.figures import Palette, learning_curves, save, smoothing_windows
 from reports.measures import declared_curve, declared_curves, measure_curves
+from reports.mix import UNSERVED, UNSERVED_NOTE, served_over_last, shares_cell
 from reports.runs import RunSet, load_runs
 from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
 
@@ -173,6 +175,24 @@ class _Levels:
         return {
             int(seed): level(group, metric, over, share) for seed, group in frame.groupby("seed")
         }
+
+    def served(self, scenario: str, label: str) -> tuple[list[float], list[int]]:
+        """Per part type, the mean over seeds of its served share in the last 10 % of the
+        windows, and the types underserved there on some seed (``reports.mix``)."""
+        frame = self.series(scenario, label)
+        if frame.empty:
+            return [], []
+        per_seed = [served_over_last(group, 0.1) for _, group in frame.groupby("seed")]
+        per_seed = [p for p in per_seed if p[0]]
+        if not per_seed:
+            return [], []
+        n = len(per_seed[0][0])
+        means = [
+            float(np.nanmean([p[0][i] for p in per_seed])) if per_seed else math.nan
+            for i in range(n)
+        ]
+        under = sorted({t for p in per_seed for t in p[1]})
+        return means, under
 
     def records(self, root: str) -> list[dict[str, Any]]:
         """The ``summary.json`` of every finished run in ``root``."""
@@ -463,6 +483,7 @@ def _levels_table(
     and the ordering, into ``section``."""
     throughput = metric == "throughput_per_min"
     level_rows = []
+    served_types: list[tuple[str, str, list[float], list[int]]] = []
     for run in runs:
         per = levels.per_seed(run["scenario"], run["label"], metric, "last", 0.1)
         interval = t_interval([per[s] for s in sorted(per)])
@@ -470,19 +491,45 @@ def _levels_table(
         if throughput:
             bound = levels.ceiling(run["scenario"], run["label"])
             share = interval.mean / bound if bound else math.nan
+            shares, under = levels.served(run["scenario"], run["label"])
             row += [_fmt(bound), "—" if math.isnan(share) else f"{share:.1%}"]
+            row.append(shares_cell(shares, under))
+            if shares:
+                served_types.append((run["label"], run["scenario"], shares, under))
         level_rows.append(row)
     section.intro.append(_ordering(runs, levels, metric, metric in LOWER_IS_BETTER))
+    if served_types:
+        section.intro.append(_served_sentence(served_types))
     header = ["dispatcher", "scenario", f"{metric}, last 10% of windows"]
     note = "A level is the mean of a run's last tenth of time-series rows."
     if throughput:
-        header += ["ceiling", "share"]
+        header += ["ceiling", "share", "served mix, last 10% of windows"]
         note = (
             "The ceiling is the scenario's throughput bound for the AGVs the dispatcher "
-            "works with (docs/model.md section 8)."
+            "works with, whatever the mix (docs/model.md section 8): the paper's measure, "
+            "kept here because these experiments reproduce its claims. " + UNSERVED_NOTE
         )
     title = f"Levels: {metric}" if titled else "Levels"
     section.tables.append((title, Table(header, level_rows, note)))
+
+
+def _served_sentence(served: Sequence[tuple[str, str, list[float], list[int]]]) -> str:
+    """Which part types each dispatcher serves, in words."""
+    parts = []
+    for label, scenario, shares, under in served:
+        served_types = [i + 1 for i, x in enumerate(shares) if i + 1 not in under]
+        if not under:
+            what = "every part type"
+        elif served_types:
+            what = "type " + ", ".join(map(str, served_types)) + f" ({UNSERVED} leaves "
+            what += ", ".join(map(str, under)) + " underserved)"
+        else:
+            what = "no part type"
+        parts.append(f"{label} on {scenario}: {what}")
+    return (
+        "Part types served in the last 10 % of the windows (a type is underserved below half "
+        "the overall share of arrivals delivered): " + "; ".join(parts) + "."
+    )
 
 
 def _frames(

@@ -11,6 +11,10 @@ from fms.actions import EMPTY, IDLE_TASK
 from fms.control import Level
 from fms.plant import Controller, Plant
 
+REQUEST_AGES = ("oldest-part", "claim")
+"""The readings of a request's age a ``TaskRule`` takes (``request_age``; docs/model.md
+section 6)."""
+
 
 @runtime_checkable
 class Dispatcher(Controller, Protocol):
@@ -36,7 +40,7 @@ class TaskRule:
 
     level = Level.TASK
 
-    def __init__(self, *, check_room: bool = True) -> None:
+    def __init__(self, *, check_room: bool = True, request_age: str = "oldest-part") -> None:
         """Build the rule.
 
         Args:
@@ -46,18 +50,39 @@ class TaskRule:
                 full Di waits there, one idle action at a time, until a slot frees (the
                 behaviour of Egbelu and Tanchoco's finite-queue study; docs/model.md
                 section 6). Both see the same requests' times in ``request_times``.
+            request_age: when a request's time starts, one of ``REQUEST_AGES``
+                (docs/model.md section 6): ``"oldest-part"`` (the default) dates a request
+                from the start of what it has waited for longest, the plant's opening time
+                (``request_since``), or with ``check_room`` off the arrival of the oldest
+                part it would carry, so a type whose parts queue stays the oldest;
+                ``"claim"`` restarts a request's time whenever this rule gives it to a
+                vehicle and it stays open (modified FCFS's one saved call per work centre,
+                stamped anew when it is met), so the types are served in turn.
+
+        Raises:
+            ValueError: ``check_room`` is not a bool or ``request_age`` not one of
+                ``REQUEST_AGES``.
         """
+        if not isinstance(check_room, bool):
+            raise ValueError(f"check_room must be true or false (got {check_room!r})")
+        if not isinstance(request_age, str) or request_age not in REQUEST_AGES:
+            allowed = ", ".join(repr(a) for a in REQUEST_AGES)
+            raise ValueError(f"request_age must be one of {allowed} (got {request_age!r})")
         self.plant: Plant | None = None
         self.rng: np.random.Generator | None = None
         self.check_room = check_room
+        self.request_age = request_age
         self.request_times: Sequence[float] = ()
         """Per request id, when it opened (-1.0: closed), for ``choose``: the plant's
-        ``request_since``, or with ``check_room`` off the arrival of the part it would carry."""
+        ``request_since``, or with ``check_room`` off the arrival of the part it would carry;
+        with ``request_age = "claim"`` the later of that and the request's last claim."""
+        self._claimed_at: list[float] = []
 
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """Attach to a new run."""
         self.plant = plant
         self.rng = rng
+        self._claimed_at = [-1.0] * (2 * plant.n_types)
 
     def decide(self, agv: int) -> int:
         """The task serving the chosen open request, or idle if none is open."""
@@ -70,10 +95,21 @@ class TaskRule:
             if load != EMPTY:
                 return self._wait_to_put(plant, load)
             since = self.request_times = self._unchecked_times(plant, agv)
+        if self.request_age == "claim":
+            since = self.request_times = self._restamped(since)
         requests = [r for r in range(len(since)) if since[r] >= 0.0]
         if not requests:
             return IDLE_TASK
-        return self.choose(plant, agv, requests) + 1
+        chosen = self.choose(plant, agv, requests)
+        if self.request_age == "claim":
+            self._claimed_at[chosen] = plant.now
+        return chosen + 1
+
+    def _restamped(self, since: Sequence[float]) -> list[float]:
+        # Rule: an open request dates from its own time or its last claim, whichever is later
+        # (a claim at the instant it opened changes nothing); a closed one stays closed.
+        claimed = self._claimed_at
+        return [s if s < 0.0 or s >= c else c for s, c in zip(since, claimed, strict=True)]
 
     @staticmethod
     def _wait_to_put(plant: Plant, load: int) -> int:

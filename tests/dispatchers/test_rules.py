@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import simpy
 
 import dispatchers
-from dispatchers.base import TaskRule
+from dispatchers.base import REQUEST_AGES, TaskRule
 from dispatchers.rules import (
     FirstComeFirstServe,
     HighestQueueFirst,
@@ -400,3 +401,119 @@ def test_without_the_room_check_fcfs_locks_the_shop_and_nsf_does_not(
         assert locked.agv_location[k] == locked.drop_nodes[load - 1]
         assert len(locked.input_buffer[load - 1]) == 3
         assert len(locked.output_buffer[load - 1]) == 3
+
+
+# --------------------------------------------------------------------------- request_age
+
+
+def at(plant: Plant, t: float) -> None:
+    """Move the clock of a plant that has not started to ``t`` without running its AGVs."""
+    plant.env = simpy.Environment(initial_time=t)
+
+
+def test_a_claim_restarts_the_request_s_time_under_request_age_claim(
+    paper: Scenario, layout: Layout
+) -> None:
+    rule = FirstComeFirstServe(check_room=False, request_age="claim")
+    plant = plant_with(rule, layout, paper)
+    add_parts(plant, 2, 3)  # three parts 2 since t = 0
+    at(plant, 4.0)
+    add_parts(plant, 3, 1)  # one part 3 since t = 4
+    at(plant, 5.0)
+    assert rule.decide(0) == deliver_material(2)  # the oldest call
+    assert rule.request_times[material(2)] == 0.0
+    plant.agv_task[0] = deliver_material(2)
+    at(plant, 6.0)
+    # Part 2's call was met at t = 5 and stamped anew: part 3's, from t = 4, is older now.
+    assert rule.decide(1) == deliver_material(3)
+    assert rule.request_times[material(2)] == 5.0
+    # The default dates material 2 from its oldest part not yet fetched (t = 0): it stays first.
+    oldest = FirstComeFirstServe(check_room=False)
+    oldest.bind(plant, np.random.default_rng(0))
+    assert oldest.decide(1) == deliver_material(2)
+    assert oldest.request_times[material(2)] == 0.0
+
+
+def test_with_the_room_check_a_claim_restarts_the_plant_s_time_too(
+    paper: Scenario, layout: Layout
+) -> None:
+    rule = FirstComeFirstServe(request_age="claim")
+    plant = plant_with(rule, layout, paper)
+    add_assemblies(plant, 1, 2)  # P1 opens at t = 0 with two assemblies
+    at(plant, 1.0)
+    add_parts(plant, 4, 1)  # material 4 opens at t = 1
+    at(plant, 2.0)
+    assert rule.decide(0) == deliver_assembly(1, N)
+    plant.declare_task(0, deliver_assembly(1, N))  # one of two claimed: P1 stays open
+    assert plant.request_since[assembly(1)] == 0.0
+    assert rule.decide(1) == deliver_material(4)  # P1's call restamped at t = 2, after M4's
+    assert rule.request_times[assembly(1)] == 2.0
+    # The default keeps the plant's time: P1 again.
+    default = FirstComeFirstServe()
+    default.bind(plant, np.random.default_rng(0))
+    assert default.decide(1) == deliver_assembly(1, N)
+
+
+def test_the_request_age_decides_whether_fcfs_locks_the_shop(
+    paper: Scenario, layout: Layout
+) -> None:
+    # Pinned seeded values (paper, seed 1, 3,000 s, assemblies delivered). Without the room
+    # check, FCFS and HQF lock the shop when a request dates from its oldest part; restarted
+    # at each claim, FCFS serves the types in turn and goes on, as NSF does (HQF ranks by
+    # queue length first and still locks). With the check every rule stays near the ceiling.
+    delivered = {}
+    for name in ("fcfs", "hqf", "nsf"):
+        for age in REQUEST_AGES:
+            for check in (True, False):
+                rule = dispatchers.make(name, check_room=check, request_age=age)
+                result = simulate(paper, rule, seed=1, horizon_s=3000, layout=layout)
+                delivered[name, age, check] = result.plant.assemblies_delivered
+    assert delivered == {
+        ("fcfs", "oldest-part", True): 478,
+        ("fcfs", "oldest-part", False): 12,
+        ("fcfs", "claim", True): 478,
+        ("fcfs", "claim", False): 392,
+        ("hqf", "oldest-part", True): 478,
+        ("hqf", "oldest-part", False): 10,
+        ("hqf", "claim", True): 478,
+        ("hqf", "claim", False): 11,
+        ("nsf", "oldest-part", True): 478,
+        ("nsf", "oldest-part", False): 281,
+        ("nsf", "claim", True): 478,
+        ("nsf", "claim", False): 406,
+    }
+
+
+def test_the_default_request_age_is_today_s_rule_bit_for_bit(
+    paper: Scenario, layout: Layout
+) -> None:
+    for check in (True, False):
+        runs = [
+            simulate(paper, rule, seed=3, horizon_s=900, layout=layout).summary
+            for rule in (
+                NearestStationFirst(check_room=check),
+                NearestStationFirst(check_room=check, request_age="oldest-part"),
+            )
+        ]
+        assert runs[0] == runs[1]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"check_room": "false"}, "check_room must be true or false (got 'false')"),
+        ({"check_room": 0}, "check_room must be true or false (got 0)"),
+        (
+            {"request_age": "call"},
+            "request_age must be one of 'oldest-part', 'claim' (got 'call')",
+        ),
+        ({"request_age": 1}, "request_age must be one of 'oldest-part', 'claim' (got 1)"),
+    ],
+)
+@pytest.mark.parametrize("name", ["fcfs", "hqf", "nsf", "mroqs", "random"])
+def test_the_rule_settings_are_type_checked(
+    name: str, kwargs: dict[str, object], message: str
+) -> None:
+    with pytest.raises(ValueError) as error:
+        dispatchers.make(name, **kwargs)
+    assert str(error.value) == message

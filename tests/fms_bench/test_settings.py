@@ -141,3 +141,28 @@ def test_policy_options_need_a_policy(
     assert main(argv) == 2
     assert f"--load-policy {missing}: no such file" in capsys.readouterr().err
     assert not Path(out).exists()
+
+
+def test_a_rule_s_string_and_flag_settings_are_checked_before_any_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "never"
+    for setting, message in (
+        (
+            'request_age="call"',
+            "rejected its settings (request_age='call'): request_age must be one of "
+            "'oldest-part', 'claim' (got 'call')",
+        ),
+        (
+            'check_room="false"',
+            "rejected its settings (check_room='false'): check_room must be true or false "
+            "(got 'false')",
+        ),
+    ):
+        argv = [*RUN, "--dispatcher", "fcfs", "--set", setting, "--out", str(out)]
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert f"dispatcher fcfs-v0 {message}" in err and err.count("\n") == 1
+    argv = [*RUN, "--dispatcher", "fcfs", "--set", 'request_age="claim"', "--out", str(out)]
+    assert main(argv) == 0
+    assert _summary(out, "fcfs-v0")["dispatcher_kwargs"] == {"request_age": "claim"}

@@ -2,8 +2,8 @@
 
 Dietterich's 5 x 5 grid with its walls and stations R, G, Y, B; ``taxis`` taxis move at once,
 one primitive action each per step; passengers arrive at the stations at the scenario's rate,
-each wanting one of the other three stations. What the paper leaves open, decided here (and in
-``docs/testbeds.md``):
+in the whole grid or at each station (its ``arrivals``), each wanting one of the other three
+stations. What the paper leaves open, decided here (and in ``docs/testbeds.md``):
 
 * Taxis may share a cell (the paper's state has no collisions; Dietterich's grid has none).
 * A station holds at most one waiting passenger: an arrival at an occupied station is refused
@@ -159,6 +159,18 @@ class TaxiSim:
             self._uniforms = self._arrivals.random(3 * 1024).tolist()
         return self._uniforms.pop()
 
+    def _admit(self, where: int, t: int) -> None:
+        """A passenger arrives at station ``where`` in step ``t``: it draws its destination
+        among the other three and waits there, or is refused if the station is occupied."""
+        dest = int(self._uniform() * 3)
+        dest += dest >= where
+        self.arrived += 1
+        if self.station[where]:
+            self.refused += 1
+        else:
+            self.station[where] = dest + 1
+            self.arrived_at[where] = t
+
     def run(self, until: int) -> None:
         """Simulate steps up to (not including) step ``until``."""
         n = self.n
@@ -174,17 +186,17 @@ class TaxiSim:
         station_at = STATION_AT
         uniform = self._uniform
         waits, wait_steps, delivery_steps = self.waits, self.wait_steps, self.delivery_steps
+        per_station = self.scenario.arrivals == "per-station"
+        admit = self._admit
         for t in range(self.now, until):
-            if uniform() < p_arrival:
-                where = int(uniform() * 4)
-                dest = int(uniform() * 3)
-                dest += dest >= where
-                self.arrived += 1
-                if station[where]:
-                    self.refused += 1
-                else:
-                    station[where] = dest + 1
-                    arrived_at[where] = t
+            if per_station:
+                # Rule: one draw per station per step, R, G, Y, B in turn; an arrival draws
+                # its destination before the next station's draw.
+                for where in range(4):
+                    if uniform() < p_arrival:
+                        admit(where, t)
+            elif uniform() < p_arrival:
+                admit(int(uniform() * 4), t)
             first = t % n
             for k in range(n):
                 i = first + k

@@ -55,8 +55,14 @@ class TaxiScenario:
         name: the scenario's name (run directories, reports).
         description: one line or more for ``fms-bench list``.
         taxis: how many taxis share the grid.
-        rate: mean steps between passenger arrivals (the paper's "rate 10"); each step a
-            passenger arrives with probability 1 / rate.
+        rate: mean steps between passenger arrivals (the paper's "rate 10"), where
+            ``arrivals`` says.
+        arrivals: how the paper's "one passenger arrives at stations every ``rate`` time
+            steps" is read, one of ``ARRIVALS``: ``"grid"`` (the default), one arrival in
+            the whole grid every ``rate`` steps on average (each step a passenger arrives
+            with probability 1 / rate, at a uniformly random station); ``"per-station"``,
+            one at each station every ``rate`` steps on average (each step each station
+            gets a passenger with probability 1 / rate), four times as many.
         reward: the taxis' rewards.
         metrics: the measures' windows.
     """
@@ -67,12 +73,16 @@ class TaxiScenario:
     description: str = ""
     taxis: int = 2
     rate: float = 10.0
+    arrivals: str = "grid"
     reward: TaxiReward = field(default_factory=TaxiReward)
     metrics: TaxiMetrics = field(default_factory=TaxiMetrics)
 
     def __post_init__(self) -> None:
         _check(self)
 
+
+ARRIVALS = ("grid", "per-station")
+"""The readings of the paper's arrival rate a taxi scenario's ``arrivals`` takes."""
 
 _fail = fail
 
@@ -84,6 +94,9 @@ def _check(scenario: TaxiScenario) -> None:
         raise _fail("taxis", f"must be between 1 and 8 (got {scenario.taxis})")
     if not (math.isfinite(scenario.rate) and scenario.rate >= 1.0):
         raise _fail("rate", f"must be a number of steps >= 1 (got {scenario.rate!r})")
+    if scenario.arrivals not in ARRIVALS:
+        allowed = ", ".join(repr(a) for a in ARRIVALS)
+        raise _fail("arrivals", f"must be one of {allowed} (got {scenario.arrivals!r})")
     window = scenario.metrics.window_steps
     if isinstance(window, bool) or not isinstance(window, int) or window < 1:
         raise _fail("metrics.window_steps", f"must be a positive integer (got {window!r})")
@@ -98,7 +111,7 @@ def _check(scenario: TaxiScenario) -> None:
 
 
 _SECTIONS: dict[str, type] = {"reward": TaxiReward, "metrics": TaxiMetrics}
-_TOP = ("testbed", "extends", "name", "description", "taxis", "rate", *_SECTIONS)
+_TOP = ("testbed", "extends", "name", "description", "taxis", "rate", "arrivals", *_SECTIONS)
 
 
 def _typed(value: Any, expected: type, key: str) -> Any:
@@ -122,7 +135,7 @@ def _unknown(key: str, allowed: tuple[str, ...], prefix: str = "") -> ScenarioEr
 def scenario_from_dict(data: dict[str, Any]) -> TaxiScenario:
     """A scenario from a resolved dict (no ``extends``); ``ScenarioError`` on any fault."""
     kwargs: dict[str, Any] = {}
-    types = {"name": str, "description": str, "taxis": int, "rate": float}
+    types = {"name": str, "description": str, "taxis": int, "rate": float, "arrivals": str}
     for key, value in data.items():
         if key == "testbed":
             if value != TaxiScenario.testbed:

@@ -87,3 +87,20 @@ def test_every_testbed_returns_the_same_kind_of_outcome() -> None:
         assert summary["headline_value"] == summary[summary["headline"]]
         assert all(len(row) == len(outcome.columns) for row in outcome.rows)
         assert outcome.rows[-1][0] == horizon  # the clock column ends at the horizon
+
+
+def test_the_taxi_arrivals_reading_is_checked_by_name(tmp_path: Path) -> None:
+    path = tmp_path / "stations.toml"
+    path.write_text('extends = "taxi-rate10"\nname = "s"\narrivals = "station"\n')
+    with pytest.raises(ScenarioError) as error:
+        testbeds.load_scenario(path)
+    assert str(error.value) == (
+        f"{path}: arrivals must be one of 'grid', 'per-station' (got 'station')"
+    )
+    path.write_text('extends = "taxi-rate10"\nname = "s"\narrivals = 4\n')
+    with pytest.raises(ScenarioError, match=r"arrivals must be a string \(got int 4\)"):
+        testbeds.load_scenario(path)
+    assert testbeds.load_scenario("taxi-rate10").arrivals == "grid"
+    for rate in (5.0, 10.0, 20.0):
+        per_station = testbeds.load_scenario(f"taxi-rate{rate:g}-per-station")
+        assert (per_station.arrivals, per_station.rate) == ("per-station", rate)

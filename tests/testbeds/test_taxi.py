@@ -125,6 +125,46 @@ def test_the_nearest_passenger_rule_is_pinned() -> None:
     assert summary["mean_wait_steps"] == pytest.approx(6.2155688622754495, abs=0)
 
 
+@pytest.mark.parametrize(
+    ("scenario", "arrived", "refused", "delivered"),
+    [
+        # One arrival in the grid every 10 steps: about 2,000 in 20,000 steps.
+        ("taxi-rate10", 2011, 270, 1739),
+        # One at each of the four stations every 10 steps: four times as many, more than
+        # half refused at stations still occupied; the taxis, not the arrivals, bind.
+        ("taxi-rate10-per-station", 8057, 4347, 3707),
+    ],
+)
+def test_the_two_readings_of_the_arrival_rate_are_pinned(
+    scenario: str, arrived: int, refused: int, delivered: int
+) -> None:
+    summary = TESTBED.simulate(
+        TESTBED.load_scenario(scenario), NearestPassenger(), seed=1, horizon=20_000
+    ).summary
+    counts = (
+        summary["passengers_arrived"],
+        summary["passengers_refused"],
+        summary["passengers_delivered"],
+    )
+    assert counts == (arrived, refused, delivered)
+
+
+def test_per_station_arrivals_come_at_each_station_at_the_rate() -> None:
+    scenario = TaxiScenario(name="p", taxis=1, rate=4.0, arrivals="per-station")
+    sim = TaxiSim(scenario, _Scripted({}), seed=3)
+    arrivals_at = [0, 0, 0, 0]
+    for t in range(1, 20_001):
+        sim.run(t)
+        for k in range(4):
+            if sim.station[k]:
+                arrivals_at[k] += 1
+                assert sim.station[k] - 1 != k  # a destination among the other three
+        sim.station[:] = [0, 0, 0, 0]  # emptied every step: nothing is refused
+    # 20,000 steps at 1 / 4 per station: 5,000 each (a standard deviation of about 61).
+    assert all(abs(count - 5000) < 250 for count in arrivals_at), arrivals_at
+    assert sim.refused == 0 and sim.arrived == sum(arrivals_at)
+
+
 def test_chunks_do_not_change_the_run() -> None:
     scenario = TESTBED.load_scenario("taxi-rate5")
     whole = TESTBED.simulate(scenario, NearestPassenger(), seed=2, horizon=10_000)

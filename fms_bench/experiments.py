@@ -19,7 +19,9 @@ paper). Keys, all checked on loading (an unknown key is refused by name):
   ``margin`` (for ``not-greater``: the tolerance as a share of b's mean, default 0.01),
   ``beyond_paper`` (a test the paper does not make: shown, not part of the verdict),
   ``claim`` (what this test checks, if not the whole claim);
-- ``[[counts]]``: ``name``, ``paper``, ``paper_text``: a count the paper states.
+- ``[[counts]]``: ``name``, ``paper``, ``paper_text``: a count the paper states;
+- ``context``: time-series columns the report shows beside each run's level, over the same
+  windows (the taxi's ``arrived`` and ``refused_share``: how much room the arrivals leave).
 
 The definitions are never tuned to a result: every run uses the dispatchers' default settings
 unless the experiment itself is about a setting (``settings``).
@@ -118,6 +120,7 @@ class Experiment:
     runs: tuple[RunGroup, ...] = ()
     tests: tuple[Check, ...] = ()
     counts: tuple[Count, ...] = ()
+    context: tuple[str, ...] = ()
 
     def horizon(self, *, quick: bool) -> float:
         """The horizon of every run, full or quick, in its testbed's unit (seconds, steps)."""
@@ -154,6 +157,7 @@ _TOP = {
     "runs": list,
     "tests": list,
     "counts": list,
+    "context": list,
 }
 _RUN = {"scenario": str, "dispatchers": list, "settings": dict, "variant": str}
 _TEST = {
@@ -248,7 +252,17 @@ def parse_experiment(name: str, data: Mapping[str, Any], *, source: str) -> Expe
         Count(**_typed(raw, _COUNT, f"{source}: counts[{k}]"))
         for k, raw in enumerate(top.pop("counts", []))
     )
-    experiment = Experiment(name=name, runs=tuple(groups), tests=tuple(tests), counts=counts, **top)
+    context = top.pop("context", [])
+    if not all(isinstance(column, str) and column for column in context):
+        raise ExperimentError(f"{source}: key 'context' must list time-series column names")
+    experiment = Experiment(
+        name=name,
+        runs=tuple(groups),
+        tests=tuple(tests),
+        counts=counts,
+        context=tuple(context),
+        **top,
+    )
     known = experiment.groups_by_label()
     for k, check in enumerate(experiment.tests):
         for label in (check.a, check.b):
@@ -261,10 +275,11 @@ def parse_experiment(name: str, data: Mapping[str, Any], *, source: str) -> Expe
 
 
 def builtin_experiments() -> list[Experiment]:
-    """Every experiment shipped with the package, in file-name order."""
+    """Every experiment shipped with the package, in name order (a name before its longer
+    variants: ``fig09-coop-vs-rules`` before ``fig09-coop-vs-rules-claim``)."""
     folder = files("fms_bench") / "experiments"
     found = []
-    for resource in sorted(folder.iterdir(), key=lambda r: r.name):
+    for resource in sorted(folder.iterdir(), key=lambda r: r.name.removesuffix(".toml")):
         if resource.name.endswith(".toml"):
             name = resource.name.removesuffix(".toml")
             data = tomllib.loads(resource.read_text(encoding="utf-8"))
@@ -273,14 +288,14 @@ def builtin_experiments() -> list[Experiment]:
 
 
 def load_experiments(folder: Path) -> list[Experiment]:
-    """Every ``*.toml`` definition in ``folder``, in file-name order (each named by its file).
+    """Every ``*.toml`` definition in ``folder``, in name order (each named by its file).
 
     Raises:
         ExperimentError: ``folder`` is no folder or holds no definition, or a file cannot be
             read, is not TOML, or is a wrong definition (naming file and key).
     """
     try:
-        paths = sorted(p for p in folder.iterdir() if p.suffix == ".toml")
+        paths = sorted((p for p in folder.iterdir() if p.suffix == ".toml"), key=lambda p: p.stem)
     except OSError as error:
         raise ExperimentError(f"--experiments {folder}: {error.strerror or error}") from None
     if not paths:

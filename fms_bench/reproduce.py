@@ -200,7 +200,7 @@ def plan(
                 root = f"runs/{root_name(group.variant, horizon)}"
                 for dispatcher in group.dispatchers:
                     recipe = DispatcherRecipe.resolve(dispatcher, group.settings)
-                    validate(recipe)
+                    validate(recipe, scenarios=[scenario])
                     entry.runs.append(
                         {
                             "label": group.label(dispatcher),

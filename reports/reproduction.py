@@ -434,8 +434,10 @@ def _section(
     metrics = list(
         dict.fromkeys(t.get("metric", "throughput_per_min") for t in definition["tests"])
     )
-    for metric in metrics or ["throughput_per_min"]:
-        _levels_table(section, runs, levels, metric, titled=len(metrics) > 1)
+    context = tuple(definition.get("context") or ())
+    for k, metric in enumerate(metrics or ["throughput_per_min"]):
+        shown = context if k == 0 else ()
+        _levels_table(section, runs, levels, metric, titled=len(metrics) > 1, context=shown)
     if "throughput_per_min" in metrics:
         _throughput_figures(section, runs, levels, figures, name, figure)
     for metric in metrics:
@@ -458,9 +460,11 @@ def _levels_table(
     metric: str,
     *,
     titled: bool,
+    context: Sequence[str] = (),
 ) -> None:
-    """Each dispatcher's level of ``metric`` (with the ceiling for the plant's throughput),
-    and the ordering, into ``section``."""
+    """Each dispatcher's level of ``metric`` (with the ceiling, and the seeds that stopped,
+    for the plant's throughput; the ``context`` columns' levels beside it), and the
+    ordering, into ``section``."""
     throughput = metric == "throughput_per_min"
     level_rows = []
     for run in runs:
@@ -470,16 +474,32 @@ def _levels_table(
         if throughput:
             bound = levels.ceiling(run["scenario"], run["label"])
             share = interval.mean / bound if bound else math.nan
-            row += [_fmt(bound), "—" if math.isnan(share) else f"{share:.1%}"]
+            stopped = sum(1 for value in per.values() if value == 0.0)
+            row += [
+                _fmt(bound),
+                "—" if math.isnan(share) else f"{share:.1%}",
+                f"{stopped} of {len(per)}",
+            ]
+        for column in context:
+            values = levels.per_seed(run["scenario"], run["label"], column, "last", 0.1)
+            finite = [values[s] for s in sorted(values) if math.isfinite(values[s])]
+            row.append(_fmt(t_interval(finite).mean) if finite else "—")
         level_rows.append(row)
     section.intro.append(_ordering(runs, levels, metric, metric in LOWER_IS_BETTER))
     header = ["dispatcher", "scenario", f"{metric}, last 10% of windows"]
     note = "A level is the mean of a run's last tenth of time-series rows."
     if throughput:
-        header += ["ceiling", "share"]
+        header += ["ceiling", "share", "seeds stopped"]
         note = (
             "The ceiling is the scenario's throughput bound for the AGVs the dispatcher "
-            "works with (docs/model.md section 8)."
+            "works with (docs/model.md section 8). Seeds stopped: runs that deliver nothing "
+            "in their last tenth, a locked shop."
+        )
+    if context:
+        header += list(context)
+        note += (
+            f" {', '.join(context)}: the mean over seeds of each run's last tenth of "
+            "time-series rows, as the level."
         )
     title = f"Levels: {metric}" if titled else "Levels"
     section.tables.append((title, Table(header, level_rows, note)))

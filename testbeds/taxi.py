@@ -114,6 +114,7 @@ TIMESERIES_COLUMNS = (
     "delivered",
     "arrived",
     "refused",
+    "refused_share",
     "mean_wait_steps",
     "reward",
 )
@@ -238,13 +239,15 @@ class TaxiSim:
         delivered, arrived, refused, first_wait, reward = self._window
         waits = self.waits[first_wait:]
         steps = t - (self.rows[-1][0] if self.rows else 0)
+        came, turned_away = self.arrived - arrived, self.refused - refused
         self.rows.append(
             (
                 float(t),
                 (self.delivered - delivered) * 5000.0 / steps,
                 float(self.delivered - delivered),
-                float(self.arrived - arrived),
-                float(self.refused - refused),
+                float(came),
+                float(turned_away),
+                turned_away / came if came else float("nan"),
                 float(np.mean(waits)) if waits else float("nan"),
                 self.reward_total - reward,
             )

@@ -36,11 +36,18 @@ def test_every_builtin_experiment_loads_and_the_issue_s_list_is_there() -> None:
         "fig07b-coop-split-fleet",
         "fig08-flat-cap1",
         "fig09-coop-vs-rules",
+        "fig09-coop-vs-rules-claim",
+        "fig09-coop-vs-rules-no-room-check",
+        "fig09-coop-vs-rules-no-room-check-claim",
         "fig10-coop-nav",
         "fig13-taxi-four",
+        "fig13-taxi-four-per-station",
         "fig15-taxi-rates",
+        "fig15-taxi-rates-per-station",
         "fig16-taxi-costs",
+        "fig16-taxi-costs-per-station",
         "rules-no-room-check",
+        "rules-no-room-check-claim",
     ]
     for experiment in builtin_experiments():
         assert experiment.claim and experiment.title
@@ -66,10 +73,11 @@ def test_defaults_full_and_quick() -> None:
     [
         (
             {"horizon": 5},
-            "x.toml: unknown key 'horizon'; allowed: claim, counts, figure, horizon_s, note, "
-            "quick_horizon_s, quick_seeds, runs, section, seeds, testbed, tests, title",
+            "x.toml: unknown key 'horizon'; allowed: claim, context, counts, figure, horizon_s, "
+            "note, quick_horizon_s, quick_seeds, runs, section, seeds, testbed, tests, title",
         ),
         ({"seeds": "5"}, "x.toml: key 'seeds' must be a int, not '5'"),
+        ({"context": [""]}, "x.toml: key 'context' must list time-series column names"),
         ({"testbed": "my robots"}, "x.toml: key 'testbed' is 'my robots'; a testbed's name"),
         (
             {"tests": [{"kind": "bigger", "a": "fcfs", "b": "nsf"}]},
@@ -128,6 +136,23 @@ def test_the_plan_runs_every_builtin_experiment() -> None:
     keys = [(s.scenario.name, s.recipe.id, s.seed) for s in by_root["runs/default-3000s"]]
     assert len(keys) == len(set(keys))
     assert ("paper", "fcfs-v0", 3) in keys
+    # Figure 9 under each room and age reading shares the rules' runs with the open question's
+    # experiments, and the learner's with Figure 9's.
+    for variant in ("no-room-check", "claim", "no-room-check-claim"):
+        runs = planned[f"fig09-coop-vs-rules-{variant}"].runs
+        assert {r["root"] for r in runs} == {"runs/default-3000s", f"runs/{variant}-3000s"}
+    assert {r["root"] for r in planned["rules-no-room-check-claim"].runs} == {
+        "runs/claim-3000s",
+        "runs/no-room-check-claim-3000s",
+    }
+    keys = [(s.scenario.name, s.recipe.id, s.seed) for s in by_root["runs/claim-3000s"]]
+    assert len(keys) == len(set(keys)) == 4 * 3
+    # The taxi experiments under both readings, with the rule that runs on the taxi only.
+    taxi = planned["fig15-taxi-rates-per-station"]
+    assert {r["scenario"] for r in taxi.runs} == {
+        f"taxi-rate{rate}-per-station" for rate in (5, 10, 20)
+    }
+    assert "nearest-passenger-v0" in {r["dispatcher"] for r in taxi.runs}
 
 
 def test_the_agv_counts_are_the_learners() -> None:
@@ -239,7 +264,7 @@ def test_an_agv_experiment_with_a_wrong_setting_is_a_definition_error() -> None:
     with pytest.raises(
         ExperimentError,
         match=r"^experiment bad: dispatcher fcfs-v0 takes no "
-        r"setting 'check_rooms' \(its settings: check_room\)$",
+        r"setting 'check_rooms' \(its settings: check_room, request_age\)$",
     ):
         plan([parse_experiment("bad", bad, source="bad.toml")], quick=True)
 

@@ -154,3 +154,59 @@ def test_a_figure_names_its_scenario_and_metric_when_neighbours_could_be_confuse
     )
     assert evaluate(test, stub).ours.startswith("mean_wait_steps: a − b: ")  # type: ignore[arg-type]
     assert evaluate(_test("lower"), stub).ours.startswith("a − b: ")  # type: ignore[arg-type]
+
+
+class _Columns(_Stub):
+    """Per-seed levels by (label, metric): a run's headline and its context columns."""
+
+    def __init__(self, values: dict[tuple[str, str], dict[int, float]]) -> None:
+        super().__init__({})
+        self.by_metric = values
+
+    def per_seed(self, scenario: str, label: str, metric: str, *args: Any) -> dict[int, float]:
+        return self.by_metric.get((label, metric), {})
+
+
+def test_the_levels_say_which_seeds_stopped_and_show_the_context_columns() -> None:
+    from reports.build import Section
+    from reports.reproduction import _levels_table
+
+    plant = _Columns(
+        {
+            ("fcfs", "throughput_per_min"): {1: 9.9, 2: 9.95},
+            ("fcfs@locks", "throughput_per_min"): {1: 0.0, 2: 0.0},
+            ("nsf@locks", "throughput_per_min"): {1: 0.0, 2: 6.1},
+        }
+    )
+    runs = [{"label": label, "scenario": "paper"} for label in ("fcfs", "fcfs@locks", "nsf@locks")]
+    section = Section(title="rules")
+    _levels_table(section, runs, plant, "throughput_per_min", titled=False)  # type: ignore[arg-type]
+    ((_, table),) = section.tables
+    assert table.header[-3:] == ["ceiling", "share", "seeds stopped"]
+    assert [row[-1] for row in table.rows] == ["0 of 2", "2 of 2", "1 of 2"]
+    assert "a locked shop" in table.note
+    taxi = _Columns(
+        {
+            ("rule", "throughput_per_5000_steps"): {1: 910.0, 2: 920.0},
+            ("rule", "arrived"): {1: 2000.0, 2: 2010.0},
+            ("rule", "refused_share"): {1: 0.5, 2: float("nan")},  # a window without arrivals
+        }
+    )
+    section = Section(title="taxi")
+    _levels_table(
+        section,
+        [{"label": "rule", "scenario": "taxi-rate10-per-station"}],
+        taxi,  # type: ignore[arg-type]
+        "throughput_per_5000_steps",
+        titled=False,
+        context=("arrived", "refused_share"),
+    )
+    ((_, table),) = section.tables
+    assert table.header == [
+        "dispatcher",
+        "scenario",
+        "throughput_per_5000_steps, last 10% of windows",
+        "arrived",
+        "refused_share",
+    ]
+    assert table.rows[0][-2:] == ["2005.000", "0.500"]

@@ -138,15 +138,21 @@ def test_the_nearest_passenger_rule_is_pinned() -> None:
 def test_the_two_readings_of_the_arrival_rate_are_pinned(
     scenario: str, arrived: int, refused: int, delivered: int
 ) -> None:
-    summary = TESTBED.simulate(
+    outcome = TESTBED.simulate(
         TESTBED.load_scenario(scenario), NearestPassenger(), seed=1, horizon=20_000
-    ).summary
+    )
+    summary = outcome.summary
     counts = (
         summary["passengers_arrived"],
         summary["passengers_refused"],
         summary["passengers_delivered"],
     )
     assert counts == (arrived, refused, delivered)
+    # Each window's refused share is its refused over its arrived.
+    col = {name: k for k, name in enumerate(outcome.columns)}
+    assert sum(row[col["arrived"]] for row in outcome.rows) == arrived
+    for row in outcome.rows:
+        assert row[col["refused_share"]] == row[col["refused"]] / row[col["arrived"]]
 
 
 def test_per_station_arrivals_come_at_each_station_at_the_rate() -> None:

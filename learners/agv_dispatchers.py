@@ -208,7 +208,7 @@ class HierarchicalLearner:
         comm_cost: float = 0.0,
         communicate: str = "learned",
         reward: str = "paper",
-        mix_window_s: float = 3600.0,
+        mix_window_s: float = 0.0,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)} (got {mode!r})")
@@ -226,7 +226,7 @@ class HierarchicalLearner:
             raise ValueError(f"reward must be one of {', '.join(REWARDS)} (got {reward!r})")
         self.reward = reward
         self.mix_window_s = _number("mix_window_s", mix_window_s, 0.0, math.inf)
-        if reward != "mix" and mix_window_s != 3600.0:
+        if reward != "mix" and mix_window_s != 0.0:
             raise ValueError('mix_window_s is a setting of reward = "mix"')
         _flag("legal_only", legal_only)
         self.mode = mode

@@ -8,14 +8,11 @@ has the same tables and links to ``figures/*.png`` (and ``*.gif``).
 
 from __future__ import annotations
 
-import base64
-import html
 import math
 import re
 import shlex
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -27,6 +24,22 @@ from fms.layout import Layout, LayoutError, load_layout
 from fms.metrics import HIGHER_IS_BETTER
 from fms.scenario import ScenarioError, load_scenario
 from reports import ReportError
+from reports.document import (
+    Figure,
+    Report,
+    Section,
+    Table,
+    format_interval,
+    format_number,
+    format_share,
+    shown_argument,
+    shown_path,
+    shown_toml,
+    slug,
+    to_html,
+    to_markdown,
+)
+from reports.evaluation import protocol_sections
 from reports.figures import (
     Palette,
     learning_curves,
@@ -41,86 +54,16 @@ from reports.measures import (
     measures_table,
     testbed_of,
 )
-from reports.mix import UNSERVED_NOTE, mix_cell, unserved_mark
+from reports.mix import SCORE_HEADERS, UNSERVED_NOTE, mix_cell, unserved_mark
 from reports.routes import routes_figure
 from reports.runs import RunSet, load_runs
-from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
+from reports.stats import CONFIDENCE, paired_difference, t_interval
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure as PlotFigure
 
 BEST = "★"
 """Marks the best dispatcher of a scenario (highest mean throughput)."""
-
-
-@dataclass
-class Table:
-    """A table for both outputs: a header and rows of cells (already formatted)."""
-
-    header: list[str]
-    rows: list[list[str]]
-    note: str = ""
-
-
-@dataclass
-class Figure:
-    """A figure written to ``figures/``: its file and what it shows.
-
-    ``more`` is a second view of the same data, shown on request: folded away under
-    ``more_label`` in the HTML page (a ``<details>`` element, no script), linked in Markdown.
-    """
-
-    path: Path
-    caption: str
-    more: Figure | None = None
-    more_label: str = ""
-
-
-@dataclass
-class Section:
-    """One scenario's part of the report."""
-
-    title: str
-    intro: list[str] = field(default_factory=list)
-    tables: list[tuple[str, Table]] = field(default_factory=list)
-    figures: list[Figure] = field(default_factory=list)
-
-
-def shown_path(path: str | Path, root: Path) -> str:
-    """``path`` as the report shows it: relative to the report's folder ``root`` if it lies
-    inside it (``"."`` for the folder itself), else by its name alone.
-
-    So no report carries a path of the machine it was made on, and a report still reads
-    right when its folder is moved, mailed or committed.
-    """
-    target = Path(path).resolve()
-    try:
-        return target.relative_to(root.resolve()).as_posix() or "."
-    except ValueError:
-        return target.name or str(path)
-
-
-def _shown_argument(argument: str, root: Path) -> str:
-    """A command-line argument with an absolute path in it (``/x/y`` or ``--opt=/x/y``)
-    shown by :func:`shown_path`; other arguments as they are."""
-    option, equals, value = argument.partition("=")
-    if equals and option.startswith("-") and Path(value).is_absolute():
-        return f"{option}={shown_path(value, root)}"
-    return shown_path(argument, root) if Path(argument).is_absolute() else argument
-
-
-_QUOTED_PATH = re.compile(r'"([^"\n]+)"')
-
-
-def _shown_toml(text: str, root: Path) -> str:
-    """A scenario file with every absolute path in a string (the ``layout``, made absolute
-    when the scenario was loaded) shown by :func:`shown_path`."""
-
-    def shorten(match: re.Match[str]) -> str:
-        value = match.group(1)
-        return f'"{shown_path(value, root)}"' if Path(value).is_absolute() else match.group(0)
-
-    return _QUOTED_PATH.sub(shorten, text)
 
 
 def _name(dispatcher: str) -> str:
@@ -142,20 +85,6 @@ def _pick_baseline(runs: RunSet, baseline: str | None) -> str:
     )
 
 
-def _num(value: float, digits: int = 3) -> str:
-    return "—" if value is None or not math.isfinite(value) else f"{value:.{digits}f}"
-
-
-def _ci(interval: Interval, digits: int = 3, signed: bool = False) -> str:
-    if interval.n == 0:
-        return "—"
-    sign = "+" if signed else ""
-    mean = f"{interval.mean:{sign}.{digits}f}"
-    if math.isnan(interval.low):
-        return mean
-    return f"{mean} [{interval.low:{sign}.{digits}f}, {interval.high:{sign}.{digits}f}]"
-
-
 def _mean(frame: pd.DataFrame, column: str) -> float:
     values = frame[column].dropna()
     return float(values.mean()) if len(values) else math.nan
@@ -163,17 +92,6 @@ def _mean(frame: pd.DataFrame, column: str) -> float:
 
 GROWS = "‡"
 """Marks a measure that grows with the horizon on the scenario at hand."""
-
-
-def _share(value: float) -> str:
-    return "—" if math.isnan(value) else f"{value:.1%}"
-
-
-SCORE_HEADERS = {
-    "throughput": "score: demanded mix /min",
-    "flow_time": "score: flow time (s)",
-}
-"""The comparison table's score column, per ``metrics.score`` (docs/model.md §7.2)."""
 
 
 def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
@@ -251,14 +169,14 @@ def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
         row = [
             f"{d}{mark}{unserved_mark(records[d])}",
             str(iv.n),
-            _ci(iv, 1 if score_name == "flow_time" else 3),
-            _share(share),
+            format_interval(iv, 1 if score_name == "flow_time" else 3),
+            format_share(share),
             mix_cell(records[d]),
-            _num(_mean(sub, "throughput_per_min")),
-            _share(_mean(sub, "share_of_bound")),
-            _num(_mean(sub, "flow_time_mean_s"), 1),
-            _num(_mean(sub, "wip_mean"), 2),
-            _share(_mean(sub, "agv_utilisation")),
+            format_number(_mean(sub, "throughput_per_min")),
+            format_share(_mean(sub, "share_of_bound")),
+            format_number(_mean(sub, "flow_time_mean_s"), 1),
+            format_number(_mean(sub, "wip_mean"), 2),
+            format_share(_mean(sub, "agv_utilisation")),
         ]
         digits = 1 if score_name == "flow_time" else 3
         if has_baseline:
@@ -267,13 +185,16 @@ def comparison_table(runs: RunSet, scenario: str, baseline: str) -> Table:
             else:
                 diff = paired_difference(per_seed[d], per_seed[baseline])
                 flag = " *" if diff.excludes(0.0) else ""
-                row += [_ci(diff, digits, signed=True) + flag, str(diff.n)]
+                row += [format_interval(diff, digits, signed=True) + flag, str(diff.n)]
         if vs_best_rule and best_rule is not None:
             if d == best_rule:
                 row.append("(best rule)")
             else:
                 diff = paired_difference(per_seed[d], per_seed[best_rule])
-                row.append(_ci(diff, digits, signed=True) + (" *" if diff.excludes(0.0) else ""))
+                row.append(
+                    format_interval(diff, digits, signed=True)
+                    + (" *" if diff.excludes(0.0) else "")
+                )
         rows.append(row)
     better = "highest" if higher else "lowest"
     note = (
@@ -353,7 +274,7 @@ def stats_table(runs: RunSet, scenario: str) -> Table | None:
             mean = math.fsum(values) / len(values)
             # Counts and bytes read best as integers; other statistics keep four decimals.
             whole = all(float(v).is_integer() for v in values)
-            cells.append(f"{mean:,.0f}" if whole else _num(mean, 4))
+            cells.append(f"{mean:,.0f}" if whole else format_number(mean, 4))
         rows.append(cells)
     return Table(["dispatcher", "seeds", *keys], rows, "Reported by the dispatchers' stats().")
 
@@ -391,10 +312,6 @@ def _heat(runs: RunSet, scenario: str, layout: Layout) -> dict[str, dict[int, fl
     return {d: {k: v / counts[d] for k, v in nodes.items()} for d, nodes in sums.items()}
 
 
-def _slug(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "scenario"
-
-
 def scenario_section(
     runs: RunSet, scenario: str, baseline: str, palette: Palette, figures: Path
 ) -> Section:
@@ -428,7 +345,7 @@ def scenario_section(
     extra = stats_table(runs, scenario)
     if extra is not None:
         section.tables.append(("Dispatcher statistics", extra))
-    slug = _slug(scenario)
+    stem = slug(scenario)
     series = runs.timeseries
     if not series.empty:
         series = series[series["scenario"] == scenario]
@@ -450,7 +367,7 @@ def scenario_section(
                 window_s=window,
             )
 
-        raw_path = figures / f"{slug}-learning-curves{'-raw' if smooth > 1 else ''}.png"
+        raw_path = figures / f"{stem}-learning-curves{'-raw' if smooth > 1 else ''}.png"
         save(curves(1), raw_path)
         band = (
             f"mean over seeds with its {CONFIDENCE:.0%} t-interval band; the dashed line is the "
@@ -458,7 +375,7 @@ def scenario_section(
         )
         raw = Figure(raw_path, f"Learning curves, raw: throughput per time-series window, {band}")
         if smooth > 1:
-            path = figures / f"{slug}-learning-curves.png"
+            path = figures / f"{stem}-learning-curves.png"
             save(curves(smooth), path)
             span = f" ({smooth * window:g} s of simulated time)" if window else ""
             section.figures.append(
@@ -473,7 +390,7 @@ def scenario_section(
             )
         else:
             section.figures.append(raw)
-        path = figures / f"{slug}-welch.png"
+        path = figures / f"{stem}-welch.png"
         save(
             welch_plot(
                 series,
@@ -497,7 +414,7 @@ def scenario_section(
     if layout is not None:
         heat = _heat(runs, scenario, layout)
         if heat:
-            path = figures / f"{slug}-plant.png"
+            path = figures / f"{stem}-plant.png"
             save(plant_heat(layout, heat, scenario=scenario), path)
             section.figures.append(
                 Figure(
@@ -507,7 +424,7 @@ def scenario_section(
                     "their time: share of all AGV time at each location, mean over seeds.",
                 )
             )
-        animation = _animation(runs, scenario, baseline, layout, figures / f"{slug}-run.gif")
+        animation = _animation(runs, scenario, baseline, layout, figures / f"{stem}-run.gif")
         if animation is not None:
             section.figures.append(animation)
     else:
@@ -549,7 +466,7 @@ def _testbed_section(
         dispatchers=dispatchers,
         palette=palette,
         directory=figures,
-        slug=_slug(scenario),
+        slug=slug(scenario),
         add=lambda path, caption: section.figures.append(Figure(path, caption)),
     )
     declared_curve_figures(
@@ -559,7 +476,7 @@ def _testbed_section(
         dispatchers=dispatchers,
         palette=palette,
         directory=figures,
-        slug=_slug(scenario),
+        slug=slug(scenario),
         add=lambda path, caption: section.figures.append(Figure(path, caption)),
     )
     _routes(runs, scenario, section, figures)
@@ -573,7 +490,7 @@ def _routes(runs: RunSet, scenario: str, section: Section, figures: Path) -> Non
     drawn = routes_figure(records)
     if drawn is not None:
         figure, caption = drawn
-        path = figures / f"{_slug(scenario)}-routes.png"
+        path = figures / f"{slug(scenario)}-routes.png"
         save(figure, path)
         section.figures.append(Figure(path, caption))
 
@@ -670,7 +587,7 @@ def provenance_tables(runs: RunSet, root: Path) -> list[tuple[str, Table]]:
     )
     commands = list(
         dict.fromkeys(
-            shlex.join(_shown_argument(str(a), root) for a in p["command_line"])
+            shlex.join(shown_argument(str(a), root) for a in p["command_line"])
             for p in prov
             if isinstance(p.get("command_line"), list)
         )
@@ -719,148 +636,6 @@ def provenance_tables(runs: RunSet, root: Path) -> list[tuple[str, Table]]:
     return tables
 
 
-# --- output -------------------------------------------------------------------------------
-
-CSS = """
-body { font-family: Georgia, 'Times New Roman', serif; max-width: 64em; margin: 2em auto;
-       padding: 0 1em; color: #111; line-height: 1.4; }
-h1, h2, h3 { font-family: Helvetica, Arial, sans-serif; }
-h2 { border-bottom: 1px solid #999; padding-bottom: .2em; margin-top: 2em; }
-table { border-collapse: collapse; margin: .8em 0; font-size: .9em; display: block;
-        overflow-x: auto; max-width: 100%; }
-th, td { border: 1px solid #bbb; padding: .25em .6em; text-align: left; vertical-align: top; }
-th { background: #eee; }
-td.num { text-align: right; font-variant-numeric: tabular-nums; }
-p.note { font-size: .85em; color: #444; margin-top: -.4em; }
-figure { margin: 1.2em 0; page-break-inside: avoid; }
-figure img { max-width: 100%; border: 1px solid #ddd; }
-figcaption { font-size: .85em; color: #333; }
-details { margin: -.6em 0 1.2em; }
-summary { cursor: pointer; font-size: .85em; color: #1f4e79; }
-pre { background: #f6f6f6; border: 1px solid #ddd; padding: .6em; font-size: .8em;
-      overflow-x: auto; }
-.failed { background: #fdecea; border: 1px solid #e0a39c; padding: .5em 1em; }
-@media print { body { max-width: none; } h2 { page-break-before: auto; } }
-"""
-
-_NUMERIC = re.compile(r"^[+\-−]?[\d.,]+(%| \[.*\])?( \*)?$")
-
-
-def _html_table(table: Table) -> str:
-    head = "".join(f"<th>{html.escape(h)}</th>" for h in table.header)
-    body = []
-    for row in table.rows:
-        cells = []
-        for cell in row:
-            cls = ' class="num"' if _NUMERIC.match(cell) else ""
-            cells.append(f"<td{cls}>{html.escape(cell)}</td>")
-        body.append("<tr>" + "".join(cells) + "</tr>")
-    show_head = any(table.header)
-    out = "<table>" + (f"<thead><tr>{head}</tr></thead>" if show_head else "")
-    out += "<tbody>" + "".join(body) + "</tbody></table>"
-    if table.note:
-        out += f'<p class="note">{html.escape(table.note)}</p>'
-    return out
-
-
-def _md_cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
-def _md_table(table: Table) -> str:
-    header = [_md_cell(h) or " " for h in table.header]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(_md_cell(c) for c in row) + " |" for row in table.rows]
-    if table.note:
-        lines += ["", f"*{table.note}*"]
-    return "\n".join(lines)
-
-
-def _data_uri(path: Path) -> str:
-    mime = "image/gif" if path.suffix == ".gif" else "image/png"
-    return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode("ascii")
-
-
-def _html_figure(figure: Figure) -> str:
-    return (
-        f'<figure><img alt="{html.escape(figure.path.stem)}" '
-        f'src="{_data_uri(figure.path)}"><figcaption>{html.escape(figure.caption)}'
-        "</figcaption></figure>"
-    )
-
-
-@dataclass
-class Report:
-    """Everything the two outputs show."""
-
-    title: str
-    header: list[str]
-    failures: Table | None
-    sections: list[Section]
-    provenance: list[tuple[str, Table]]
-    scenario_toml: dict[str, str]
-
-
-def to_html(report: Report) -> str:
-    """The self-contained HTML page."""
-    parts = [
-        "<!DOCTYPE html>",
-        '<html lang="en"><head><meta charset="utf-8">',
-        f"<title>{html.escape(report.title)}</title>",
-        f"<style>{CSS}</style></head><body>",
-        f"<h1>{html.escape(report.title)}</h1>",
-    ]
-    parts += [f"<p>{html.escape(line)}</p>" for line in report.header]
-    if report.failures is not None:
-        parts.append('<div class="failed"><h3>Failed runs</h3>')
-        parts.append(_html_table(report.failures) + "</div>")
-    for section in report.sections:
-        parts.append(f"<h2>{html.escape(section.title)}</h2>")
-        parts += [f"<p>{html.escape(line)}</p>" for line in section.intro]
-        for name, table in section.tables:
-            parts.append(f"<h3>{html.escape(name)}</h3>{_html_table(table)}")
-        for figure in section.figures:
-            parts.append(_html_figure(figure))
-            if figure.more is not None:
-                parts.append(
-                    f"<details><summary>{html.escape(figure.more_label)}</summary>"
-                    f"{_html_figure(figure.more)}</details>"
-                )
-    parts.append("<h2>Provenance</h2>")
-    for name, table in report.provenance:
-        parts.append(f"<h3>{html.escape(name)}</h3>{_html_table(table)}")
-    for scenario, text in report.scenario_toml.items():
-        parts.append(f"<h3>Scenario file: {html.escape(scenario)}</h3>")
-        parts.append(f"<pre>{html.escape(text)}</pre>")
-    parts.append("</body></html>")
-    return "\n".join(parts) + "\n"
-
-
-def to_markdown(report: Report, root: Path) -> str:
-    """The Markdown version, linking to the figure files relative to ``root``."""
-    parts = [f"# {report.title}", ""]
-    parts += [line + "\n" for line in report.header]
-    if report.failures is not None:
-        parts += ["## Failed runs", "", _md_table(report.failures), ""]
-    for section in report.sections:
-        parts += [f"## {section.title}", ""]
-        parts += [line + "\n" for line in section.intro]
-        for name, table in section.tables:
-            parts += [f"### {name}", "", _md_table(table), ""]
-        for figure in section.figures:
-            rel = figure.path.relative_to(root).as_posix()
-            parts += [f"![{figure.path.stem}]({rel})", "", f"*{figure.caption}*", ""]
-            if figure.more is not None:
-                more = figure.more.path.relative_to(root).as_posix()
-                parts += [f"{figure.more_label}: [{more}]({more})", ""]
-    parts += ["## Provenance", ""]
-    for name, table in report.provenance:
-        parts += [f"### {name}", "", _md_table(table), ""]
-    for scenario, text in report.scenario_toml.items():
-        parts += [f"### Scenario file: {scenario}", "", "```toml", text.rstrip(), "```", ""]
-    return "\n".join(parts)
-
-
 def write_report(dirs: Sequence[Path], *, out: Path, baseline: str | None = None) -> Path:
     """Read the runs under ``dirs`` and write the report into ``out``; see ``build_report``."""
     runs = load_runs(dirs)
@@ -869,8 +644,6 @@ def write_report(dirs: Sequence[Path], *, out: Path, baseline: str | None = None
     figures = out / "figures"
     palette = Palette(runs.dispatchers())
     sections = [scenario_section(runs, s, chosen, palette, figures) for s in runs.scenarios]
-    from reports.protocol import protocol_sections  # it imports this module's tables
-
     sections += protocol_sections(dirs, runs, figures=figures, palette=palette)
     generated = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     where = ", ".join(
@@ -888,7 +661,7 @@ def write_report(dirs: Sequence[Path], *, out: Path, baseline: str | None = None
         failures=failures_table(runs, out),
         sections=sections,
         provenance=provenance_tables(runs, out),
-        scenario_toml={name: _shown_toml(text, out) for name, text in runs.scenario_toml.items()},
+        scenario_toml={name: shown_toml(text, out) for name, text in runs.scenario_toml.items()},
     )
     write_atomic(out / "report.md", to_markdown(report, out))
     path = out / "report.html"

@@ -1,4 +1,5 @@
-"""The served mix: how much of each part type's demand a dispatcher delivered.
+"""The score's names and the served mix: how much of each part type's demand a dispatcher
+delivered.
 
 A plant scored by throughput credits only the demanded mix (docs/model.md section 7.2), so a
 dispatcher that abandons part types scores low; these helpers show why, in every table that
@@ -12,6 +13,13 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
+
+SCORE_HEADERS = {
+    "throughput": "score: demanded mix /min",
+    "flow_time": "score: flow time (s)",
+}
+"""The comparison table's score column, per ``metrics.score`` (docs/model.md §7.2)."""
+
 
 UNSERVED = "⚠"
 """Marks a dispatcher that left a part type underserved on at least one seed."""
@@ -90,9 +98,7 @@ def served_over_last(timeseries: Any, share: float) -> tuple[list[float], list[i
         shares.append(min(d / a, 1.0) if a > 0 else math.nan)
     overall = delivered_total / offered if offered else 0.0
     under = [
-        i + 1
-        for i, x in enumerate(shares)
-        if not math.isnan(x) and (x < 0.5 * overall or x == 0.0)
+        i + 1 for i, x in enumerate(shares) if not math.isnan(x) and (x < 0.5 * overall or x == 0.0)
     ]
     return shares, under
 

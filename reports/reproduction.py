@@ -40,13 +40,13 @@ import pandas as pd
 
 from fms.files import write_atomic
 from reports import ReportError
-from reports.build import (
+from reports.build import provenance_tables
+from reports.document import (
     Figure,
     Report,
     Section,
     Table,
-    _shown_argument,
-    provenance_tables,
+    shown_argument,
     to_html,
     to_markdown,
 )
@@ -733,7 +733,7 @@ def write_reproduction(directory: Path) -> Path:
         except ReportError:
             provenance = []
     generated = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
-    command = [_shown_argument(str(a), directory) for a in plan.get("command") or ["fms-bench"]]
+    command = [shown_argument(str(a), directory) for a in plan.get("command") or ["fms-bench"]]
     header = [
         "Every experiment of Ghavamzadeh, Mahadevan & Makar, “Hierarchical Multi-Agent "
         "Reinforcement Learning”, re-run claim by claim; made by "

@@ -166,9 +166,14 @@ class _Columns(_Stub):
     def per_seed(self, scenario: str, label: str, metric: str, *args: Any) -> dict[int, float]:
         return self.by_metric.get((label, metric), {})
 
+    def served(self, scenario: str, label: str) -> tuple[list[float], list[int]]:
+        if label == "fcfs":
+            return [0.99, 0.98, 0.97, 0.96], []
+        return ([0.0, 0.0, 0.0, 0.8], [1, 2, 3]) if label == "nsf@locks" else ([], [])
+
 
 def test_the_levels_say_which_seeds_stopped_and_show_the_context_columns() -> None:
-    from reports.build import Section
+    from reports.document import Section
     from reports.reproduction import _levels_table
 
     plant = _Columns(
@@ -182,9 +187,19 @@ def test_the_levels_say_which_seeds_stopped_and_show_the_context_columns() -> No
     section = Section(title="rules")
     _levels_table(section, runs, plant, "throughput_per_min", titled=False)  # type: ignore[arg-type]
     ((_, table),) = section.tables
-    assert table.header[-3:] == ["ceiling", "share", "seeds stopped"]
-    assert [row[-1] for row in table.rows] == ["0 of 2", "2 of 2", "1 of 2"]
+    assert table.header[-4:] == [
+        "ceiling",
+        "share",
+        "seeds stopped",
+        "served mix, last 10% of windows",
+    ]
+    assert [row[-2] for row in table.rows] == ["0 of 2", "2 of 2", "1 of 2"]
+    assert [row[-1] for row in table.rows] == ["99/98/97/96 %", "—", "0/0/0/80 % ⚠ 1 2 3"]
     assert "a locked shop" in table.note
+    assert (
+        "fcfs on paper: every part type; nsf@locks on paper: type 4 (⚠ leaves 1, 2, 3 "
+        "underserved)" in section.intro[-1]
+    )
     taxi = _Columns(
         {
             ("rule", "throughput_per_5000_steps"): {1: 910.0, 2: 920.0},

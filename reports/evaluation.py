@@ -18,9 +18,9 @@ from typing import Any
 
 import pandas as pd
 
-from reports.build import SCORE_HEADERS, Figure, Section, Table, _ci, _slug
+from reports.document import Figure, Section, Table, format_interval, slug
 from reports.figures import Palette, learning_curves, save
-from reports.mix import UNSERVED_NOTE, mix_cell, unserved_mark
+from reports.mix import SCORE_HEADERS, UNSERVED_NOTE, mix_cell, unserved_mark
 from reports.runs import RunSet
 from reports.stats import CONFIDENCE, paired_difference, t_interval
 
@@ -141,9 +141,9 @@ def _held_row(
         dispatcher + unserved_mark(records),
         result,
         _seeds(list(values)),
-        _ci(t_interval(list(values.values())), digits),
+        format_interval(t_interval(list(values.values())), digits),
         mix_cell(records),
-        _ci(t_interval(list(raw.values()))),
+        format_interval(t_interval(list(raw.values()))),
     ]
 
 
@@ -210,7 +210,7 @@ def protocol_sections(
                 raw_online = {seed: online_throughput(frame) for seed, frame in series.items()}
                 frozen[learner] = _held_out(runs, scenario, learner, held, column)
                 online_value = (
-                    _ci(t_interval(list(online.values())), digits)
+                    format_interval(t_interval(list(online.values())), digits)
                     if score_name == "throughput"
                     else "—"
                 )
@@ -221,7 +221,7 @@ def protocol_sections(
                         _seeds(list(online)),
                         online_value,
                         "—",
-                        _ci(t_interval(list(raw_online.values()))),
+                        format_interval(t_interval(list(raw_online.values()))),
                     ]
                 )
                 rows.append(
@@ -264,7 +264,9 @@ def protocol_sections(
                     for rule in rules:
                         diff = paired_difference(values, rule_values[rule])
                         flag = " *" if diff.excludes(0.0) else ""
-                        row.append(f"{_ci(diff, digits, signed=True)}{flag} ({diff.n} pairs)")
+                        row.append(
+                            f"{format_interval(diff, digits, signed=True)}{flag} ({diff.n} pairs)"
+                        )
                     diffs.append(row)
                 section.tables.append(
                     (
@@ -279,7 +281,7 @@ def protocol_sections(
                     )
                 )
             if curves:
-                path = figures / f"{_slug(scenario)}-online-learning-curves.png"
+                path = figures / f"{slug(scenario)}-online-learning-curves.png"
                 bounds = runs.summaries.loc[
                     runs.summaries["scenario"] == scenario, "bound_full_fleet_per_min"
                 ].dropna()

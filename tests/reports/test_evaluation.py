@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from reports.protocol import online_throughput
+from reports.evaluation import online_throughput
 
 
 def test_online_throughput_is_the_mean_of_the_last_tenth_of_the_windows() -> None:

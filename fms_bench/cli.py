@@ -613,7 +613,7 @@ def _command_list() -> int:
 
 
 def _format_score(row: dict[str, Any]) -> str:
-    """The run's score with its unit: credited throughput per minute, or flow time."""
+    """The run's score with its unit: the demanded mix per minute, or flow time."""
     score = row.get("score")
     if not isinstance(score, int | float) or math.isnan(score):
         return ""
@@ -627,10 +627,11 @@ def _format_table(rows: list[dict[str, Any]]) -> str:
         "scenario",
         "dispatcher",
         "seed",
+        "score",
+        "unserved",
         "thr/min",
         "ceiling",
         "share",
-        "score",
         "delivered",
         "wall s",
     )
@@ -638,7 +639,7 @@ def _format_table(rows: list[dict[str, Any]]) -> str:
     for row in rows:
         if row["status"] != "ok":
             lines.append(
-                (row["scenario"], row["dispatcher"], str(row["seed"]), "failed", *[""] * 5)
+                (row["scenario"], row["dispatcher"], str(row["seed"]), "failed", *[""] * 6)
             )
             continue
         if row["throughput_per_min"] is None:  # another testbed: its own headline measure
@@ -647,8 +648,9 @@ def _format_table(rows: list[dict[str, Any]]) -> str:
                     row["scenario"],
                     row["dispatcher"],
                     str(row["seed"]),
-                    f"{row['headline']} {row['headline_value']:.3f}",
                     "",
+                    "",
+                    f"{row['headline']} {row['headline_value']:.3f}",
                     "",
                     "",
                     "",
@@ -661,10 +663,11 @@ def _format_table(rows: list[dict[str, Any]]) -> str:
                 row["scenario"],
                 row["dispatcher"],
                 str(row["seed"]),
+                _format_score(row),
+                f"⚠ {row['underserved_types']}" if row.get("underserved_types") else "",
                 f"{row['throughput_per_min']:.3f}",
                 f"{row['bound_per_min']:.3f}",
                 f"{row['share_of_bound']:.1%}",
-                _format_score(row),
                 str(row["assemblies_delivered"]),
                 f"{row['wall_s']:.2f}",
             )
@@ -958,6 +961,12 @@ def _execute(args: argparse.Namespace, specs: Sequence[RunSpec], out: Path) -> i
     ours = {spec.directory(out).resolve() for spec in specs}
     rows = [row for row in result.rows if _row_dir(out, row).resolve() in ours]
     print(_format_table(rows))
+    if any(row.get("throughput_per_min") is not None for row in rows):
+        print(
+            "score: the demanded mix per minute (or the flow time); unserved: part types left "
+            "underserved; thr/min: every delivery, against the ceiling whatever the mix "
+            "(docs/model.md sections 7.2 and 8)"
+        )
     print(
         f"{len(result.ran)} run(s) in {time.perf_counter() - start:.1f} s"
         + (f" ({skipped} already complete)" if skipped else "")

@@ -22,7 +22,7 @@ from fms_bench.cli import main
 from fms_bench.protocol import scenario_digest
 from fms_bench.runner import RunSpec, execute
 from learners.policy import read_policy_meta
-from reports import protocol as report_protocol
+from reports import evaluation as report_evaluation
 
 QUIET = ["--quiet", "--workers", "1"]
 
@@ -279,7 +279,7 @@ def test_evaluate_needs_a_training_sweep(
 
 
 def test_the_protocol_file_name_is_the_one_the_report_reads() -> None:
-    assert protocol.PROTOCOL_FILE == report_protocol.PROTOCOL_FILE
+    assert protocol.PROTOCOL_FILE == report_evaluation.PROTOCOL_FILE
 
 
 def test_a_renamed_scenario_has_the_same_digest_and_a_changed_one_another() -> None:

@@ -245,7 +245,7 @@ register(
 )
 register(
     "nearest-passenger-v0",
-    "dispatchers.taxi:NearestPassenger",
+    "testbeds.taxi.rules:NearestPassenger",
     summary="taxi: nearest waiting passenger, with reservations",
     family="rule",
 )

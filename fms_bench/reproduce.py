@@ -93,34 +93,6 @@ def _agv_counts(scenario: Scenario) -> dict[str, int]:
     }
 
 
-def _taxi_counts(scenario: Any) -> dict[str, int]:
-    """The values one taxi can hold (``learners.taxi_team.value_count``, the learners' own
-    abstractions), with the default Root state and with ``root_state = "paper"``, and the
-    flat state space of the testbed's variables (docs/testbeds.md)."""
-    from learners.taxi_team import taxi_graph, value_count
-    from testbeds.taxi import CELLS, STATIONS
-
-    n = scenario.taxis
-    counts = {}
-    for root_state, suffix in (("waiting", ""), ("paper", ", root_state paper")):
-        selfish = taxi_graph(cooperative=False, root_state=root_state)
-        coop = taxi_graph(cooperative=True, root_state=root_state)
-        counts[f"selfish HRL values per agent{suffix}"] = value_count(
-            selfish, n, communication=False
-        )
-        counts[f"Cooperative HRL values per agent{suffix}"] = value_count(
-            coop, n, communication=False
-        )
-        counts[f"COM-Cooperative HRL values per agent{suffix}"] = value_count(
-            coop, n, communication=True
-        )
-    # A taxi: its cell and empty or carrying to one of the stations; a station: empty or
-    # holding a passenger for one of the stations.
-    destinations = len(STATIONS) + 1
-    counts["flat state space"] = (CELLS * destinations) ** n * destinations ** len(STATIONS)
-    return counts
-
-
 def _trash_counts(scenario: Any) -> dict[str, int]:
     """A robot's locations and views as the trash learners see them (``testbeds.trash``,
     docs/trash.md), and the flat state of every robot of the scenario."""
@@ -136,13 +108,11 @@ def _trash_counts(scenario: Any) -> dict[str, int]:
     }
 
 
-COUNTERS: dict[str, Callable[[Any], dict[str, int]]] = {
-    "agv": _agv_counts,
-    "taxi": _taxi_counts,
-    "trash": _trash_counts,
-}
-"""Testbed -> the function that gives its counts by name (for ``[[counts]]`` experiments);
-the testbeds have no count functions of their own, so these ask the learners' code."""
+COUNTERS: dict[str, Callable[[Any], dict[str, int]]] = {"agv": _agv_counts, "trash": _trash_counts}
+"""Experiment testbed -> the function that gives its counts by name (for ``[[counts]]``
+experiments), for a testbed whose plug has no ``counts``: the plant, whose learners live in
+``learners/`` (which its plug may not import). Every other testbed's counts are its plug's
+``counts(scenario)`` (``testbeds.taxi.graph.counts``, ``testbeds.trash.graph.counts``)."""
 
 COUNT_SCENARIOS = {"agv": "paper", "taxi": "taxi-rate10", "trash": "trash"}
 """Testbed -> the scenario its counts are computed on."""
@@ -249,12 +219,21 @@ class _NoCounter(Exception):
     pass
 
 
+def _counter(testbed: str) -> Callable[[Any], dict[str, int]] | None:
+    if testbed in COUNTERS:
+        return COUNTERS[testbed]
+    counts: Callable[[Any], dict[str, int]] | None = getattr(
+        testbeds.get(PLUGS.get(testbed, testbed)), "counts", None
+    )
+    return counts
+
+
 def _counts(experiment: Experiment, scenarios: dict[str, Any]) -> list[dict[str, Any]]:
-    counter = COUNTERS.get(experiment.testbed)
+    counter = _counter(experiment.testbed)
     if counter is None:
         raise _NoCounter(
-            f"no counts for the {experiment.testbed} testbed (fms_bench.reproduce.COUNTERS "
-            f"has {', '.join(sorted(COUNTERS))})"
+            f"no counts for the {experiment.testbed} testbed (its testbed has no counts(), "
+            f"nor has fms_bench.reproduce.COUNTERS: {', '.join(sorted(COUNTERS))})"
         )
     ours = counter(_scenario(COUNT_SCENARIOS[experiment.testbed], scenarios))
     rows = []

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from fms.scenario import ScenarioError
+from fms.scenario import ScenarioError as ScenarioError  # every scenario loader's error
 
 ProgressCallback = Callable[[float], None]
 """Called with the horizon reached (the testbed's own unit), a few dozen times per run."""
@@ -46,8 +46,10 @@ class Testbed(Protocol):
         baselines: the non-learning dispatcher ids ``fms-bench evaluate`` compares frozen
             learners with by default (empty: the registry's industrial rules, the plant's).
 
-    Optional: ``default_horizon``, and ``traces = True`` for a testbed whose ``simulate``
-    also takes ``trace_path`` (``fms-bench run --trace``; the runner passes it only then).
+    Optional: ``default_horizon``; ``traces = True`` for a testbed whose ``simulate`` also
+    takes ``trace_path`` (``fms-bench run --trace``; the runner passes it only then); and
+    ``counts(scenario)``, the counts by name that ``fms-bench reproduce`` sets beside the
+    paper's (its ``[[counts]]`` experiments).
     """
 
     name: str

@@ -1,9 +1,10 @@
 """Scenario files of the testbeds beside the plant: built-ins, TOML reading and ``extends``.
 
-The taxi and the trash task read their scenarios the same way: a built-in name
-(``testbeds/data/<prefix>*.toml``) or a TOML path, ``extends`` resolved relative to the file
-(or by built-in name), one level of tables merged key by key; every error is a
-``fms.scenario.ScenarioError`` naming the file and key.
+The taxi and the trash task read their scenarios the same way: a built-in name (a
+``data/*.toml`` file of the testbed's package, ``testbeds/taxi/data/`` for the taxi) or a
+TOML path, ``extends`` resolved relative to the file (or by built-in name), one level of
+tables merged key by key; every error is a ``fms.scenario.ScenarioError`` naming the file and
+key.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import difflib
 import tomllib
 from collections.abc import Callable
 from importlib import resources
+from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -60,20 +62,23 @@ class ScenarioFiles:
     """One testbed's scenario files.
 
     Args:
-        prefix: the built-ins are ``testbeds/data/<prefix>*.toml``.
+        package: the testbed's package; its built-ins are the package's ``data/*.toml``.
         testbed: the testbed's name, for messages.
     """
 
-    def __init__(self, prefix: str, testbed: str) -> None:
-        self.prefix = prefix
+    def __init__(self, package: str, testbed: str) -> None:
+        self.package = package
         self.testbed = testbed
+
+    def _data(self) -> Traversable:
+        return resources.files(self.package).joinpath("data")
 
     def builtin(self) -> list[str]:
         """The built-in scenarios, by name."""
         return sorted(
             entry.name.removesuffix(".toml")
-            for entry in resources.files("testbeds.data").iterdir()
-            if entry.name.startswith(self.prefix) and entry.name.endswith(".toml")
+            for entry in self._data().iterdir()
+            if entry.name.endswith(".toml")
         )
 
     def load(self, source: str | Path, from_dict: Callable[[dict[str, Any]], T]) -> T:
@@ -95,7 +100,7 @@ class ScenarioFiles:
         here: Path | None = None
         if isinstance(source, str) and source in builtins:
             label = f"{source}.toml"
-            text = resources.files("testbeds.data").joinpath(label).read_text(encoding="utf-8")
+            text = self._data().joinpath(label).read_text(encoding="utf-8")
             data = _read(text, label)
         else:
             path = Path(source)

@@ -25,9 +25,6 @@ from testbeds.trash import (
     Pose,
 )
 
-PREFIX = "trash"
-"""Built-in trash scenarios are ``testbeds/data/trash*.toml``."""
-
 
 @dataclass(frozen=True, kw_only=True)
 class Robots:
@@ -215,7 +212,7 @@ def scenario_from_dict(data: dict[str, Any]) -> TrashScenario:
     return TrashScenario(**kwargs)
 
 
-_FILES = ScenarioFiles(PREFIX, "trash")
+_FILES = ScenarioFiles("testbeds", "trash")
 
 
 def builtin_scenarios() -> list[str]:

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 FORBIDDEN = {
     "fms": {"testbeds", "dispatchers", "learners", "fms_bench", "reports"},
-    "testbeds": {"dispatchers", "learners", "fms_bench", "reports"},
+    "testbeds": {"dispatchers", "fms_bench", "reports"},
     "dispatchers": {"learners", "fms_bench", "reports"},
     "learners": {"fms_bench", "reports"},
     "reports": {"fms_bench", "testbeds", "dispatchers", "learners"},

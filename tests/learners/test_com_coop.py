@@ -1,4 +1,4 @@
-"""COM-Cooperative HRL in the MAXQ core, on the multi-agent taxi (``learners.taxi_team``)."""
+"""COM-Cooperative HRL in the MAXQ core, on the multi-agent taxi (``testbeds.taxi.learners``)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,10 @@ from pathlib import Path
 import pytest
 
 from learners.maxq import Settings
-from learners.taxi_team import U_ROOT, TaxiHRL, taxi_graph, value_count
-from testbeds.taxi import TESTBED, TaxiSim
+from testbeds.taxi import TESTBED
+from testbeds.taxi.graph import U_ROOT, taxi_graph, value_count
+from testbeds.taxi.learners import TaxiHRL
+from testbeds.taxi.sim import TaxiSim
 
 SCENARIO = TESTBED.load_scenario("taxi-rate10")
 

@@ -26,10 +26,11 @@ from fms.scenario import load_scenario
 from learners.agv_dispatchers import HierarchicalLearner
 from learners.maxq import HierarchicalAgent, Settings, Subtask, Tables, TaskGraph, Team
 from learners.schedules import Constant
-from learners.taxi_team import TaxiHRL, encode, taxi_graph
 from testbeds import load_scenario as load_testbed_scenario
 from testbeds.taxi import TESTBED as TAXI
-from testbeds.taxi import TaxiSim
+from testbeds.taxi.graph import encode, taxi_graph
+from testbeds.taxi.learners import TaxiHRL
+from testbeds.taxi.sim import TaxiSim
 from testbeds.trash_testbed import TESTBED as TRASH
 
 DRAWS = 60_000

@@ -8,7 +8,7 @@ import pytest
 
 import testbeds
 from fms.scenario import Scenario, ScenarioError
-from testbeds.taxi_scenario import TaxiScenario
+from testbeds.taxi.scenario import TaxiScenario
 
 
 def test_every_built_in_scenario_loads_through_the_one_loader() -> None:
@@ -73,7 +73,7 @@ def test_a_taxi_scenario_round_trips_through_its_toml(tmp_path: Path) -> None:
 
 def test_every_testbed_returns_the_same_kind_of_outcome() -> None:
     from dispatchers.rules import NearestStationFirst
-    from dispatchers.taxi import NearestPassenger
+    from testbeds.taxi.rules import NearestPassenger
 
     for scenario, controller, horizon in (
         (testbeds.load_scenario("paper"), NearestStationFirst(), 600.0),

@@ -1,4 +1,4 @@
-"""The multi-agent taxi simulator (``testbeds/taxi.py``)."""
+"""The multi-agent taxi simulator (``testbeds/taxi/sim.py``) and its plug."""
 
 from __future__ import annotations
 
@@ -9,17 +9,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dispatchers.taxi import NEXT, NearestPassenger
-from testbeds.taxi import (
+from testbeds.taxi import TESTBED
+from testbeds.taxi.rules import NEXT, NearestPassenger
+from testbeds.taxi.scenario import TaxiScenario
+from testbeds.taxi.sim import (
     DISTANCE,
     MOVES,
     STATIONS,
-    TESTBED,
     Action,
     TaxiSim,
     check_conservation,
 )
-from testbeds.taxi_scenario import TaxiScenario
 
 
 class _Scripted:

@@ -1,4 +1,4 @@
-"""Speed and table sizes of the taxi learners: ``python -m fms_bench.taxi_bench``.
+"""Speed and table sizes of the taxi learners: ``python -m testbeds.taxi.bench``.
 
 Times each learner on ``taxi-rate10`` with 2, 3 and 4 taxis, in chunks of steps, and prints
 the primitive steps per second (every taxi's action counts one) over the whole run and over
@@ -19,15 +19,15 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-import testbeds
-from dispatchers.taxi import NearestPassenger
-from learners.taxi_team import TaxiHRL
-from testbeds.taxi import TaxiSim
+from testbeds.taxi.learners import TaxiHRL
+from testbeds.taxi.rules import NearestPassenger
+from testbeds.taxi.scenario import load_scenario
+from testbeds.taxi.sim import TaxiSim
 
 
 def time_run(controller: Any, *, taxis: int, steps: int, chunks: int, seed: int) -> dict[str, Any]:
     """Run ``controller`` for ``steps`` steps in ``chunks`` timed chunks."""
-    scenario = dataclasses.replace(testbeds.load_scenario("taxi-rate10"), taxis=taxis)
+    scenario = dataclasses.replace(load_scenario("taxi-rate10"), taxis=taxis)
     sim = TaxiSim(scenario, controller, seed=seed)
     times = []
     cpu = []
@@ -51,7 +51,7 @@ def time_run(controller: Any, *, taxis: int, steps: int, chunks: int, seed: int)
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Print the benchmark's table."""
-    parser = argparse.ArgumentParser(prog="python -m fms_bench.taxi_bench")
+    parser = argparse.ArgumentParser(prog="python -m testbeds.taxi.bench")
     parser.add_argument("--steps", type=int, default=200_000, help="steps per run")
     parser.add_argument("--chunks", type=int, default=10, help="timed chunks per run")
     parser.add_argument("--taxis", type=int, action="append", help="taxi counts (2, 3, 4)")

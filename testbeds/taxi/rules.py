@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from testbeds.taxi import (
+from testbeds.taxi.sim import (
     CELLS,
     DISTANCE,
     MOVES,

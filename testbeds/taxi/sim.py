@@ -1,4 +1,4 @@
-"""The multi-agent taxi of the paper's Section 6, as a testbed.
+"""The multi-agent taxi's simulator: the grid, the taxis, the passengers (the paper's Section 6).
 
 Dietterich's 5 x 5 grid with its walls and stations R, G, Y, B; ``taxis`` taxis move at once,
 one primitive action each per step; passengers arrive at the stations at the scenario's rate,
@@ -28,16 +28,12 @@ reads the grid's state from ``sim`` (``pos``, ``carry``, ``station``).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
 from enum import IntEnum
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from testbeds import taxi_scenario
-from testbeds.base import Outcome, ProgressCallback, controller_entry
-from testbeds.taxi_scenario import TaxiScenario
+from testbeds.taxi.scenario import TaxiScenario
 
 SIZE = 5
 CELLS = SIZE * SIZE
@@ -317,90 +313,3 @@ def check_conservation(sim: TaxiSim) -> None:
             f"passengers: {admitted} admitted != {waiting} waiting + {riding} riding + "
             f"{sim.delivered} delivered"
         )
-
-
-CONTROLLERS: dict[str, tuple[str, dict[str, Any]]] = {
-    "single-hrl": ("learners.taxi_team:TaxiHRL", {"mode": "single"}),
-    "selfish-hrl": ("learners.taxi_team:TaxiHRL", {"mode": "selfish"}),
-    "coop-hrl": ("learners.taxi_team:TaxiHRL", {"mode": "coop"}),
-    "com-coop-hrl": ("learners.taxi_team:TaxiHRL", {"mode": "com-coop"}),
-    "flat-q": ("learners.taxi_team:TaxiFlatQ", {}),
-    "nearest-passenger": ("dispatchers.taxi:NearestPassenger", {}),
-}
-"""Dispatcher name (its id without the version) -> the taxi controller it names here, and
-the kwargs that replace the registry's plant-specific defaults (``mode``)."""
-
-
-class TaxiTestbed:
-    """The multi-agent taxi: horizons in steps, taxis as agents."""
-
-    name = "taxi"
-    horizon_unit = "steps"
-    baselines: tuple[str, ...] = ("nearest-passenger-v0",)
-
-    def builtin_scenarios(self) -> list[str]:
-        """``testbeds/data/taxi-*.toml``."""
-        return taxi_scenario.builtin_scenarios()
-
-    def load_scenario(self, source: str | Path) -> TaxiScenario:
-        """``testbeds.taxi_scenario.load_scenario``."""
-        return taxi_scenario.load_scenario(source)
-
-    def scenario_to_toml(self, scenario: Any) -> str:
-        """``testbeds.taxi_scenario.scenario_to_toml``."""
-        return taxi_scenario.scenario_to_toml(scenario)
-
-    def check(self, scenario: Any, source: str) -> None:
-        """A taxi scenario names no other file: nothing more to check."""
-
-    def agents(self, scenario: Any) -> int:
-        """The taxi count."""
-        return int(scenario.taxis)
-
-    def factory_for(
-        self, dispatcher_id: str, factory: Callable[..., Any]
-    ) -> tuple[Callable[..., Any], dict[str, Any]]:
-        """The taxi controller of ``CONTROLLERS`` for the dispatcher's name, and the kwargs
-        that replace the registry's plant defaults (``mode``)."""
-        return controller_entry(dispatcher_id, CONTROLLERS, "taxi")
-
-    def controller(
-        self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]
-    ) -> Any:
-        """The taxi controller for the dispatcher, with the user's settings."""
-        target, defaults = self.factory_for(dispatcher_id, factory)
-        return target(**{**kwargs, **defaults})
-
-    def simulate(
-        self,
-        scenario: Any,
-        controller: Any,
-        *,
-        seed: int,
-        horizon: float,
-        debug: bool = False,
-        progress: ProgressCallback | None = None,
-    ) -> Outcome:
-        """Run ``horizon`` steps (an integer count) with ``controller`` driving every taxi."""
-        steps = int(horizon)
-        if steps != horizon or steps < 1:
-            raise ValueError(f"horizon must be a positive whole number of steps (got {horizon})")
-        sim = TaxiSim(scenario, controller, seed=seed)
-        chunks = 50 if progress is not None else 1
-        for k in range(1, chunks + 1):
-            until = steps if k == chunks else steps * k // chunks
-            if debug:
-                for t in range(sim.now + 1, until + 1):
-                    sim.run(t)
-                    check_conservation(sim)
-            else:
-                sim.run(until)
-            if progress is not None:
-                progress(float(until))
-        check_conservation(sim)
-        sim.finish()
-        return Outcome(summary=sim.summary(), columns=TIMESERIES_COLUMNS, rows=sim.rows)
-
-
-TESTBED = TaxiTestbed()
-"""The taxi testbed, as ``testbeds.TESTBEDS`` names it."""

@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 
 import tomli_w
 
-from fms.scenario import ScenarioError
+from testbeds.base import ScenarioError
 from testbeds.scenario_files import ScenarioFiles, fail, unknown_key
 
 
@@ -160,7 +160,7 @@ def scenario_from_dict(data: dict[str, Any]) -> TaxiScenario:
     return TaxiScenario(**kwargs)
 
 
-_FILES = ScenarioFiles("taxi", "taxi")
+_FILES = ScenarioFiles("testbeds.taxi", "taxi")
 
 
 def builtin_scenarios() -> list[str]:

@@ -251,7 +251,7 @@ register(
 )
 register(
     "nearest-can-v0",
-    "dispatchers.trash:NearestCan",
+    "testbeds.trash.rules:NearestCan",
     summary="trash: nearest unreserved can, shortest routes",
     family="rule",
 )

@@ -93,22 +93,7 @@ def _agv_counts(scenario: Scenario) -> dict[str, int]:
     }
 
 
-def _trash_counts(scenario: Any) -> dict[str, int]:
-    """A robot's locations and views as the trash learners see them (``testbeds.trash``,
-    docs/trash.md), and the flat state of every robot of the scenario."""
-    from testbeds.trash import N_CANS, N_LOCATIONS, N_VIEWS
-
-    robots = len(scenario.robots.start)
-    return {
-        "robot locations": N_LOCATIONS,
-        "single-agent states": N_VIEWS,
-        # Flat: every robot's location, and each can's trash at the can, on one of the
-        # robots, or in the Dump.
-        "two-robot flat states": N_LOCATIONS**robots * (robots + 2) ** N_CANS,
-    }
-
-
-COUNTERS: dict[str, Callable[[Any], dict[str, int]]] = {"agv": _agv_counts, "trash": _trash_counts}
+COUNTERS: dict[str, Callable[[Any], dict[str, int]]] = {"agv": _agv_counts}
 """Experiment testbed -> the function that gives its counts by name (for ``[[counts]]``
 experiments), for a testbed whose plug has no ``counts``: the plant, whose learners live in
 ``learners/`` (which its plug may not import). Every other testbed's counts are its plug's

@@ -41,7 +41,7 @@ DEFAULT = "fms"
 TESTBEDS: dict[str, str] = {
     "fms": "testbeds.plant:TESTBED",
     "taxi": "testbeds.taxi:TESTBED",
-    "trash": "testbeds.trash_testbed:TESTBED",
+    "trash": "testbeds.trash:TESTBED",
 }
 """Testbed name -> ``"module:attribute"`` of its :class:`Testbed` (imported when needed)."""
 

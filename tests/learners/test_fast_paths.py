@@ -31,7 +31,7 @@ from testbeds.taxi import TESTBED as TAXI
 from testbeds.taxi.graph import encode, taxi_graph
 from testbeds.taxi.learners import TaxiHRL
 from testbeds.taxi.sim import TaxiSim
-from testbeds.trash_testbed import TESTBED as TRASH
+from testbeds.trash import TESTBED as TRASH
 
 DRAWS = 60_000
 """Uniforms pre-drawn per agent: more than any run below uses."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from reports.routes import routes_figure
-from testbeds.trash import floor_plan, served_labels
+from testbeds.trash.world import floor_plan, served_labels
 
 
 def _record(dispatcher: str, seed: int, labels: list[str]) -> dict[str, Any]:

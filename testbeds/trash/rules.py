@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from testbeds.trash import MOVES, N_CANS, Action, Heading, TrashWorld
+from testbeds.trash.world import MOVES, N_CANS, Action, Heading, TrashWorld
 
 Pose = tuple[int, int, int]
 """(x, y, heading)."""

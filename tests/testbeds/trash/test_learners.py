@@ -8,17 +8,11 @@ import numpy as np
 import pytest
 
 from learners.maxq import Settings
-from learners.trash import (
-    PAPER_COUNTS,
-    TrashFlatQ,
-    TrashHRL,
-    build_graph,
-    flat_options,
-    value_counts,
-)
 from testbeds import load_scenario
-from testbeds.trash import N_VIEWS, PAPER_STARTS, SINGLE_START, Action, TrashWorld
-from testbeds.trash_testbed import TESTBED
+from testbeds.trash import TESTBED
+from testbeds.trash.graph import PAPER_COUNTS, build_graph, value_counts
+from testbeds.trash.learners import TrashFlatQ, TrashHRL, flat_options
+from testbeds.trash.world import N_VIEWS, PAPER_STARTS, SINGLE_START, Action, TrashWorld
 
 
 def _names(world: TrashWorld, **kwargs: bool) -> dict[str, list[str]]:

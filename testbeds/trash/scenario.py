@@ -14,9 +14,9 @@ from typing import Any, ClassVar
 
 import tomli_w
 
-from fms.scenario import ScenarioError
+from testbeds.base import ScenarioError
 from testbeds.scenario_files import ScenarioFiles, fail, unknown_key
-from testbeds.trash import (
+from testbeds.trash.world import (
     FIGURE_1,
     PAPER_STARTS,
     SINGLE_START,
@@ -212,7 +212,7 @@ def scenario_from_dict(data: dict[str, Any]) -> TrashScenario:
     return TrashScenario(**kwargs)
 
 
-_FILES = ScenarioFiles("testbeds", "trash")
+_FILES = ScenarioFiles("testbeds.trash", "trash")
 
 
 def builtin_scenarios() -> list[str]:

@@ -1,6 +1,6 @@
 """The trash world: the paper's state counts, and its dynamics on hand-checked cases.
 
-Cells are (x, y) with y growing southwards (``testbeds.trash.FIGURE_1``): Room 2 is x 0..4,
+Cells are (x, y) with y growing southwards (``testbeds.trash.world.FIGURE_1``): Room 2 is x 0..4,
 y 0..4; Room 1 x 0..4, y 6..10; the corridor x 6, y 2..8 with the doors of Room 2, Room 3 and
 Room 1 at y 2, 5 and 8; Room 3 x 8..12, y 0..10. T2 at (0, 0), T1 at (0, 6), the Dump at
 (12, 10). Durations: 1 per cell, 1 per turn, 2 per doorway, 1 per pick or put.
@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from testbeds.trash import (
+from testbeds.trash.world import (
     AT_CAN,
     CARRIED,
     FIGURE_1,

@@ -1,1 +1,0 @@
-"""The testbeds' built-in scenario files (the plant's live in ``fms/data``)."""

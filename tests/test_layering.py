@@ -51,7 +51,7 @@ def test_no_package_imports_one_above_it(package: str) -> None:
 
 def test_the_maxq_core_knows_no_domain() -> None:
     # The plant, the deciders and the domains' task graphs (AGVs, taxi) are all above it.
-    domains = ("fms", "testbeds", "dispatchers", "learners.agv", "learners.taxi")
+    domains = ("fms", "testbeds", "dispatchers", "learners.agv")
     names = _imports(ROOT / "learners" / "maxq.py")
     assert [n for n in names if n in ("fms", "testbeds") or n.startswith(domains)] == []
 

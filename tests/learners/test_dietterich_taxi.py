@@ -1,4 +1,4 @@
-"""Dietterich's taxi on the same MAXQ core: the sanity domain for the learners.
+"""Dietterich's taxi on the same MAXQ core: MAXQ-Q and flat Q reach near-optimal reward.
 
 The 5 x 5 grid with its walls and four stations R, G, Y, B; 500 states (taxi location x
 passenger location, one of the four stations or in the taxi, x destination); six actions
@@ -6,6 +6,10 @@ passenger location, one of the four stations or in the taxi, x destination); six
 episode), -10 for an illegal pickup or putdown. The MAXQ graph is Dietterich's:
 Root -> Get, Put; Get -> Navigate(t) (t in R, G, Y, B), Pickup; Put -> Navigate(t), Putdown;
 Navigate(t) -> North, South, East, West.
+
+The sanity domain of the learners' core, single-agent and episodic; it lives beside the tests
+that are its only use, and is no testbed the runner drives (the paper's multi-agent taxi is
+``testbeds.taxi``).
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import pytest
 
 from learners.flatq import FlatQ
 from learners.maxq import HierarchicalAgent, Settings, Subtask, Tables, TaskGraph
@@ -292,3 +297,34 @@ def optimal_average(evaluation_episodes: int, seed: int) -> float:
     eval_rng = root_rng.spawn(3)[2]
     evaluation = Taxi(eval_rng)
     return float(np.mean([value[evaluation.reset()] for _ in range(evaluation_episodes)]))
+
+
+EVALUATION = 300
+
+
+def test_taxi_dynamics_follow_dietterich() -> None:
+    # Wall between columns 1 and 2 in the top rows: east from (0, 1) is blocked.
+    assert Taxi.transition((0, 1, 0, 1), 2) == ((0, 1, 0, 1), -1.0, False)
+    assert Taxi.transition((2, 1, 0, 1), 2) == ((2, 2, 0, 1), -1.0, False)
+    assert Taxi.transition((0, 0, 0, 1), 4) == ((0, 0, 4, 1), -1.0, False)  # pickup at R
+    assert Taxi.transition((0, 1, 0, 1), 4)[1] == -10.0  # illegal pickup
+    assert Taxi.transition((0, 4, 4, 1), 5) == ((0, 4, 1, 1), 20.0, True)  # deliver at G
+
+
+def test_taxi_graph_has_dietterichs_shape() -> None:
+    graph = taxi_graph()
+    names = {task.name for task in graph.subtasks}
+    assert {"Root", "Get", "Put", "NavigateR", "NavigateB", "pickup", "putdown"} <= names
+    assert graph.depth[graph.index("north")] == 3
+
+
+def test_maxq_and_flat_q_reach_near_optimal_reward() -> None:
+    # A fixed budget of 4,000 episodes; evaluation on 300 fresh starts (epsilon 0.01).
+    optimal = optimal_average(EVALUATION, seed=1)
+    maxq = train_maxq(episodes=4000, seed=1, evaluation_episodes=EVALUATION)
+    flat = train_flat(episodes=4000, seed=1, evaluation_episodes=EVALUATION)
+    assert optimal == pytest.approx(7.61)
+    assert maxq.greedy_average >= optimal - 1.0
+    assert flat.greedy_average >= optimal - 1.0
+    # Training rewards rise from the first episodes to the last.
+    assert np.mean(maxq.episode_rewards[-500:]) > np.mean(maxq.episode_rewards[:100]) + 50

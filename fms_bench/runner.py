@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import testbeds
-from dispatchers import Dispatcher, resolve
+from dispatchers import Dispatcher, registered, resolve
 from dispatchers.registry import DispatcherSpec
 from fms.scenario import Scenario
 from fms.trace import TRACE_FILE
@@ -38,7 +38,7 @@ from fms_bench.workspace import (
     write_atomic,
 )
 from learners.policy import is_policy_file, stamp_policy
-from testbeds.base import Outcome
+from testbeds.base import Controllers, Outcome, Testbed
 
 ProgressCallback = Callable[[float], None]
 """Called with the simulated time reached, after every chunk of a run."""
@@ -95,14 +95,37 @@ class DispatcherRecipe:
         """Import the entry point (``UnknownDispatcherError`` if it cannot be loaded)."""
         return DispatcherSpec(id=self.id, entry_point=self.entry_point, source=self.source).load()
 
+    def entry(self, testbed: Testbed) -> tuple[Callable[..., Any], dict[str, Any]]:
+        """The class or factory that builds this dispatcher's controller on ``testbed``, and
+        the kwargs that replace the registry's defaults there: what the testbed's declaration
+        says (``testbeds.base.Controllers``), the declaration checked against the registry.
+
+        Raises:
+            TestbedError: the dispatcher does not run there, a setting changes what its id
+                means there, or the testbed declares an id the registry does not know.
+        """
+        controllers = _checked(testbed)
+        return controllers.entry(self.id, tuple(self.kwargs), registered_entry=self.factory)
+
     def build(self, scenario: Any = None) -> Dispatcher:
         """A new dispatcher, as ``dispatchers.make(id, **kwargs)`` would build it; for a
-        scenario of another testbed than the plant, the controller that testbed builds for
-        this id (``testbeds.base.Testbed.controller``)."""
-        kwargs = {**self.defaults, **self.kwargs}
+        scenario, the controller its testbed declares for this id (on the plant the
+        registered entry point itself, ``testbeds.base.Controllers``)."""
         if scenario is None:
-            return self.factory()(**kwargs)
-        return testbeds.of(scenario).controller(self.id, self.factory(), kwargs)
+            return self.factory()(**{**self.defaults, **self.kwargs})
+        controllers = _checked(testbeds.of(scenario))
+        built: Dispatcher = controllers.build(
+            self.id, self.kwargs, defaults=self.defaults, registered_entry=self.factory
+        )
+        return built
+
+
+def _checked(testbed: Testbed) -> Controllers:
+    """The testbed's declared controllers, every declared id checked against the registry."""
+    controllers = testbed.controllers
+    if controllers.declared:
+        controllers.check({spec.id for spec in registered()})
+    return controllers
 
 
 @dataclass(frozen=True)

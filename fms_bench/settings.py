@@ -165,7 +165,7 @@ def validate(
     by_testbed = {testbeds.of(scenario).name: testbeds.of(scenario) for scenario in scenarios}
     for testbed in by_testbed.values() or [testbeds.get(testbeds.DEFAULT)]:
         try:
-            factory, defaults = testbed.factory_for(recipe.id, recipe.factory())
+            factory, defaults = recipe.entry(testbed)
         except testbeds.TestbedError as error:
             raise SettingsError(str(error)) from None
         _validate_factory(recipe, hooks, factory, {**recipe.defaults, **defaults})

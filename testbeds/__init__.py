@@ -1,10 +1,11 @@
 """The testbeds: one small table of simulators the runner can drive, the plant among them.
 
 A testbed is a plug (``docs/testbeds.md``): it reads its own scenario files, lists its
-built-in scenarios, writes a resolved scenario back as TOML, builds the controller a
-registered dispatcher id names for it, and simulates "this scenario with this controller,
-seed and horizon", returning an :class:`~testbeds.base.Outcome` (a summary and a time series
-whose columns carry their metric names). Sweeps, resume, Dask, policy files and reports
+built-in scenarios, writes a resolved scenario back as TOML, declares the controllers the
+registered dispatcher ids build on it (:class:`~testbeds.base.Controllers`), and simulates
+"this scenario with this controller, seed and horizon", returning an
+:class:`~testbeds.base.Outcome` (a summary and a time series whose columns carry their metric
+names). Sweeps, resume, Dask, policy files and reports
 never ask which testbed a run belongs to; they call these functions.
 
 A scenario file names its testbed with a top-level ``testbed = "<name>"`` key; a file without

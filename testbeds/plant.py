@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import functools
 import os
-from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +12,7 @@ from fms.metrics import TimeseriesRecorder, summarize
 from fms.plant import Plant
 from fms.scenario import Scenario, builtin_scenarios, check_layout, load_scenario, scenario_to_toml
 from fms.trace import Trace, TraceRecorder, save_trace
-from testbeds.base import Outcome, ProgressCallback, TestbedError
+from testbeds.base import Controllers, Outcome, ProgressCallback
 
 PROGRESS_CHUNKS = 50
 """A run with a progress callback is simulated in this many chunks of simulated time."""
@@ -41,6 +40,9 @@ class PlantTestbed:
     name = "fms"
     horizon_unit = "s"
     baselines: tuple[str, ...] = ()
+    controllers = Controllers("fms", "the plant (testbed 'fms')", registered=True, method="decide")
+    """Every registered id builds its own entry point here (the industrial rules, the AGV
+    learners, every plugin), unless that entry point is another testbed's controller."""
     traces = True
     """``simulate`` takes ``trace_path`` (``fms-bench run --trace``, ``fms.trace``)."""
 
@@ -63,31 +65,6 @@ class PlantTestbed:
     def agents(self, scenario: Any) -> int:
         """The AGV count."""
         return int(scenario.agvs.count)
-
-    def factory_for(
-        self, dispatcher_id: str, factory: Callable[..., Any]
-    ) -> tuple[Callable[..., Any], dict[str, Any]]:
-        """The registered entry point itself builds a plant controller, unless it is one of
-        another testbed's."""
-        if getattr(factory, "testbed", "fms") != self.name:
-            raise TestbedError(
-                f"dispatcher {dispatcher_id!r} does not run on the plant (testbed 'fms'); "
-                f"it is a controller of testbed {factory.testbed!r}"  # type: ignore[attr-defined]
-            )
-        return factory, {}
-
-    def controller(
-        self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]
-    ) -> Any:
-        """The registered entry point itself builds a plant controller."""
-        factory, defaults = self.factory_for(dispatcher_id, factory)
-        controller = factory(**{**kwargs, **defaults})
-        if not callable(getattr(controller, "decide", None)):
-            raise TestbedError(
-                f"dispatcher {dispatcher_id!r} does not run on the plant (testbed 'fms'): "
-                "it has no decide()"
-            )
-        return controller
 
     def simulate(
         self,

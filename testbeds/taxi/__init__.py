@@ -9,25 +9,32 @@ One package holds the testbed: ``sim`` (the grid, the taxis, the passengers), ``
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from testbeds.base import Outcome, ProgressCallback, controller_entry
+from testbeds.base import Controller, Controllers, Outcome, ProgressCallback
 from testbeds.taxi import scenario as taxi_scenario
 from testbeds.taxi.scenario import TaxiScenario
 from testbeds.taxi.sim import TIMESERIES_COLUMNS, TaxiSim, check_conservation
 
-CONTROLLERS: dict[str, tuple[str, dict[str, Any]]] = {
-    "single-hrl": ("testbeds.taxi.learners:TaxiHRL", {"mode": "single"}),
-    "selfish-hrl": ("testbeds.taxi.learners:TaxiHRL", {"mode": "selfish"}),
-    "coop-hrl": ("testbeds.taxi.learners:TaxiHRL", {"mode": "coop"}),
-    "com-coop-hrl": ("testbeds.taxi.learners:TaxiHRL", {"mode": "com-coop"}),
-    "flat-q": ("testbeds.taxi.learners:TaxiFlatQ", {}),
-    "nearest-passenger": ("testbeds.taxi.rules:NearestPassenger", {}),
-}
-"""Dispatcher name (its id without the version) -> the taxi controller it names here, and
-the kwargs that replace the registry's plant-specific defaults (``mode``)."""
+_HRL = "testbeds.taxi.learners:TaxiHRL"
+
+CONTROLLERS = Controllers(
+    "taxi",
+    "the taxi",
+    (
+        Controller("single-hrl-v0", _HRL, {"mode": "single"}),
+        Controller("selfish-hrl-v0", _HRL, {"mode": "selfish"}),
+        Controller("coop-hrl-v0", _HRL, {"mode": "coop"}),
+        Controller("com-coop-hrl-v0", _HRL, {"mode": "com-coop"}),
+        Controller("flat-q-v0", "testbeds.taxi.learners:TaxiFlatQ"),
+        Controller("nearest-passenger-v0", "testbeds.taxi.rules:NearestPassenger"),
+    ),
+    method="act",
+)
+"""The registered dispatcher ids that run on the taxi, and what each builds here: the
+paper's learners as taxi learners (their ``mode`` fixed by the id, in place of the registry's
+plant defaults) and the taxi's rule. Every other id is refused here by name."""
 
 
 class TaxiTestbed:
@@ -36,6 +43,7 @@ class TaxiTestbed:
     name = "taxi"
     horizon_unit = "steps"
     baselines: tuple[str, ...] = ("nearest-passenger-v0",)
+    controllers = CONTROLLERS
 
     def builtin_scenarios(self) -> list[str]:
         """``testbeds/taxi/data/*.toml``."""
@@ -61,20 +69,6 @@ class TaxiTestbed:
         from testbeds.taxi.graph import counts
 
         return counts(scenario)
-
-    def factory_for(
-        self, dispatcher_id: str, factory: Callable[..., Any]
-    ) -> tuple[Callable[..., Any], dict[str, Any]]:
-        """The taxi controller of ``CONTROLLERS`` for the dispatcher's name, and the kwargs
-        that replace the registry's plant defaults (``mode``)."""
-        return controller_entry(dispatcher_id, CONTROLLERS, "taxi")
-
-    def controller(
-        self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]
-    ) -> Any:
-        """The taxi controller for the dispatcher, with the user's settings."""
-        target, defaults = self.factory_for(dispatcher_id, factory)
-        return target(**{**kwargs, **defaults})
 
     def simulate(
         self,

@@ -27,28 +27,35 @@ and optionally ``set_evaluation(on)`` with an ``evaluating`` property (the froze
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from testbeds.base import Outcome, ProgressCallback, controller_entry
+from testbeds.base import Controller, Controllers, Outcome, ProgressCallback
 from testbeds.trash import scenario as trash_scenario
 from testbeds.trash.episodes import TIMESERIES_COLUMNS, make_world, row, summarize
 from testbeds.trash.scenario import TrashScenario
 from testbeds.trash.world import Episode, run_episode
 
-CONTROLLERS: dict[str, tuple[str, dict[str, Any]]] = {
-    "single-hrl": ("testbeds.trash.learners:TrashHRL", {"mode": "single"}),
-    "selfish-hrl": ("testbeds.trash.learners:TrashHRL", {"mode": "selfish"}),
-    "coop-hrl": ("testbeds.trash.learners:TrashHRL", {"mode": "coop"}),
-    "com-coop-hrl": ("testbeds.trash.learners:TrashHRL", {"mode": "com-coop"}),
-    "flat-q": ("testbeds.trash.learners:TrashFlatQ", {}),
-    "nearest-can": ("testbeds.trash.rules:NearestCan", {}),
-}
-"""Dispatcher name (its id without the version) -> the trash controller it names here, and
-the kwargs that replace the registry's plant-specific defaults (``mode``)."""
+_HRL = "testbeds.trash.learners:TrashHRL"
+
+CONTROLLERS = Controllers(
+    "trash",
+    "the trash task",
+    (
+        Controller("single-hrl-v0", _HRL, {"mode": "single"}),
+        Controller("selfish-hrl-v0", _HRL, {"mode": "selfish"}),
+        Controller("coop-hrl-v0", _HRL, {"mode": "coop"}),
+        Controller("com-coop-hrl-v0", _HRL, {"mode": "com-coop"}),
+        Controller("flat-q-v0", "testbeds.trash.learners:TrashFlatQ"),
+        Controller("nearest-can-v0", "testbeds.trash.rules:NearestCan"),
+    ),
+    method="act",
+)
+"""The registered dispatcher ids that run on the trash task, and what each builds here: the
+paper's learners as trash learners (their ``mode`` fixed by the id, in place of the registry's
+plant defaults) and the trash task's rule. Every other id is refused here by name."""
 
 
 class TrashTestbed:
@@ -60,6 +67,7 @@ class TrashTestbed:
     """``--horizon`` when none is given: about 3,000 episodes of the cooperating pair, which
     then finish within a few steps of the optimum (docs/trash.md section 9)."""
     baselines: tuple[str, ...] = ("nearest-can-v0",)
+    controllers = CONTROLLERS
 
     def builtin_scenarios(self) -> list[str]:
         """``testbeds/trash/data/*.toml``."""
@@ -85,20 +93,6 @@ class TrashTestbed:
         from testbeds.trash.graph import counts
 
         return counts(scenario)
-
-    def factory_for(
-        self, dispatcher_id: str, factory: Callable[..., Any]
-    ) -> tuple[Callable[..., Any], dict[str, Any]]:
-        """The trash controller of ``CONTROLLERS`` for the dispatcher's name, and the kwargs
-        that replace the registry's plant defaults (``mode``)."""
-        return controller_entry(dispatcher_id, CONTROLLERS, "trash task")
-
-    def controller(
-        self, dispatcher_id: str, factory: Callable[..., Any], kwargs: Mapping[str, Any]
-    ) -> Any:
-        """The trash controller for the dispatcher, with the user's settings."""
-        target, defaults = self.factory_for(dispatcher_id, factory)
-        return target(**{**kwargs, **defaults})
 
     def simulate(
         self,

@@ -114,8 +114,8 @@ def test_a_dispatcher_of_another_testbed_is_one_line(
         ["run", "--scenario", "taxi-rate10", "--dispatcher", "nsf", *base], capsys
     )
     assert message == (
-        "dispatcher 'nsf-v0' does not run on the taxi (allowed: com-coop-hrl, coop-hrl, "
-        "flat-q, nearest-passenger, selfish-hrl, single-hrl)"
+        "dispatcher 'nsf-v0' does not run on the taxi (allowed: com-coop-hrl-v0, "
+        "coop-hrl-v0, flat-q-v0, nearest-passenger-v0, selfish-hrl-v0, single-hrl-v0)"
     )
     message = _one_line_exit_2(
         ["run", "--scenario", "paper", "--dispatcher", "nearest-passenger", *base], capsys

@@ -88,8 +88,8 @@ def test_a_users_mistakes_are_one_line_before_any_run(
     base = ["--seed", "1", "--horizon", "100", "--out", str(tmp_path / "x")]
     message = _one_line_exit_2(["run", "--scenario", "trash", "--dispatcher", "nsf", *base], capsys)
     assert message == (
-        "dispatcher 'nsf-v0' does not run on the trash task (allowed: com-coop-hrl, coop-hrl, "
-        "flat-q, nearest-can, selfish-hrl, single-hrl)"
+        "dispatcher 'nsf-v0' does not run on the trash task (allowed: com-coop-hrl-v0, "
+        "coop-hrl-v0, flat-q-v0, nearest-can-v0, selfish-hrl-v0, single-hrl-v0)"
     )
     message = _one_line_exit_2(
         ["run", "--scenario", "paper", "--dispatcher", "nearest-can", *base], capsys

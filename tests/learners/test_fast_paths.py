@@ -151,7 +151,7 @@ def test_trash_fast_paths_choose_and_update_as_the_general_path(name: str) -> No
     tables = []
     for general in (False, True):
         kwargs = {"comm_cost": 1.0} if name.startswith("com") else {}
-        controller = TRASH.controller(name, lambda **_: None, kwargs)
+        controller = TRASH.controllers.build(name, kwargs)
         bind = controller.bind
 
         def bind_and_prepare(world, rng, bind=bind, controller=controller, general=general):  # type: ignore[no-untyped-def]

@@ -69,7 +69,7 @@ def test_flat_q_is_offered_pick_and_put_only_where_they_act() -> None:
 
 
 def _run(dispatcher: str, seed: int, horizon: int, **settings: object) -> dict[str, object]:
-    controller = TESTBED.controller(dispatcher, lambda **_: None, settings)
+    controller = TESTBED.controllers.build(dispatcher, settings)
     return TESTBED.simulate(load_scenario("trash"), controller, seed=seed, horizon=horizon).summary
 
 
@@ -90,17 +90,17 @@ def test_runs_are_deterministic_and_seeds_differ() -> None:
 
 def test_a_saved_policy_loads_frozen_and_acts_as_trained(tmp_path: Path) -> None:
     scenario = load_scenario("trash")
-    trained = TESTBED.controller("coop-hrl-v0", lambda **_: None, {})
+    trained = TESTBED.controllers.build("coop-hrl-v0")
     TESTBED.simulate(scenario, trained, seed=3, horizon=60_000)
     path = tmp_path / "coop.npz"
     trained.save_policy(path)
-    frozen = TESTBED.controller("coop-hrl-v0", lambda **_: None, {})
+    frozen = TESTBED.controllers.build("coop-hrl-v0")
     frozen.load_policy(path)
     frozen.set_evaluation(True)
     summary = TESTBED.simulate(scenario, frozen, seed=1001, horizon=2000).summary
     assert summary["episodes_finished"] == summary["episodes"] >= 30
     assert summary["mean_steps_per_episode"] < 50  # the optimum is 38
-    single = TESTBED.controller("single-hrl-v0", lambda **_: None, {})
+    single = TESTBED.controllers.build("single-hrl-v0")
     with pytest.raises(ValueError, match="policy is for learner 'trash-hrl-coop'"):
         single.load_policy(path)
         TESTBED.simulate(scenario, single, seed=1, horizon=10)
@@ -126,7 +126,7 @@ def test_settings_are_checked_by_name() -> None:
 
 
 def test_com_coop_learns_the_task_and_when_to_communicate() -> None:
-    controller = TESTBED.controller("com-coop-hrl-v0", lambda **_: None, {"comm_cost": 1.0})
+    controller = TESTBED.controllers.build("com-coop-hrl-v0", {"comm_cost": 1.0})
     summary = TESTBED.simulate(load_scenario("trash"), controller, seed=1, horizon=30_000).summary
     assert summary["first_episode_steps"] == 5000  # cut
     assert summary["mean_steps_per_episode"] < 100
@@ -152,7 +152,7 @@ def test_all_goals_navigation_updates_can_be_switched_off() -> None:
 
 def test_progress_reaches_the_horizon_and_debug_checks_the_world() -> None:
     reached: list[float] = []
-    controller = TESTBED.controller("selfish-hrl-v0", lambda **_: None, {})
+    controller = TESTBED.controllers.build("selfish-hrl-v0")
     outcome = TESTBED.simulate(
         load_scenario("trash"),
         controller,

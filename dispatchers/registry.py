@@ -245,13 +245,13 @@ register(
 )
 register(
     "nearest-passenger-v0",
-    "dispatchers.taxi:NearestPassenger",
+    "testbeds.taxi.rules:NearestPassenger",
     summary="taxi: nearest waiting passenger, with reservations",
     family="rule",
 )
 register(
     "nearest-can-v0",
-    "dispatchers.trash:NearestCan",
+    "testbeds.trash.rules:NearestCan",
     summary="trash: nearest unreserved can, shortest routes",
     family="rule",
 )

@@ -26,11 +26,12 @@ from fms.scenario import load_scenario
 from learners.agv_dispatchers import HierarchicalLearner
 from learners.maxq import HierarchicalAgent, Settings, Subtask, Tables, TaskGraph, Team
 from learners.schedules import Constant
-from learners.taxi_team import TaxiHRL, encode, taxi_graph
 from testbeds import load_scenario as load_testbed_scenario
 from testbeds.taxi import TESTBED as TAXI
-from testbeds.taxi import TaxiSim
-from testbeds.trash_testbed import TESTBED as TRASH
+from testbeds.taxi.graph import encode, taxi_graph
+from testbeds.taxi.learners import TaxiHRL
+from testbeds.taxi.sim import TaxiSim
+from testbeds.trash import TESTBED as TRASH
 
 DRAWS = 60_000
 """Uniforms pre-drawn per agent: more than any run below uses."""
@@ -150,7 +151,7 @@ def test_trash_fast_paths_choose_and_update_as_the_general_path(name: str) -> No
     tables = []
     for general in (False, True):
         kwargs = {"comm_cost": 1.0} if name.startswith("com") else {}
-        controller = TRASH.controller(name, lambda **_: None, kwargs)
+        controller = TRASH.controllers.build(name, kwargs)
         bind = controller.bind
 
         def bind_and_prepare(world, rng, bind=bind, controller=controller, general=general):  # type: ignore[no-untyped-def]

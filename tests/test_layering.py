@@ -52,7 +52,9 @@ def test_no_package_imports_one_above_it(package: str) -> None:
 def test_the_maxq_core_knows_no_domain() -> None:
     # The plant, the deciders and the domains' task graphs (AGVs, taxi) are all above it.
     domains = ("fms", "testbeds", "dispatchers", "learners.agv", "learners.taxi")
-    names = _imports(ROOT / "learners" / "maxq.py")
+    modules = sorted((ROOT / "learners" / "maxq").glob("*.py"))
+    assert len(modules) > 1  # a package, one concept per module
+    names = set().union(*(_imports(path) for path in modules))
     assert [n for n in names if n in ("fms", "testbeds") or n.startswith(domains)] == []
 
 

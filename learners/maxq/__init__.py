@@ -8,10 +8,18 @@ one concept per module:
   primitive subtasks carry the domain's action code.
 * ``settings``: the learning ``Settings`` and the choices they allow.
 * ``tables``: the learned V and C values (``Tables``) and their encoding in policy files.
+* ``update``: the value update (``learn``), Algorithm 1's blend of an entry toward its
+  discounted target (equation 9).
 * ``team``: what the agents of a ``Team`` see of each other, and the joint contexts
   cooperative subtasks key their completion values C(i, s, a_others, a) on (equation 11).
-* ``agent``: ``HierarchicalAgent``, execution with a stack (section 2.4) and Algorithm 1's
-  updates.
+* ``core``, ``frozen``, ``values``, ``communication``, ``planning`` and ``agent``: an
+  agent's state and schedules, the frozen-evaluation rules, how it reads V and Q, the
+  COM-Cooperative communication level, planning on a recorded model when training ends, and
+  execution with a stack (section 2.4), which ``ReferenceAgent`` brings together as the
+  general path.
+* ``fast`` and ``fast_steps``: ``HierarchicalAgent``, the agent the learners run: the same
+  updates, draws and choices as ``ReferenceAgent``, with values kept and the common steps
+  written out; the tests run the two side by side.
 
 Under tau_continue each agent decides at its own epochs; a ``Team`` lets agents see each
 other's current subtasks (the Cooperative HRL broadcast). The core knows nothing about any
@@ -19,7 +27,9 @@ domain: states are opaque to it, every predicate and projection comes from the d
 graph.
 """
 
-from learners.maxq.agent import HierarchicalAgent, communication_stats
+from learners.maxq.agent import ReferenceAgent
+from learners.maxq.communication import communication_stats
+from learners.maxq.fast import HierarchicalAgent
 from learners.maxq.graph import State, Subtask, TaskGraph
 from learners.maxq.settings import (
     COMMUNICATION,
@@ -30,6 +40,7 @@ from learners.maxq.settings import (
 )
 from learners.maxq.tables import Tables
 from learners.maxq.team import Team
+from learners.maxq.update import learn
 
 __all__ = [
     "COMMUNICATION",
@@ -37,6 +48,7 @@ __all__ = [
     "FROZEN_UNSEEN",
     "PLANNING",
     "HierarchicalAgent",
+    "ReferenceAgent",
     "Settings",
     "State",
     "Subtask",
@@ -44,4 +56,5 @@ __all__ = [
     "TaskGraph",
     "Team",
     "communication_stats",
+    "learn",
 ]

@@ -50,7 +50,7 @@ class Settings:
             (choose with its own, selfish completion values, ``Tables.n``). ``"learned"``
             decides by comparing Q(i, s, Com) - comm_cost with Q(i, s, NotCom) (epsilon-
             greedily); ``"always"`` and ``"never"`` force the choice. See
-            ``HierarchicalAgent._communicate`` for what an agent knows of its teammates.
+            ``learners.maxq.communication`` for what an agent knows of its teammates.
         comm_cost: the price of one communication, >= 0. Rewards are negative costs, so it
             enters as -comm_cost: the agent communicates when Q(Com) - comm_cost beats
             Q(NotCom) (the paper's Q(Com) + ComCost with ComCost <= 0), and the value an
@@ -60,11 +60,11 @@ class Settings:
             learns nothing from that end (True); False gives it its pseudo-reward as if it
             had terminated itself, which teaches it that its goal is nearer than it is.
         frozen_unseen: how a frozen agent reads a completion value it never updated:
-            ``"mean"``, ``"worst"`` or ``"zero"`` (``HierarchicalAgent._unseen_completion``).
+            ``"mean"``, ``"worst"`` or ``"zero"`` (``FrozenRules._unseen_completion``).
         frozen_self_loops: a frozen agent whose primitive child left its state exactly as it
             was values doing it again as what it is if nothing else changes: that
-            primitive's value once, then the best other choice (``HierarchicalAgent.
-            _choose``). Without it a frozen greedy agent that idles where nothing changes
+            primitive's value once, then the best other choice (``FrozenRules.
+            _self_loop_qs``). Without it a frozen greedy agent that idles where nothing changes
             idles for ever, however cheap its tables say idling is.
         planning: ``"none"``, or ``"end"``: while learning, record the last successor of
             every completion entry (``Tables.model``), so that ``HierarchicalAgent.
@@ -74,7 +74,7 @@ class Settings:
             updated (a cooperative subtask's state seen, but never with the teammates doing
             what they do now) reads the mean of that state's values over the teammate
             contexts it did see, and applies ``frozen_unseen`` only to a state it never saw
-            under any context (``HierarchicalAgent._joint_backoff``).
+            under any context (``FrozenRules._joint_backoff``).
     """
 
     alpha: Schedule = field(default_factory=lambda: Constant(0.2))

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 from learners.maxq.graph import TaskGraph
 
 if TYPE_CHECKING:
-    from learners.maxq.agent import HierarchicalAgent
+    from learners.maxq.core import AgentCore
 
 
 class Team:
@@ -27,7 +27,7 @@ class Team:
 
     def __init__(self, graph: TaskGraph, n_agents: int) -> None:
         self.graph = graph
-        self.agents: list[HierarchicalAgent] = []
+        self.agents: list[AgentCore] = []
         self.n_agents = n_agents
         # Per stack depth, a counter bumped whenever some agent's stack changes there, so
         # agents can cache contexts until it moves.

@@ -9,11 +9,12 @@ from typing import Any
 import numpy as np
 import pytest
 
+import learners.agv_dispatchers
 from dispatchers import make
 from fms.run import simulate
 from fms.scenario import load_scenario, replace_in
 from learners.agv_dispatchers import PAPER_EPSILON, HierarchicalLearner
-from learners.maxq import HierarchicalAgent
+from learners.maxq import HierarchicalAgent, ReferenceAgent
 
 
 def _frozen_throughput(learner: HierarchicalLearner, seed: int, horizon_s: float) -> float:
@@ -135,21 +136,19 @@ def _tables(learner: HierarchicalLearner) -> list[object]:
 
 
 @pytest.mark.parametrize("mode", ["selfish", "coop", "coop-nav"])
-def test_fast_leaf_steps_update_and_choose_as_the_general_path(mode: str) -> None:
+def test_fast_leaf_steps_update_and_choose_as_the_general_path(
+    mode: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
     scenario = load_scenario("paper-slow")
     for seed in (3, 4):
         fast = HierarchicalLearner(mode=mode)
         simulate(scenario, fast, seed=seed, horizon_s=4000.0)
         general = HierarchicalLearner(mode=mode)
-        original_bind = general.bind
-
-        def bind_without_fast_paths(plant, rng, original_bind=original_bind, general=general):  # type: ignore[no-untyped-def]
-            original_bind(plant, rng)
-            for agent in general.agents:
-                agent._leafy = [False] * len(agent._leafy)
-
-        general.bind = bind_without_fast_paths  # type: ignore[method-assign]
-        simulate(scenario, general, seed=seed, horizon_s=4000.0)
+        with monkeypatch.context() as patch:
+            # The learner builds its agents on the general path alone.
+            patch.setattr(learners.agv_dispatchers, "HierarchicalAgent", ReferenceAgent)
+            simulate(scenario, general, seed=seed, horizon_s=4000.0)
+        assert {type(agent) for agent in general.agents} == {ReferenceAgent}
         assert _tables(fast) == _tables(general)
 
 

@@ -1,30 +1,45 @@
-"""The MAXQ core's fast paths learn and choose exactly as its general path.
+"""The MAXQ core's fast agent learns and chooses exactly as its reference agent.
 
-``HierarchicalAgent`` has written-out paths for the steps agents spend most of their time in
-(a primitive child of the root that ends, navigation that goes on, all-goals sharing) and
-keeps values it has computed until the tables change. ``_use_general_path`` turns all of that
-off; the same seeded run must then make the same choices and end with the same tables, entry
-for entry and bit for bit.
+``HierarchicalAgent`` (``learners.maxq.fast``) writes out the steps agents spend most of
+their time in (a primitive child of the root that ends, a leaf and navigation that go on,
+all-goals sharing) and keeps values it has computed until the tables change;
+``ReferenceAgent`` (``learners.maxq.agent``) takes the general path alone. The same seeded
+run with either must make the same choices and end with the same tables, entry for entry
+and bit for bit. The learners build their agents from the class a run names here
+(``_built_with``).
 
-Both runs draw from one pre-drawn stream of uniforms that never runs out: the leaf steps
-(``_leaf_step``, ``_plain_leaf_step``) refill the stream when fewer than two draws are left,
-the general path only when it is empty, so past a refill the two would draw different numbers
-(the leaf steps' rule is older than these tests and pinned by the seeded results elsewhere).
+Both runs draw from one pre-drawn stream of uniforms that never runs out: the fast leaf steps
+(``fast_steps.leaf_step``, ``plain_leaf_step``) refill the stream when fewer than two draws
+are left, the general path only when it is empty, so past a refill the two would draw
+different numbers (the leaf steps' rule is older than these tests and pinned by the seeded
+results elsewhere).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
 import pytest
 
+import learners.agv_dispatchers
+import learners.taxi_team
+import learners.trash
 from fms.run import simulate
 from fms.scenario import load_scenario
 from learners.agv_dispatchers import HierarchicalLearner
-from learners.maxq import HierarchicalAgent, Settings, Subtask, Tables, TaskGraph, Team
+from learners.maxq import (
+    HierarchicalAgent,
+    ReferenceAgent,
+    Settings,
+    Subtask,
+    Tables,
+    TaskGraph,
+    Team,
+)
 from learners.schedules import Constant
 from learners.taxi_team import TaxiHRL, encode, taxi_graph
 from testbeds import load_scenario as load_testbed_scenario
@@ -36,14 +51,28 @@ DRAWS = 60_000
 """Uniforms pre-drawn per agent: more than any run below uses."""
 
 
-def _prepare(agents: list[HierarchicalAgent], general: bool) -> None:
+LEARNER_MODULES = (learners.agv_dispatchers, learners.taxi_team, learners.trash)
+"""The modules whose learners build ``HierarchicalAgent``s."""
+
+
+@contextlib.contextmanager
+def _built_with(general: bool) -> Iterator[type[ReferenceAgent]]:
+    """Within the block the learners build ``ReferenceAgent``s (``general``) or, as they
+    do, ``HierarchicalAgent``s; yields the class."""
+    agent_class = ReferenceAgent if general else HierarchicalAgent
+    with pytest.MonkeyPatch.context() as patch:
+        for module in LEARNER_MODULES:
+            patch.setattr(module, "HierarchicalAgent", agent_class)
+        yield agent_class
+
+
+def _prepare(agents: list[ReferenceAgent], general: bool) -> None:
     for agent in agents:
+        assert type(agent) is (ReferenceAgent if general else HierarchicalAgent)
         agent._uniforms[:0] = agent.rng.random(DRAWS).tolist()
-        if general:
-            agent._use_general_path()
 
 
-def _tables(agents: list[HierarchicalAgent]) -> list[dict[int, Any]]:
+def _tables(agents: list[ReferenceAgent]) -> list[dict[int, Any]]:
     """Every V, C and Not-Communicate table, and the planning model where one is kept."""
     tables: list[dict[int, Any]] = []
     for agent in agents:
@@ -53,7 +82,7 @@ def _tables(agents: list[HierarchicalAgent]) -> list[dict[int, Any]]:
 
 
 class _Recording:
-    """A taxi controller that records every action of ``inner``; fast or general paths."""
+    """A taxi controller that records every action of ``inner``; fast or reference agents."""
 
     def __init__(self, inner: TaxiHRL, *, general: bool) -> None:
         self.inner = inner
@@ -80,7 +109,8 @@ def _taxi_run(
 ) -> tuple[list[int], list[dict[int, Any]], int]:
     recording = _Recording(TaxiHRL(**settings), general=general)
     scenario = dataclasses.replace(TAXI.load_scenario("taxi-rate10"), taxis=taxis)
-    sim = TaxiSim(scenario, recording, seed=5)
+    with _built_with(general):
+        sim = TaxiSim(scenario, recording, seed=5)
     if mutate is not None:
         for agent in recording.inner.agents:
             mutate(agent)
@@ -137,7 +167,8 @@ def test_agv_fast_paths_choose_and_update_as_the_general_path() -> None:
             _prepare(learner.agents, general)
 
         learner.bind = bind_and_prepare  # type: ignore[method-assign]
-        simulate(load_scenario("paper-slow"), learner, seed=2, horizon_s=3000.0)
+        with _built_with(general):
+            simulate(load_scenario("paper-slow"), learner, seed=2, horizon_s=3000.0)
         tables.append(_tables(learner.agents))
         assert learner.agents[0].tables.model  # the learner records its planning model
     assert tables[0] == tables[1]
@@ -158,7 +189,10 @@ def test_trash_fast_paths_choose_and_update_as_the_general_path(name: str) -> No
             _prepare(controller.agents, general)
 
         controller.bind = bind_and_prepare
-        outcome = TRASH.simulate(load_testbed_scenario("trash"), controller, seed=3, horizon=6000)
+        with _built_with(general):
+            outcome = TRASH.simulate(
+                load_testbed_scenario("trash"), controller, seed=3, horizon=6000
+            )
         summaries.append(outcome.summary)
         tables.append(_tables(controller.agents))
     assert summaries[0] == summaries[1]
@@ -174,8 +208,7 @@ def test_kept_values_follow_every_change_of_the_tables_and_the_teammates() -> No
     team = Team(graph, 2)
     tables = Tables(graph)
     fast = HierarchicalAgent(graph, tables, Settings(), np.random.default_rng(0), team=team)
-    general = HierarchicalAgent(graph, tables, Settings(), np.random.default_rng(0), team=team)
-    general._use_general_path()
+    general = ReferenceAgent(graph, tables, Settings(), np.random.default_rng(0), team=team)
     teammate = HierarchicalAgent(
         graph, Tables(graph), Settings(), np.random.default_rng(1), team=team, index=1
     )
@@ -275,8 +308,9 @@ def _two_idles_graph() -> TaskGraph:
 def _two_idles_run(general: bool, steps: int = 4000) -> tuple[list[int], list[dict[int, Any]]]:
     graph = _two_idles_graph()
     team = Team(graph, 2)
+    agent_class = ReferenceAgent if general else HierarchicalAgent
     agents = [
-        HierarchicalAgent(
+        agent_class(
             graph,
             Tables(graph),
             Settings(epsilon=Constant(0.3)),

@@ -83,12 +83,13 @@ class ReferenceAgent(Communication, Planning):
             # own termination holds too, its completion values learn nothing from this end
             # (a target of its pseudo-reward would teach it that the goal was reached:
             # navigation cut short when its DMi ends would learn that the station is nearer
-            # than it is). The primitive was the child of the top frame.
+            # than it is). The primitive was the child of the top frame. (Only a frame above
+            # the one that terminated can be aborted: ``_aborted`` is asked of no other.)
             top = len(stack) - 1
-            if not self._aborted(top, ended, state):
+            if not (top > ended and self._aborted(top, ended, state)):
                 self._complete(top, len(self.states) - 1, state, now, top >= ended)
             for depth in range(top, ended - 1, -1):
-                if not self._aborted(depth - 1, ended, state):
+                if not (depth - 1 > ended and self._aborted(depth - 1, ended, state)):
                     self._complete(depth - 1, stack[depth][2], state, now, depth - 1 >= ended)
         elif ended == len(stack):
             looped, loop_discount = self._self_loop(state, now)

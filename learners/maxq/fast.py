@@ -2,9 +2,10 @@
 
 ``HierarchicalAgent`` makes exactly the updates, draws and choices of ``ReferenceAgent``
 (``learners.maxq.agent``), faster: its ``step`` hands the steps agents spend most of their
-time in to ``learners.maxq.fast_steps``, and it keeps values it has read until the tables
-or the teammates change (``value``, ``_qs``) and its own view of the teammates across its
-own choices (``_bump_own``). ``tests/learners/test_fast_paths.py`` runs the two agents side
+time in to ``learners.maxq.fast_steps``, its completions are written out
+(``learners.maxq.fast_updates``), and it keeps values it has read until the tables or the
+teammates change (``value``, ``_qs``) and its own view of the teammates across its own
+choices (``_bump_own``). ``tests/learners/test_fast_paths.py`` runs the two agents side
 by side and requires the same actions and tables, bit for bit.
 """
 
@@ -17,6 +18,7 @@ import numpy as np
 
 from learners.maxq.agent import ReferenceAgent
 from learners.maxq.fast_steps import leaf_best, leaf_step, plain_leaf_step, root_step
+from learners.maxq.fast_updates import complete, share_transition
 from learners.maxq.graph import State, TaskGraph
 from learners.maxq.settings import Settings
 from learners.maxq.tables import Tables
@@ -180,7 +182,7 @@ class HierarchicalAgent(ReferenceAgent):
         if learning:
             table = self.tables.v[pending]
             key = 0 if self._constant_key[pending] else self.tasks[pending].key(self.states[-1], 0)
-            old = table.get(key)
+            old = table.get(key)  # ``learn``, written out (``learners.maxq.fast_steps``)
             if self._alpha_from <= now < self._alpha_until:
                 alpha = self._alpha
             else:
@@ -212,6 +214,10 @@ class HierarchicalAgent(ReferenceAgent):
                 self._share_transition(stack[-1], state, now)
             return leaf_step(self, state, now)
         return self._end_frames(state, now, ended)
+
+    # The general path's updates, written out (``learners.maxq.fast_updates``).
+    _complete = complete
+    _share_transition = share_transition
 
     def _bump_own(self, depth: int) -> None:
         """Tell the teammates that this agent's subtask at ``depth`` changed.

@@ -15,6 +15,12 @@ each making the same updates, draws and choices as ``ReferenceAgent.step``
 tests (``tests/learners/test_fast_paths.py``) run the reference beside these and require
 the same actions and the same tables, bit for bit. A rule these steps rely on: the one
 draw stream refills when fewer than two uniforms are left here, when it is empty elsewhere.
+
+The value update is written out here and in ``HierarchicalAgent.step``, its products in
+``learners.maxq.update.learn``'s order, because calling ``learn`` was measured to cost:
+3.3% more instructions per taxi step (``taxi-rate10``, coop, two taxis, 30,000 steps) and
+5.9% per plant step (``coop-hrl`` on ``paper``, 3,000 s), counted with valgrind's
+cachegrind on Python 3.11 (wall time on a loaded 2-core machine varies by more than that).
 """
 
 from __future__ import annotations
@@ -137,7 +143,7 @@ def root_step(agent: HierarchicalAgent, state: State, now: float, alpha: float) 
         else:
             key = key * size + (by_context.get(visited) or agent._codes(root, visited))[pos]
     key = key * n_children + pos
-    old = table.get(key)
+    old = table.get(key)  # ``learn``, written out (the module's docstring)
     if old is None:
         table[key] = (1.0 if agent._replace_first and alpha > 0.0 else alpha) * discount * target
     else:
@@ -230,7 +236,7 @@ def plain_leaf_step(
                     target = q
         else:
             target = 0.0  # no option: as max(..., default=0.0)
-        old = other_get(key)
+        old = other_get(key)  # ``learn``, written out (the module's docstring)
         if old is None:
             other[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
         else:
@@ -251,7 +257,7 @@ def plain_leaf_step(
         elif q == best:
             ties += 1
     # Equation 9 for the one state visited during the primitive.
-    old = get(key)
+    old = get(key)  # ``learn``, written out (the module's docstring)
     if old is None:
         table[key] = discount * best if replace and alpha > 0.0 else alpha * discount * best
     else:
@@ -378,7 +384,7 @@ def leaf_step(agent: HierarchicalAgent, state: State, now: float) -> int:
         discount = settings.gamma ** (now - agent.times[-1])
     else:
         discount = settings.gamma
-    old = table.get(key)
+    old = table.get(key)  # ``learn``, written out (the module's docstring)
     fresh = agent._alpha_from <= now < agent._alpha_until
     alpha = agent._alpha if fresh else agent._alpha_now(now)
     if old is None:

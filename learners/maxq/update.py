@@ -2,8 +2,9 @@
 
 Every update the agents make, of a primitive's V after its reward or of a composite
 subtask's C after a child ends, is the same blend: the entry moves a fraction alpha of the
-way to its discounted target. ``learn`` is its one definition; the fast paths
-(``learners.maxq.fast_steps``) write it out where the call's cost was measured.
+way to its discounted target. ``learn`` is its one definition, which the reference agent
+calls; the fast agent's paths (``learners.maxq.fast_steps``, ``learners.maxq.fast_updates``)
+write it out, where calling it was measured to cost (their docstrings give the figures).
 """
 
 from __future__ import annotations

@@ -6,6 +6,7 @@ import csv
 import itertools
 import json
 import os
+import re
 import shutil
 import stat
 from pathlib import Path
@@ -102,7 +103,8 @@ def test_evaluate_runs_the_frozen_policies_on_held_out_seeds_beside_the_rules(
     assert (out / record["training_dir"]).resolve() == trained.resolve()
     report = (out / "report.md").read_text()
     assert "## Online against frozen, held-out: paper-slow" in report
-    assert "| coop-hrl-v0 | frozen, held-out | 1001, 1002 |" in report
+    # A frozen row carries the served-mix mark when the learner leaves a type underserved.
+    assert re.search(r"\| coop-hrl-v0( ⚠)? \| frozen, held-out \| 1001, 1002 \|", report)
     assert "| coop-hrl-v0 | online (last 10 % of training) | 1, 2 |" in report
     assert "| coop-hrl-v0 | 1001 ← 1, 1002 ← 2 |" in report
     assert "Δ vs nsf-v0" in report

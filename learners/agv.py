@@ -472,7 +472,7 @@ def build_graph(
         # The paper's U_root: DM1..DMn and DA1..DAn. idle (our addition) is left out, so a
         # teammate that idles is seen running none of U_root, which at Root says exactly
         # that it idles. Measured: with idle in U_root, idle's completion values split by
-        # how many teammates idle and coop-hrl learned less well online (issue 13's note).
+        # how many teammates idle and coop-hrl learned less well online.
         joint_members=(*dm, *da),
         key_per_child=root_abstraction != "buffers",
     )

@@ -4,7 +4,7 @@ Under zone control (docs/model.md section 4.5) an AGV may not enter a node anoth
 and every guide path is one-way, so an AGV that idles on a node holds up every AGV behind it.
 A learner's AGV idles when Root has nothing to start, in particular when it carries part i
 to a full Di: in the paper's layout Di lies on the only way to Pi, so the AGVs queued behind
-it can never empty Pi, Mi never takes from Di, and the plant gridlocks (issue 13: no
+it can never empty Pi, Mi never takes from Di, and the plant gridlocks (measured: no
 delivery in 50,000 s). ``MakeWay`` turns such an idle into the move that makes way: the
 learner's own choice of action (docs/model.md section 9.9), not a rule of the model, so the
 industrial rules keep the physics they are judged by.

@@ -30,7 +30,14 @@ FORBIDDEN = {
 }
 """Package -> the top-level packages none of its modules may import."""
 
-LEARNERS_CORE = ("learners.maxq", "learners.schedules", "learners.policy", "learners.flatq")
+LEARNERS_CORE = (
+    "learners.maxq",
+    "learners.schedules",
+    "learners.policy",
+    "learners.flatq",
+    "learners.config",
+    "learners.team",
+)
 """The learners' domain-free core (a name here covers a module or a package and its modules)."""
 
 TESTBED_BASE = ("testbeds", "testbeds.base", "testbeds.scenario_files")

@@ -35,7 +35,6 @@ from learners.maxq.settings import (
     COMMUNICATION,
     FIRST_UPDATES,
     FROZEN_UNSEEN,
-    PLANNING,
     Settings,
 )
 from learners.maxq.tables import Tables
@@ -46,7 +45,6 @@ __all__ = [
     "COMMUNICATION",
     "FIRST_UPDATES",
     "FROZEN_UNSEEN",
-    "PLANNING",
     "HierarchicalAgent",
     "ReferenceAgent",
     "Settings",

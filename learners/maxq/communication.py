@@ -1,6 +1,6 @@
 """The communication level: COM-Cooperative HRL (the paper's section 5.2).
 
-Under ``Settings.communication`` other than ``"free"`` every cooperative subtask gets a
+Under ``Settings.communicate`` other than ``"free"`` every cooperative subtask gets a
 communication level: before choosing there an agent decides to Communicate (ask every
 teammate what it runs in U_l, then choose with the joint completion values) or not (choose
 with its own, selfish completion values, ``Tables.n``). ``"learned"`` compares
@@ -44,7 +44,7 @@ class Communication(Values):
         epsilon-greedy choice with the subtask's exploration, ties broken at random.
         """
         settings = self.settings
-        mode = settings.communication
+        mode = settings.communicate
         if mode == "always":
             com = True
         elif mode == "never":
@@ -83,9 +83,9 @@ class Communication(Values):
         settings = self.settings
         qs = self._qs(task_id, state)
         cost = settings.comm_cost
-        if settings.communication == "always":
+        if settings.communicate == "always":
             return (max(qs.values()) - cost if qs else 0.0), qs
-        if settings.communication == "never":
+        if settings.communicate == "never":
             return (max(qs.values()) if qs else 0.0), qs
         if self._communicated[task_id]:
             joint_qs, own_qs = qs, self._qs(task_id, state, joint=False)
@@ -149,7 +149,7 @@ def communication_stats(agents: Sequence[AgentCore], settings: Settings) -> dict
     """What a team of COM-Cooperative agents communicated, for a run's summary (empty under
     free communication): decisions at a communication level, communications, messages, the
     share of decisions that communicated and the cost paid."""
-    if settings.communication == "free":
+    if settings.communicate == "free":
         return {}
     decisions = sum(agent.com_decisions for agent in agents)
     communications = sum(agent.communications for agent in agents)

@@ -64,7 +64,7 @@ class AgentCore:
         self.rng = rng
         self.team = team
         self.index = index
-        if settings.planning != "none" and tables.model is None:
+        if settings.planning and tables.model is None:
             tables.model = [{} for _ in graph.subtasks]
         if team is not None:
             team.agents.append(self)
@@ -158,11 +158,11 @@ class AgentCore:
         self._worst: dict[int, float] = {}
         self._unseen: dict[int, Sequence[float]] = {}
         self._backoff: dict[int, dict[int, float]] = {}
-        # COM-Cooperative HRL (``Communication``, Settings.communication): per cooperative
+        # COM-Cooperative HRL (``Communication``, Settings.communicate): per cooperative
         # subtask, whether the choice now running there was made after communicating, and
         # the belief: what the teammates last told (-1 for a teammate never asked).
         self._com_tasks = (
-            frozenset(graph.joint_values) if settings.communication != "free" else frozenset()
+            frozenset(graph.joint_values) if settings.communicate != "free" else frozenset()
         )
         others = (team.n_agents - 1) if team is not None else 0
         self._communicated = dict.fromkeys(self._com_tasks, False)

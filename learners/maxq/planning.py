@@ -1,10 +1,10 @@
-"""Planning when training ends: Dyna-Q sweeps on the successors the agent recorded.
+"""Planning: Dyna-Q sweeps on the successors the agent recorded.
 
-With ``Settings.planning = "end"`` a learning agent records the last successor of every
-completion entry of a non-cooperative subtask below the root (``Tables.model``); when
-training ends ``consolidate`` sets each such entry to its Bellman target under the present
-tables, leaves first, until the values stop moving (Dyna-Q's deterministic model, Sutton
-and Barto section 8.2).
+With ``Settings.planning`` on, a learning agent records the last successor of every
+completion entry of a non-cooperative subtask below the root (``Tables.model``);
+``consolidate`` (when training ends, and as often before as the domain's learner chooses)
+sets each such entry to its Bellman target under the present tables, leaves first, until
+the values stop moving (Dyna-Q's deterministic model, Sutton and Barto section 8.2).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ class Planning(Values):
         """Plan on the recorded model (Dyna-Q) until the values below the root stop moving.
 
         Every completion entry of a non-cooperative subtask below the root whose last
-        successor the agent recorded (``Tables.model``, with ``Settings.planning = "end"``)
+        successor the agent recorded (``Tables.model``, with ``Settings.planning`` on)
         is set to its Bellman target under the present tables: the pseudo-reward if the
         successor ends the subtask, else the recorded discount times the successor's best
         Q. Sweeps go from the leaves up, until no entry moves by more than ``tolerance`` or

@@ -16,13 +16,14 @@ FROZEN_UNSEEN = ("mean", "worst", "zero")
 FIRST_UPDATES = ("blend", "target")
 """How the first update of a value entry treats the entry's initial 0 (``Settings``)."""
 
-PLANNING = ("none", "end")
-"""Whether agents record a model for planning when training ends (``Settings``)."""
 
-
-@dataclass
+@dataclass(kw_only=True)
 class Settings:
     """Learning settings of a hierarchical agent.
+
+    ``first_update``, ``evaluation_epsilon`` and ``planning`` have no default here: each
+    domain's learner states its own, once, in its config dataclass (the plant's
+    ``learners.agv_config.HRLConfig``, the taxi's and the trash task's in their testbeds).
 
     Attributes:
         alpha: learning-rate schedule.
@@ -42,7 +43,7 @@ class Settings:
             for many visits) or ``"target"`` (the first update writes the target itself,
             as a sample average would; later ones blend with alpha). The initial 0 still
             drives exploration; it just does not linger in what a frozen policy reads.
-        communication: ``"free"``: Cooperative HRL, every agent sees what its teammates do
+        communicate: ``"free"``: Cooperative HRL, every agent sees what its teammates do
             in U_l (a broadcast that costs nothing). Otherwise COM-Cooperative HRL (the
             paper's section 5.2), a communication level below every cooperative subtask:
             before choosing there an agent decides to Communicate (ask every teammate for its
@@ -66,10 +67,10 @@ class Settings:
             primitive's value once, then the best other choice (``FrozenRules.
             _self_loop_qs``). Without it a frozen greedy agent that idles where nothing changes
             idles for ever, however cheap its tables say idling is.
-        planning: ``"none"``, or ``"end"``: while learning, record the last successor of
-            every completion entry (``Tables.model``), so that ``HierarchicalAgent.
-            consolidate`` can plan on it when training ends (Dyna-Q's deterministic model,
-            Sutton and Barto section 8.2, swept to a fixed point below the root).
+        planning: while learning, record the last successor of every completion entry
+            (``Tables.model``), so that ``HierarchicalAgent.consolidate`` can plan on it
+            (Dyna-Q's deterministic model, Sutton and Barto section 8.2, swept to a fixed
+            point below the root). When to plan is the domain learner's choice.
         frozen_joint_backoff: a frozen agent reading a joint completion value it never
             updated (a cooperative subtask's state seen, but never with the teammates doing
             what they do now) reads the mean of that state's values over the teammate
@@ -84,13 +85,13 @@ class Settings:
     exploration: str = "epsilon-greedy"
     learning: bool = True
     exploring: bool = True
-    evaluation_epsilon: float = 0.01
-    first_update: str = "blend"
-    communication: str = "free"
+    evaluation_epsilon: float
+    first_update: str
+    communicate: str = "free"
     comm_cost: float = 0.0
     frozen_unseen: str = "mean"
     abort_without_update: bool = True
-    planning: str = "none"
+    planning: bool
     frozen_self_loops: bool = True
     frozen_joint_backoff: bool = True
 
@@ -111,16 +112,14 @@ class Settings:
                 f"first_update must be one of {', '.join(FIRST_UPDATES)} "
                 f"(got {self.first_update!r})"
             )
-        if self.planning not in PLANNING:
-            raise ValueError(
-                f"planning must be one of {', '.join(PLANNING)} (got {self.planning!r})"
-            )
+        if not isinstance(self.planning, bool):
+            raise ValueError(f"planning must be true or false (got {self.planning!r})")
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1] (got {self.gamma})")
-        if self.communication not in COMMUNICATION:
+        if self.communicate not in COMMUNICATION:
             raise ValueError(
-                f"communication must be one of {', '.join(COMMUNICATION)} "
-                f"(got {self.communication!r})"
+                f"communicate must be one of {', '.join(COMMUNICATION)} "
+                f"(got {self.communicate!r})"
             )
         if not (math.isfinite(self.comm_cost) and self.comm_cost >= 0.0):
             raise ValueError(f"comm_cost must be a finite number >= 0 (got {self.comm_cost})")

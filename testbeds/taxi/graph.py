@@ -3,7 +3,7 @@
 Root (cooperative in Cooperative and COM-Cooperative HRL) -> GetR, GetG, GetY, GetB, Wait,
 Put; Get X -> Nav X, Pick X; Put -> Nav R, Nav G, Nav Y, Nav B, Putdown; Nav X -> North,
 South, East, West. U_root = {GetR, GetG, GetY, GetB, Wait, Put}. The communication level of
-COM-Cooperative HRL is the core's (``learners.maxq``, ``Settings.communication``): before
+COM-Cooperative HRL is the core's (``learners.maxq``, ``Settings.communicate``): before
 choosing at Root a taxi decides whether to ask the others what they do in U_root.
 
 State abstractions (each agent sees only its own taxi and the stations):

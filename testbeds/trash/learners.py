@@ -4,7 +4,7 @@
 (one robot does it all, from the middle of Room 1), ``selfish`` (two robots, each its own
 hierarchy, blind to the other), ``coop`` (Cooperative HRL) and ``com-coop``
 (COM-Cooperative HRL: the Figure 11 graph's communication level at Root, the core's
-``Settings.communication``); ``TrashFlatQ``, one robot learning flat Q over the 1,116 views
+``Settings.communicate``); ``TrashFlatQ``, one robot learning flat Q over the 1,116 views
 and the fourteen behaviours. They are the controllers of the testbed (``testbeds.trash``):
 ``bind(world, rng)``, ``act``, ``finish``.
 """
@@ -17,23 +17,13 @@ from typing import Any
 
 import numpy as np
 
+import learners.config as config
+from learners.config import signature_of
 from learners.flatq import FlatQ
-from learners.maxq import (
-    COMMUNICATION,
-    HierarchicalAgent,
-    Settings,
-    Tables,
-    Team,
-    communication_stats,
-)
-from learners.policy import (
-    PolicyError,
-    load_team_tables,
-    read_policy,
-    save_team_tables,
-    write_policy,
-)
-from learners.schedules import Schedule, make_schedule
+from learners.maxq import HierarchicalAgent, Tables, Team
+from learners.policy import PolicyError, read_policy, write_policy
+from learners.team import TeamLearner
+from testbeds.trash.config import TrashFlatQConfig, TrashHRLConfig
 from testbeds.trash.graph import PAPER_COUNTS, build_graph, status_of, value_counts
 from testbeds.trash.world import (
     AT_CAN,
@@ -45,116 +35,29 @@ from testbeds.trash.world import (
     legal_moves_by_location,
 )
 
-MODES = ("single", "selfish", "coop", "com-coop")
-"""The hierarchical trash learners: single-agent HRL (one robot), selfish HRL, Cooperative
-HRL, COM-Cooperative HRL (the communication level of the Figure 11 graph at Root)."""
 
-DEFAULT_EPSILON: dict[str, Any] = {"kind": "divide-by-self", "start": 0.2, "every": 5000.0}
-"""Exploration: 0.2, then x <- x / (1 + x) every 5,000 steps (the paper's taxi rule; the
-paper gives no settings for this task, docs/trash.md section 5)."""
-
-
-def _schedule(name: str, spec: Any, low: float, high: float | None) -> Schedule:
-    try:
-        schedule = make_schedule(spec)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{name}: {error}") from None
-    start = schedule.value(0.0)
-    if not (start >= low and (high is None or start <= high)):
-        bounds = f"in [{low}, {high}]" if high is not None else f">= {low}"
-        raise ValueError(f"{name} must be {bounds} (got {start})")
-    return schedule
-
-
-def _number(name: str, value: Any, low: float, high: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not low <= value <= high:
-        raise ValueError(f"{name} must be a number in [{low}, {high}] (got {value!r})")
-    return float(value)
-
-
-def _flag(name: str, value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise ValueError(f"{name} must be true or false (got {value!r})")
-    return value
-
-
-class TrashHRL:
+class TrashHRL(TeamLearner):
     """Hierarchical learners on the trash task, one agent per robot, each with its own tables.
 
     The controller protocol of the testbed (``testbeds.trash``): ``bind(world, rng)``, then
     ``act`` and ``finish`` (``testbeds.trash.world.TeamController``).
 
-    Args:
-        mode: ``"single"`` (one robot, from the scenario's ``robots.single_start``),
-            ``"selfish"`` (every robot its own hierarchy, blind to the others), ``"coop"``
-            (Cooperative HRL: Root cooperative, what the other robot collects known for
-            free), ``"com-coop"`` (COM-Cooperative HRL: the communication level at Root,
-            ``learners.maxq.Settings.communication``).
-        alpha: learning rate, a number or a schedule table.
-        epsilon: exploration, a number or a schedule table (default ``DEFAULT_EPSILON``).
-        gamma: discount per behaviour.
-        legal_only: offer behaviours only where they act (``build_graph``).
-        share_navigation: all-goals updating of the navigation subtasks (``build_graph``).
-        first_update: ``"target"`` or ``"blend"`` (``learners.maxq.Settings``).
-        evaluation_epsilon: the exploration left in evaluation.
-        comm_cost: com-coop only: the price of one communication (>= 0).
-        communicate: com-coop only: ``"learned"``, ``"always"`` or ``"never"``.
+    Built from the keyword settings of ``testbeds.trash.config.TrashHRLConfig``.
     """
 
     testbed = "trash"  # the testbed it runs on; the plant refuses it by this
 
-    def __init__(
-        self,
-        *,
-        mode: str = "coop",
-        alpha: Any = 0.5,
-        epsilon: Any = None,
-        gamma: float = 1.0,
-        legal_only: bool = True,
-        share_navigation: bool = True,
-        first_update: str = "target",
-        evaluation_epsilon: float = 0.01,
-        comm_cost: float = 0.0,
-        communicate: str = "learned",
-    ) -> None:
-        if mode not in MODES:
-            raise ValueError(f"mode must be one of {', '.join(MODES)} (got {mode!r})")
-        comm = _number("comm_cost", comm_cost, 0.0, float("inf"))
-        if mode != "com-coop" and (comm != 0.0 or communicate != "learned"):
-            raise ValueError(
-                f"comm_cost and communicate are settings of com-coop-hrl, not {mode}-hrl"
-            )
-        if communicate not in COMMUNICATION[1:]:
-            allowed = ", ".join(COMMUNICATION[1:])
-            raise ValueError(f"communicate must be one of {allowed} (got {communicate!r})")
-        self.mode = mode
-        self.single_robot = mode == "single"
-        self.legal_only = _flag("legal_only", legal_only)
-        self.share_navigation = _flag("share_navigation", share_navigation)
-        self.settings = Settings(
-            alpha=_schedule("alpha", alpha, 0.0, 1.0),
-            epsilon=_schedule("epsilon", DEFAULT_EPSILON if epsilon is None else epsilon, 0, None),
-            gamma=_number("gamma", gamma, 0.0, 1.0),
-            first_update=first_update,
-            evaluation_epsilon=_number("evaluation_epsilon", evaluation_epsilon, 0.0, 1.0),
-            communication=communicate if mode == "com-coop" else "free",
-            comm_cost=comm,
-        )
-        self.config = {
-            "mode": mode,
-            "alpha": alpha,
-            "epsilon": DEFAULT_EPSILON if epsilon is None else epsilon,
-            "gamma": gamma,
-            "legal_only": legal_only,
-            "share_navigation": share_navigation,
-            "first_update": first_update,
-            "evaluation_epsilon": evaluation_epsilon,
-            "comm_cost": comm_cost,
-            "communicate": communicate,
-        }
+    __signature__ = signature_of(TrashHRLConfig)  # the settings a user may give
+
+    def __init__(self, **settings: Any) -> None:
+        options = TrashHRLConfig(**settings)
+        self.mode = options.mode
+        self.single_robot = options.mode == "single"
+        self.legal_only = options.legal_only
+        self.share_navigation = options.share_navigation
+        self.settings = options.learning_settings()
+        self.config = options.recorded()
         self.agents: list[HierarchicalAgent] = []
-        self._loaded: dict[str, np.ndarray] | None = None
-        self._policy_path: Path | None = None
 
     @property
     def evaluating(self) -> bool:
@@ -179,7 +82,7 @@ class TrashHRL:
         ]
         self._steps = [agent.step for agent in self.agents]
         if self._loaded is not None:
-            self._apply_policy(self._loaded)
+            self.apply_policy(self._loaded)
 
     def act(self, robot: int, view: int, reward: float, now: float) -> int:
         """The robot's agent learns from its last behaviour and chooses the next."""
@@ -191,50 +94,22 @@ class TrashHRL:
 
     # --------------------------------------------------------------- runner hooks
 
-    def set_evaluation(self, on: bool) -> None:
-        """Evaluation: act (nearly) greedily, learn nothing."""
-        self.settings.learning = not on
-        self.settings.exploring = not on
+    @property
+    def learner_name(self) -> str:
+        """``trash-hrl-<mode>``."""
+        return f"trash-hrl-{self.mode}"
 
     def stats(self) -> dict[str, Any]:
         """Table sizes beside the paper's counts and, for COM, communications."""
-        n = len(self.agents)
-        entries = [agent.tables.entries() for agent in self.agents]
-        stats: dict[str, Any] = {
-            "learner": f"trash-hrl-{self.mode}",
-            "learning_agents": n,
-            "states_per_agent": N_VIEWS,
-            "values_per_agent": value_counts(
-                self.graph, n, communication=self.settings.communication != "free"
-            )["total"],
-            "paper_states_single_agent": PAPER_COUNTS["states_single_agent"],
-            "table_entries": sum(entries),
-            "table_entries_per_agent": entries,
-            "primitive_steps": sum(agent.primitive_steps for agent in self.agents),
-        }
-        stats.update(communication_stats(self.agents, self.settings))
+        stats = self.team_stats()
+        stats["states_per_agent"] = N_VIEWS
+        stats["values_per_agent"] = value_counts(
+            self.graph, len(self.agents), communication=self.settings.communicate != "free"
+        )["total"]
+        stats["paper_states_single_agent"] = PAPER_COUNTS["states_single_agent"]
+        stats["primitive_steps"] = self.primitive_steps()
+        stats.update(self.communication_stats())
         return stats
-
-    def _signature(self) -> dict[str, Any]:
-        return {
-            "learner": f"trash-hrl-{self.mode}",
-            "tasks": [task.name for task in self.graph.subtasks],
-            "agents": len(self.agents),
-        }
-
-    def save_policy(self, path: Path) -> None:
-        """Write every agent's tables to ``path`` (numpy ``.npz``, no pickle)."""
-        save_team_tables(path, self.agents, {**self._signature(), "config": self.config})
-
-    def load_policy(self, path: Path) -> None:
-        """Continue from the tables in ``path`` (applied when the run binds the world)."""
-        self._loaded = read_policy(path)
-        self._policy_path = path
-        if self.agents:
-            self._apply_policy(self._loaded)
-
-    def _apply_policy(self, arrays: dict[str, np.ndarray]) -> None:
-        load_team_tables(arrays, self.agents, self._signature(), self._policy_path)
 
 
 def flat_options(world: TrashWorld) -> tuple[frozenset[int], ...]:
@@ -271,21 +146,15 @@ class TrashFlatQ:
 
     single_robot = True
 
-    def __init__(
-        self, *, alpha: Any = 0.5, epsilon: Any = None, gamma: float = 1.0, legal_only: bool = True
-    ) -> None:
-        self.alpha = _schedule("alpha", alpha, 0.0, 1.0)
-        self.epsilon = _schedule(
-            "epsilon", DEFAULT_EPSILON if epsilon is None else epsilon, 0, None
-        )
-        self.gamma = _number("gamma", gamma, 0.0, 1.0)
-        self.legal_only = _flag("legal_only", legal_only)
-        self.config = {
-            "alpha": alpha,
-            "epsilon": DEFAULT_EPSILON if epsilon is None else epsilon,
-            "gamma": gamma,
-            "legal_only": legal_only,
-        }
+    __signature__ = signature_of(TrashFlatQConfig)  # the settings a user may give
+
+    def __init__(self, **settings: Any) -> None:
+        options = TrashFlatQConfig(**settings)
+        self.alpha = config.schedule("alpha", options.alpha, 0.0, 1.0)
+        self.epsilon = config.schedule("epsilon", options.epsilon, 0.0, None)
+        self.gamma = float(options.gamma)
+        self.legal_only = options.legal_only
+        self.config = options.recorded()
         self._evaluating = False
         self._loaded: dict[str, np.ndarray] | None = None
 

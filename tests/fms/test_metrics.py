@@ -249,7 +249,7 @@ def test_a_run_is_judged_against_the_fleet_its_controller_works_with(layout: Lay
 
 
 class WithholdTypeOne(dispatchers.TaskRule):
-    """Adversary (issue 11 §3): serves no type-1 material before ``until``, then is NSF.
+    """Adversary: serves no type-1 material before ``until``, then is NSF.
 
     The unbounded warehouse builds a type-1 backlog during the warm-up, which machine 1
     (faster than type-1 arrivals) drains inside the measured window.

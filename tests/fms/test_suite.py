@@ -1,5 +1,5 @@
 """The suite's plant features: travel time from distance, breakdowns, changing demand, the
-larger plant and the suite scenarios themselves (issue 11 §1; docs/model.md §3.4, §4.6, §4.7,
+larger plant and the suite scenarios themselves (docs/model.md §3.4, §4.6, §4.7,
 §10)."""
 
 from __future__ import annotations

@@ -85,7 +85,7 @@ def test_same_command_twice_gives_identical_summaries(tmp_path: Path) -> None:
 
 def test_parts_arrived_is_the_same_under_every_dispatcher(tmp_path: Path) -> None:
     """The first command (no --scenario) runs paper, where the rules tie, and paper-fleet,
-    where they differ (issue 11 §5); each scenario's rules see the same arrivals."""
+    where they differ; each scenario's rules see the same arrivals."""
     argv = ["run", "--horizon", "6000", "--seed", "2", "--no-report", "--out", str(tmp_path)]
     assert main(argv) == 0
     with (tmp_path / "results.csv").open() as handle:

@@ -1,4 +1,4 @@
-"""The sharp edges of issue 12: a user's mistake is one line on stderr and exit 2, before any run.
+"""The sharp edges: a user's mistake is one line on stderr and exit 2, before any run.
 
 Each test is a mistake a new user made on a plant of their own (``user_plant``: 3 machines,
 34 locations) or with a hostile input.

@@ -223,11 +223,11 @@ def _greedy_navigation_loops(learner: HierarchicalLearner) -> tuple[int, int]:
 
 def test_planning_removes_every_navigation_loop() -> None:
     # Measured on main before planning: a frozen greedy policy circled for ever wherever a
-    # rarely visited state kept an early, optimistic value (issue 13's seed 1002).
+    # rarely visited state kept an early, optimistic value (held-out seed 1002).
     loops, stats = {}, {}
     variants = {
         "none": {"planning": "none"},
-        "end": {"planning_every_s": 0.0},
+        "end": {"planning": "end"},
         "periodic": {},  # the default: every 10,000 s and at the end
     }
     for name, settings in variants.items():
@@ -276,11 +276,11 @@ def test_without_planning_no_model_is_recorded() -> None:
 
 
 def test_a_frozen_greedy_coop_policy_holds_its_training_level(tmp_path: Path) -> None:
-    # Issue 13: train 200,000 s on paper-slow, evaluate greedy on a held-out seed. Without
-    # planning the frozen policy falls to three quarters of its training level here.
+    # Train 200,000 s on paper-slow, evaluate greedy on a held-out seed. Without planning
+    # the frozen policy falls to three quarters of its training level here.
     scenario = load_scenario("paper-slow")
     frozen = {}
-    for planning in ("none", "end"):
+    for planning in ("none", "periodic"):
         learner = HierarchicalLearner(mode="coop", planning=planning, evaluation_epsilon=0.0)
         online = simulate(scenario, learner, seed=2, horizon_s=200000.0)
         rows = online.timeseries[-len(online.timeseries) // 10 :]
@@ -291,7 +291,7 @@ def test_a_frozen_greedy_coop_policy_holds_its_training_level(tmp_path: Path) ->
         evaluated.set_evaluation(True)
         result = simulate(scenario, evaluated, seed=1002, horizon_s=50000.0)
         frozen[planning] = float(result.summary["throughput_per_min"]) / level  # type: ignore[arg-type]
-    assert frozen["end"] > 0.95 and frozen["none"] < 0.8, frozen
+    assert frozen["periodic"] > 0.95 and frozen["none"] < 0.8, frozen
 
 
 def test_a_frozen_agent_leaves_a_loop_that_changes_nothing(tmp_path: Path) -> None:

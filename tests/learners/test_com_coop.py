@@ -115,11 +115,19 @@ def test_the_belief_changes_only_when_the_agent_asks() -> None:
 
 def test_comm_cost_sign_and_range_are_checked() -> None:
     with pytest.raises(ValueError, match=r"comm_cost must be a finite number >= 0 \(got -1.0\)"):
-        Settings(communication="learned", comm_cost=-1.0)
+        Settings(
+            communicate="learned",
+            comm_cost=-1.0,
+            first_update="blend",
+            evaluation_epsilon=0.01,
+            planning=False,
+        )
     with pytest.raises(ValueError, match="comm_cost and communicate are settings of com-coop-hrl"):
         TaxiHRL(mode="coop", comm_cost=5)
-    with pytest.raises(ValueError, match="communication must be one of free, learned"):
-        Settings(communication="sometimes")
+    with pytest.raises(ValueError, match="communicate must be one of free, learned"):
+        Settings(
+            communicate="sometimes", first_update="blend", evaluation_epsilon=0.01, planning=False
+        )
 
 
 def test_table_sizes_per_agent() -> None:

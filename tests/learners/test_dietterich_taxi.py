@@ -222,6 +222,9 @@ def train_maxq(
         alpha=alpha or Constant(0.25),
         epsilon=epsilon or DEFAULT_EPSILON,
         gamma=gamma,
+        first_update="blend",
+        evaluation_epsilon=0.01,
+        planning=False,
     )
     root_rng = np.random.default_rng(np.random.SeedSequence(seed))
     env_rng, agent_rng, eval_rng = root_rng.spawn(3)

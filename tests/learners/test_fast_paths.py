@@ -208,10 +208,27 @@ def test_kept_values_follow_every_change_of_the_tables_and_the_teammates() -> No
     graph = taxi_graph(cooperative=True)
     team = Team(graph, 2)
     tables = Tables(graph)
-    fast = HierarchicalAgent(graph, tables, Settings(), np.random.default_rng(0), team=team)
-    general = ReferenceAgent(graph, tables, Settings(), np.random.default_rng(0), team=team)
+    fast = HierarchicalAgent(
+        graph,
+        tables,
+        Settings(first_update="blend", evaluation_epsilon=0.01, planning=False),
+        np.random.default_rng(0),
+        team=team,
+    )
+    general = ReferenceAgent(
+        graph,
+        tables,
+        Settings(first_update="blend", evaluation_epsilon=0.01, planning=False),
+        np.random.default_rng(0),
+        team=team,
+    )
     teammate = HierarchicalAgent(
-        graph, Tables(graph), Settings(), np.random.default_rng(1), team=team, index=1
+        graph,
+        Tables(graph),
+        Settings(first_update="blend", evaluation_epsilon=0.01, planning=False),
+        np.random.default_rng(1),
+        team=team,
+        index=1,
     )
     rng = np.random.default_rng(7)
     root = graph.root
@@ -260,9 +277,20 @@ def test_a_teammate_that_ends_its_episode_at_root_is_seen_to_run_nothing() -> No
     # choices, must see that it runs nothing any more.
     graph = taxi_graph(cooperative=True)
     team = Team(graph, 2)
-    me = HierarchicalAgent(graph, Tables(graph), Settings(), np.random.default_rng(0), team=team)
+    me = HierarchicalAgent(
+        graph,
+        Tables(graph),
+        Settings(first_update="blend", evaluation_epsilon=0.01, planning=False),
+        np.random.default_rng(0),
+        team=team,
+    )
     other = HierarchicalAgent(
-        graph, Tables(graph), Settings(), np.random.default_rng(1), team=team, index=1
+        graph,
+        Tables(graph),
+        Settings(first_update="blend", evaluation_epsilon=0.01, planning=False),
+        np.random.default_rng(1),
+        team=team,
+        index=1,
     )
     idle = encode(12, 0, [0, 0, 0, 0])
     wait = graph.joint_values[graph.root][graph.index("Wait")]
@@ -314,7 +342,9 @@ def _two_idles_run(general: bool, steps: int = 4000) -> tuple[list[int], list[di
         agent_class(
             graph,
             Tables(graph),
-            Settings(epsilon=Constant(0.3)),
+            Settings(
+                epsilon=Constant(0.3), first_update="blend", evaluation_epsilon=0.01, planning=False
+            ),
             np.random.default_rng(k),
             team=team,
             index=k,

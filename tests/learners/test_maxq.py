@@ -49,7 +49,14 @@ def _graph(*, cooperative: bool = False) -> TaskGraph:
 
 
 def _settings() -> Settings:
-    return Settings(alpha=Constant(ALPHA), epsilon=Constant(0.0), gamma=GAMMA)
+    return Settings(
+        alpha=Constant(ALPHA),
+        epsilon=Constant(0.0),
+        gamma=GAMMA,
+        first_update="blend",
+        evaluation_epsilon=0.01,
+        planning=False,
+    )
 
 
 def test_equation_9_updates_every_state_of_the_child_discounted_by_its_age() -> None:
@@ -151,7 +158,14 @@ def test_same_seed_gives_the_same_tables_byte_for_byte() -> None:
     def run(seed: int) -> bytes:
         graph = _graph()
         tables = Tables(graph)
-        settings = Settings(alpha=Constant(0.3), epsilon=Constant(0.5), gamma=0.95)
+        settings = Settings(
+            alpha=Constant(0.3),
+            epsilon=Constant(0.5),
+            gamma=0.95,
+            first_update="blend",
+            evaluation_epsilon=0.01,
+            planning=False,
+        )
         agent = HierarchicalAgent(graph, tables, settings, np.random.default_rng(seed))
         rng = np.random.default_rng(99)
         state = 0

@@ -62,7 +62,14 @@ def _key(s: int, pos: int) -> int:
 
 
 def _agent(graph: TaskGraph, **settings: object) -> HierarchicalAgent:
-    full = Settings(alpha=Constant(ALPHA), epsilon=Constant(0.0), gamma=GAMMA)
+    full = Settings(
+        alpha=Constant(ALPHA),
+        epsilon=Constant(0.0),
+        gamma=GAMMA,
+        first_update="blend",
+        evaluation_epsilon=0.01,
+        planning=False,
+    )
     for name, value in settings.items():
         setattr(full, name, value)
     return HierarchicalAgent(graph, Tables(graph), full, np.random.default_rng(0))
@@ -125,4 +132,6 @@ def test_a_frozen_agent_reads_unseen_completions_as_its_setting_says() -> None:
         agent.settings.learning = False
         assert tuple(agent._unseen_completion(2)) == expected
     with pytest.raises(ValueError, match="frozen_unseen must be one of mean, worst, zero"):
-        Settings(frozen_unseen="best")
+        Settings(
+            frozen_unseen="best", first_update="blend", evaluation_epsilon=0.01, planning=False
+        )

@@ -7,6 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from fms.layout import Layout, load_layout
+from fms.scenario import Scenario, load_scenario
+
 RING_WIDTH, RING_HEIGHT = 11, 8
 """The user plant is one clockwise loop round an 11 x 8 grid of 10 m cells: 34 locations."""
 
@@ -104,3 +107,15 @@ def user_plant(tmp_path: Path) -> UserPlant:
     scenario = folder / "user-plant.toml"
     scenario.write_text(USER_SCENARIO, encoding="utf-8")
     return UserPlant(folder=folder, layout=layout, scenario=scenario)
+
+
+@pytest.fixture(scope="module")
+def layout() -> Layout:
+    """The paper's layout (``fms/data/paper-layout.toml``)."""
+    return load_layout("paper")
+
+
+@pytest.fixture(scope="module")
+def paper() -> Scenario:
+    """The paper's scenario (a test module may name its own ``paper`` fixture instead)."""
+    return load_scenario("paper")

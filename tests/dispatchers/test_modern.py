@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from testkit import add_parts
 
 from dispatchers import check_dispatcher, make
 from dispatchers.modern import (
@@ -17,31 +18,13 @@ from dispatchers.modern import (
 )
 from fms.actions import IDLE_TASK, deliver_material
 from fms.control import ControllerError, Level
-from fms.layout import Layout, load_layout
+from fms.layout import Layout
 from fms.plant import Plant
 from fms.run import simulate
 from fms.scenario import Scenario, load_scenario
 
 LATER_RULES = ("nv-v0", "sttf-reassign-v0", "mod-sttf-v0", "multi-attribute-v0")
 
-
-@pytest.fixture(scope="module")
-def layout() -> Layout:
-    return load_layout("paper")
-
-
-@pytest.fixture(scope="module")
-def paper() -> Scenario:
-    return load_scenario("paper")
-
-
-def add_parts(plant: Plant, part_type: int, count: int) -> None:
-    """Put ``count`` parts of ``part_type`` (1-based) in the warehouse, as arrivals do."""
-    i = part_type - 1
-    for _ in range(count):
-        plant.warehouse[i].append(plant.now)
-    plant.parts_arrived += count
-    plant._refresh_material(i)
 
 
 class Idler:

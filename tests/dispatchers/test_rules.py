@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import simpy
+from testkit import add_assemblies, add_parts
 
 import dispatchers
 from dispatchers.base import REQUEST_AGES, TaskRule
@@ -18,40 +19,13 @@ from dispatchers.rules import (
 )
 from fms.actions import IDLE_TASK, deliver_assembly, deliver_material
 from fms.control import Level
-from fms.layout import Layout, load_layout
+from fms.layout import Layout
 from fms.plant import Plant
 from fms.run import Stepper, simulate
-from fms.scenario import Scenario, load_scenario, replace_in
+from fms.scenario import Scenario, replace_in
 
 N = 4
 
-
-@pytest.fixture(scope="module")
-def layout() -> Layout:
-    return load_layout("paper")
-
-
-@pytest.fixture(scope="module")
-def paper() -> Scenario:
-    return load_scenario("paper")
-
-
-def add_parts(plant: Plant, part_type: int, count: int) -> None:
-    """Put ``count`` parts of ``part_type`` (1-based) in the warehouse, as arrivals do."""
-    i = part_type - 1
-    for _ in range(count):
-        plant.warehouse[i].append(plant.now)
-    plant.parts_arrived += count
-    plant._refresh_material(i)
-
-
-def add_assemblies(plant: Plant, part_type: int, count: int) -> None:
-    """Put ``count`` finished assemblies at P``part_type``, as the machine does."""
-    i = part_type - 1
-    for _ in range(count):
-        plant.output_buffer[i].append((0.0, 0.0))
-    plant.parts_arrived += count
-    plant._refresh_assembly(i)
 
 
 def material(part_type: int) -> int:

@@ -25,10 +25,6 @@ from fms.layout import Layout, load_layout
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture(scope="module")
-def layout() -> Layout:
-    return load_layout("paper")
-
 
 def _texts(ax: plt.Axes) -> list[str]:
     return [t.get_text() for t in ax.texts if not isinstance(t, Annotation)]

@@ -8,21 +8,11 @@ import numpy as np
 import pytest
 
 import dispatchers
-from fms.layout import Layout, load_layout
+from fms.layout import Layout
 from fms.metrics import TIMESERIES_COLUMNS, ceiling, timeseries_columns
 from fms.plant import AgvActivity, MachineState
 from fms.run import RunResult, simulate
 from fms.scenario import Scenario, load_scenario, replace_in
-
-
-@pytest.fixture(scope="module")
-def layout() -> Layout:
-    return load_layout("paper")
-
-
-@pytest.fixture(scope="module")
-def paper() -> Scenario:
-    return load_scenario("paper")
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from fms.layout import Layout, load_layout
+from fms.layout import Layout
 from fms.metrics import ceiling
 from fms.scenario import Scenario, load_scenario, scenario_to_dict
 
@@ -41,10 +41,6 @@ def table(heading: str) -> list[list[str]]:
             rows.append([cell.strip() for cell in line.strip("|").split("|")])
     return rows
 
-
-@pytest.fixture(scope="module")
-def layout() -> Layout:
-    return load_layout("paper")
 
 
 def test_section_2_3_stations_are_the_layouts(layout: Layout) -> None:

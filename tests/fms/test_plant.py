@@ -30,14 +30,6 @@ RULES = ("fcfs", "hqf", "nsf", "mroqs", "random")
 SCENARIOS = ("paper", "paper-slow", "paper-cap1")
 
 
-@pytest.fixture(scope="module")
-def layout() -> Layout:
-    return load_layout("paper")
-
-
-@pytest.fixture(scope="module")
-def paper() -> Scenario:
-    return load_scenario("paper")
 
 
 def assert_conserved(plant: Plant) -> None:

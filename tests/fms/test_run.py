@@ -11,21 +11,10 @@ import dispatchers
 from dispatchers.rules import NearestStationFirst
 from fms.actions import EMPTY, Primitive, deliver_assembly, load_action
 from fms.control import ControllerError, Level
-from fms.layout import Layout, load_layout
+from fms.layout import Layout
 from fms.plant import Plant
 from fms.run import Stepper, simulate
 from fms.scenario import Scenario, load_scenario, replace_in
-
-
-@pytest.fixture(scope="module")
-def layout() -> Layout:
-    return load_layout("paper")
-
-
-@pytest.fixture(scope="module")
-def paper() -> Scenario:
-    return load_scenario("paper")
-
 
 # --------------------------------------------------------------------------- determinism
 

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import dispatchers
-from fms.layout import Layout, load_layout
+from fms.layout import Layout
 from fms.plant import MachineState, Plant
-from fms.scenario import Scenario, load_scenario
+from fms.scenario import Scenario
 from fms.streams import (
     BATCH,
     MAX_SEED,
@@ -27,14 +27,6 @@ from fms.streams import (
 RULES = ("fcfs", "hqf", "nsf", "mroqs", "random")
 
 
-@pytest.fixture(scope="module")
-def layout() -> Layout:
-    return load_layout("paper")
-
-
-@pytest.fixture(scope="module")
-def paper() -> Scenario:
-    return load_scenario("paper")
 
 
 def take(it: Any, n: int) -> list[Any]:

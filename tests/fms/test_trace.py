@@ -19,10 +19,6 @@ from fms.trace import TRACE_FORMAT, Trace, TraceError, TraceRecorder, load_trace
 HORIZON = 1500.0
 
 
-@pytest.fixture(scope="module")
-def layout() -> Layout:
-    return load_layout("paper")
-
 
 @pytest.fixture(scope="module")
 def slow() -> Scenario:

@@ -15,19 +15,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from testkit import one_line_exit_2 as _one_line_exit_2
 
 from fms_bench.cli import main
-
-
-def _one_line_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
-    """Run the CLI; it must exit 2 with one line on stderr, no traceback; return the line."""
-    assert main(argv) == 2
-    captured = capsys.readouterr()
-    assert "Traceback" not in captured.err
-    lines = captured.err.splitlines()
-    assert len(lines) == 1, captured.err
-    assert lines[0].startswith("fms-bench: error: ")
-    return lines[0].removeprefix("fms-bench: error: ")
 
 
 def _run(scenario: Path, out: Path) -> list[str]:

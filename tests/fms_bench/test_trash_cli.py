@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
+from testkit import one_line_exit_2 as _one_line_exit_2
 
 from fms_bench.cli import main
 
@@ -14,14 +15,6 @@ from fms_bench.cli import main
 def _summary(out: Path, dispatcher: str, seed: int = 1) -> dict[str, object]:
     path = out / "trash" / dispatcher / f"seed-{seed}" / "summary.json"
     return json.loads(path.read_text())  # type: ignore[no-any-return]
-
-
-def _one_line_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
-    assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert "Traceback" not in err and len(err.splitlines()) == 1, err
-    return err.strip().removeprefix("fms-bench: error: ")
-
 
 def test_a_run_writes_episodes_its_learning_curve_and_the_policy_figure(tmp_path: Path) -> None:
     out = tmp_path / "runs"

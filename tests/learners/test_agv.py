@@ -7,31 +7,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from testkit import idle_plant as _plant
 
 from dispatchers import check_dispatcher, make
 from dispatchers.registry import LEARNERS
-from fms.layout import load_layout
-from fms.plant import Plant
 from fms.run import simulate
 from fms.scenario import load_scenario
 from learners.agv import build_graph
 from learners.agv_dispatchers import HierarchicalLearner
 from learners.policy import PolicyError
-
-
-class _Idle:
-    level = "primitive"
-
-    def bind(self, plant: Plant, rng: np.random.Generator) -> None:
-        pass
-
-    def decide(self, agv: int) -> int:
-        return 4
-
-
-def _plant(scenario: str = "paper") -> Plant:
-    s = load_scenario(scenario)
-    return Plant(s, load_layout(s.layout), _Idle(), seed=1)  # type: ignore[arg-type]
 
 
 def test_state_abstractions_have_the_papers_counts() -> None:

@@ -9,31 +9,13 @@ from __future__ import annotations
 import itertools
 from pathlib import Path
 
-import numpy as np
+from testkit import idle_plant as _plant
 
-from fms.layout import load_layout
 from fms.plant import Plant
-from fms.scenario import load_scenario
 from learners.agv import AgvGraph, build_graph, state_layout
 from learners.maxq import Team
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "model.md"
-
-
-class _Idle:
-    level = "primitive"
-
-    def bind(self, plant: Plant, rng: np.random.Generator) -> None:
-        pass
-
-    def decide(self, agv: int) -> int:
-        return 4
-
-
-def _plant(scenario: str = "paper") -> Plant:
-    s = load_scenario(scenario)
-    return Plant(s, load_layout(s.layout), _Idle(), seed=1)  # type: ignore[arg-type]
-
 
 def doc_table(heading: str) -> list[list[str]]:
     """The body rows (cells) of the table under ``### heading`` in docs/model.md."""

@@ -21,11 +21,6 @@ from reports.animation import AnimationError, animate_trace, frames
 
 
 @pytest.fixture(scope="module")
-def layout() -> Layout:
-    return load_layout("paper")
-
-
-@pytest.fixture(scope="module")
 def trace(layout: Layout) -> Trace:
     scenario = load_scenario("paper-slow")
     result = simulate(

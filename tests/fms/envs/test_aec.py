@@ -17,16 +17,12 @@ from dispatchers.rules import NearestStationFirst
 from fms.actions import Primitive
 from fms.envs import FmsAecEnv, aec_env, raw_env
 from fms.envs.bench import NearestByPrimitives
-from fms.layout import Layout, load_layout
+from fms.layout import Layout
 from fms.run import simulate
 from fms.scenario import ScenarioError, load_scenario
 
 LEVELS = ["task", "primitive"]
 
-
-@pytest.fixture(scope="module")
-def layout() -> Layout:
-    return load_layout("paper")
 
 
 def drive(env: Any, choose: Callable[[str, dict[str, np.ndarray]], int]) -> int:

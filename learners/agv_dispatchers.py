@@ -34,7 +34,7 @@ from learners.agv_reward import MixReward
 from learners.agv_zones import MakeWay
 from learners.config import signature_of
 from learners.flatq import FlatQ
-from learners.maxq import HierarchicalAgent, Tables, Team
+from learners.maxq import HierarchicalAgent
 from learners.policy import (
     PolicyError,
     read_policy,
@@ -109,14 +109,7 @@ class HierarchicalLearner(TeamLearner):
         )
         self.graph = agv_graph.graph
         learners = 1 if self.mode == "single" else plant.n_agvs
-        team = Team(self.graph, learners) if self.graph.joint_values else None
-        streams = rng.spawn(learners)
-        self.agents = [
-            HierarchicalAgent(
-                self.graph, Tables(self.graph), self.settings, streams[k], team=team, index=k
-            )
-            for k in range(learners)
-        ]
+        self.make_agents(learners, rng)
         self._planning_sweeps = None
         periodic = self.options.planning == "periodic"
         self._next_planning = self.planning_every_s if periodic else math.inf

@@ -16,7 +16,7 @@ import json
 import os
 import secrets
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -54,8 +54,9 @@ def write_policy(path: Path, arrays: dict[str, np.ndarray], meta: dict[str, Any]
         raise
 
 
-def read_policy(path: Path) -> dict[str, np.ndarray]:
-    """Read a policy file; raise ``PolicyError`` naming the file if it cannot be used."""
+def _read_members(path: Path, members: Callable[[Sequence[str]], Sequence[str]]) -> dict[str, Any]:
+    """The arrays ``members`` picks of the policy file's members; ``PolicyError`` naming the
+    file if it is missing, no numpy archive, unreadable or without metadata."""
     path = Path(path)
     if not path.is_file():
         raise PolicyError(f"{path}: policy file not found")
@@ -63,12 +64,19 @@ def read_policy(path: Path) -> dict[str, np.ndarray]:
         raise PolicyError(f"{path}: not a policy file (not a numpy .npz archive)")
     try:
         with np.load(path, allow_pickle=False) as archive:
-            arrays = {name: archive[name] for name in archive.files}
+            if META not in archive.files:
+                raise PolicyError(f"{path}: not a policy file (no metadata)")
+            return {name: archive[name] for name in members(archive.files)}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as error:
+        if isinstance(error, PolicyError):
+            raise
         raise PolicyError(f"{path}: not a policy file ({error})") from None
-    if META not in arrays:
-        raise PolicyError(f"{path}: not a policy file (no metadata)")
-    _decode(path, arrays[META])
+
+
+def read_policy(path: Path) -> dict[str, np.ndarray]:
+    """Read a policy file; raise ``PolicyError`` naming the file if it cannot be used."""
+    arrays = _read_members(path, lambda names: names)
+    _decode(Path(path), arrays[META])
     return arrays
 
 
@@ -89,21 +97,7 @@ def policy_meta(arrays: dict[str, np.ndarray], path: Path) -> dict[str, Any]:
 
 def read_policy_meta(path: Path) -> dict[str, Any]:
     """Only the metadata of the policy file ``path`` (the tables are not decompressed)."""
-    path = Path(path)
-    if not path.is_file():
-        raise PolicyError(f"{path}: policy file not found")
-    if not zipfile.is_zipfile(path):
-        raise PolicyError(f"{path}: not a policy file (not a numpy .npz archive)")
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            if META not in archive.files:
-                raise PolicyError(f"{path}: not a policy file (no metadata)")
-            raw = archive[META]
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as error:
-        if isinstance(error, PolicyError):
-            raise
-        raise PolicyError(f"{path}: not a policy file ({error})") from None
-    return _decode(path, raw)
+    return _decode(Path(path), _read_members(path, lambda names: [META])[META])
 
 
 def is_policy_file(path: Path) -> bool:

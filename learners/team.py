@@ -16,7 +16,14 @@ from typing import Any
 
 import numpy as np
 
-from learners.maxq import HierarchicalAgent, Settings, TaskGraph, communication_stats
+from learners.maxq import (
+    HierarchicalAgent,
+    Settings,
+    Tables,
+    TaskGraph,
+    Team,
+    communication_stats,
+)
 from learners.policy import load_team_tables, read_policy, save_team_tables
 
 
@@ -40,6 +47,17 @@ class TeamLearner:
     def learner_name(self) -> str:
         """The learner's name in policy files and summaries (``hrl-coop``, ...)."""
         raise NotImplementedError
+
+    def make_agents(self, learners: int, rng: np.random.Generator) -> None:
+        """One agent per learner on ``graph``, each with its own tables and its own stream
+        spawned from ``rng``, in one team where the graph keys joint values."""
+        graph = self.graph
+        team = Team(graph, learners) if graph.joint_values else None
+        streams = rng.spawn(learners)
+        self.agents = [
+            HierarchicalAgent(graph, Tables(graph), self.settings, streams[k], team=team, index=k)
+            for k in range(learners)
+        ]
 
     def set_evaluation(self, on: bool) -> None:
         """Evaluation: act (nearly) greedily, learn nothing."""

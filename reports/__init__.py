@@ -6,8 +6,7 @@
 can be rebuilt at any time, and runs from several sweeps combined.
 
 The plant drawing is ``fms.drawing.draw_plant`` (the environments' ``render()`` uses it
-too), re-exported as ``reports.plant_figure.draw_plant``; it needs only ``fms.layout`` and
-matplotlib. Importing this package does not import pandas.
+too); it needs only ``fms.layout`` and matplotlib. Importing this package does not import pandas.
 """
 
 from __future__ import annotations

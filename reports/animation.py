@@ -1,6 +1,6 @@
 """Watching a run: an animated GIF (and MP4 with ffmpeg) of a traced run's plant.
 
-Each frame is the plant drawn by :func:`reports.plant_figure.draw_plant` with the AGVs where
+Each frame is the plant drawn by :func:`fms.drawing.draw_plant` with the AGVs where
 the trace has them at the frame's simulated time, their loads, the level of every buffer
 (``Load`` shows the parts waiting in the warehouse) and a clock with the deliveries so far.
 Frames are ``step_s`` simulated seconds apart from ``start_s`` up to (not including)
@@ -186,7 +186,7 @@ def animate_trace(
     from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
     from matplotlib.figure import Figure
 
-    from reports.plant_figure import draw_plant
+    from fms.drawing import draw_plant
 
     n = layout.n_types
     names = [f"D{i + 1}" for i in range(n)] + [f"P{i + 1}" for i in range(n)]

@@ -459,26 +459,17 @@ def _testbed_section(
     series = runs.timeseries
     if not series.empty:
         series = series[series["scenario"] == scenario].dropna(axis=1, how="all")
-    measure_figures(
-        series,
-        runs.records,
-        scenario=scenario,
-        dispatchers=dispatchers,
-        palette=palette,
-        directory=figures,
-        slug=slug(scenario),
-        add=lambda path, caption: section.figures.append(Figure(path, caption)),
-    )
-    declared_curve_figures(
-        series,
-        runs.records,
-        scenario=scenario,
-        dispatchers=dispatchers,
-        palette=palette,
-        directory=figures,
-        slug=slug(scenario),
-        add=lambda path, caption: section.figures.append(Figure(path, caption)),
-    )
+    for declared_figures in (measure_figures, declared_curve_figures):
+        declared_figures(
+            series,
+            runs.records,
+            scenario=scenario,
+            dispatchers=dispatchers,
+            palette=palette,
+            directory=figures,
+            slug=slug(scenario),
+            add=lambda path, caption: section.figures.append(Figure(path, caption)),
+        )
     _routes(runs, scenario, section, figures)
     return section
 

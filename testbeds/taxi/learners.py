@@ -17,7 +17,7 @@ import numpy as np
 import learners.config as config
 from learners.config import signature_of
 from learners.flatq import FlatQ
-from learners.maxq import HierarchicalAgent, Tables, Team
+from learners.maxq import HierarchicalAgent
 from learners.policy import read_policy, write_policy
 from learners.team import TeamLearner
 from testbeds.taxi.config import MODES, PAPER_EPSILON, TaxiFlatQConfig, TaxiHRLConfig
@@ -52,14 +52,7 @@ class TaxiHRL(TeamLearner):
         """One learning agent per taxi (one for ``single``), each with its own stream."""
         self.sim = sim
         learners = 1 if self.mode == "single" else sim.n
-        team = Team(self.graph, learners) if self.graph.joint_values else None
-        streams = rng.spawn(learners)
-        self.agents = [
-            HierarchicalAgent(
-                self.graph, Tables(self.graph), self.settings, streams[k], team=team, index=k
-            )
-            for k in range(learners)
-        ]
+        self.make_agents(learners, rng)
         self._steps = [agent.step for agent in self.agents]
         if self._loaded is not None:
             self.apply_policy(self._loaded)

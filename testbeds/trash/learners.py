@@ -20,7 +20,7 @@ import numpy as np
 import learners.config as config
 from learners.config import signature_of
 from learners.flatq import FlatQ
-from learners.maxq import HierarchicalAgent, Tables, Team
+from learners.maxq import HierarchicalAgent
 from learners.policy import PolicyError, read_policy, write_policy
 from learners.team import TeamLearner
 from testbeds.trash.config import TrashFlatQConfig, TrashHRLConfig
@@ -72,14 +72,7 @@ class TrashHRL(TeamLearner):
             legal_only=self.legal_only,
             share_navigation=self.share_navigation,
         ).graph
-        n = world.n_robots
-        team = Team(self.graph, n) if self.graph.joint_values else None
-        self.agents = [
-            HierarchicalAgent(
-                self.graph, Tables(self.graph), self.settings, stream, team=team, index=k
-            )
-            for k, stream in enumerate(rng.spawn(n))
-        ]
+        self.make_agents(world.n_robots, rng)
         self._steps = [agent.step for agent in self.agents]
         if self._loaded is not None:
             self.apply_policy(self._loaded)

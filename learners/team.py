@@ -34,6 +34,8 @@ class TeamLearner:
     ``agents`` when it binds, and names itself with ``learner_name``.
     """
 
+    agent_class: type[HierarchicalAgent] = HierarchicalAgent
+    """The agent ``make_agents`` builds (a test may build the core's ``ReferenceAgent``)."""
     settings: Settings
     """The MAXQ core's settings, shared by every agent of the team."""
     config: dict[str, Any]
@@ -55,7 +57,7 @@ class TeamLearner:
         team = Team(graph, learners) if graph.joint_values else None
         streams = rng.spawn(learners)
         self.agents = [
-            HierarchicalAgent(graph, Tables(graph), self.settings, streams[k], team=team, index=k)
+            self.agent_class(graph, Tables(graph), self.settings, streams[k], team=team, index=k)
             for k in range(learners)
         ]
 

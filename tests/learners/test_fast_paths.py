@@ -25,9 +25,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-import learners.agv_dispatchers
-import testbeds.taxi.learners
-import testbeds.trash.learners
 from fms.run import simulate
 from fms.scenario import load_scenario
 from learners.agv_dispatchers import HierarchicalLearner
@@ -41,6 +38,7 @@ from learners.maxq import (
     Team,
 )
 from learners.schedules import Constant
+from learners.team import TeamLearner
 from testbeds import load_scenario as load_testbed_scenario
 from testbeds.taxi import TESTBED as TAXI
 from testbeds.taxi.graph import encode, taxi_graph
@@ -52,8 +50,6 @@ DRAWS = 60_000
 """Uniforms pre-drawn per agent: more than any run below uses."""
 
 
-LEARNER_MODULES = (learners.agv_dispatchers, testbeds.taxi.learners, testbeds.trash.learners)
-"""The modules whose learners build ``HierarchicalAgent``s."""
 
 
 @contextlib.contextmanager
@@ -62,8 +58,7 @@ def _built_with(general: bool) -> Iterator[type[ReferenceAgent]]:
     do, ``HierarchicalAgent``s; yields the class."""
     agent_class = ReferenceAgent if general else HierarchicalAgent
     with pytest.MonkeyPatch.context() as patch:
-        for module in LEARNER_MODULES:
-            patch.setattr(module, "HierarchicalAgent", agent_class)
+        patch.setattr(TeamLearner, "agent_class", agent_class)
         yield agent_class
 
 

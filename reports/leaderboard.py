@@ -2,8 +2,9 @@
 the scenario's bound and its rank; then one normalised score per dispatcher over the suite.
 
 It reads one flat table, one row per run (``LEADERBOARD_COLUMNS``), which ``fms-bench suite``
-writes as ``leaderboard-runs.csv`` beside ``leaderboard.md``; the README's table is
-``leaderboard_markdown`` of the committed ``docs/leaderboard/leaderboard-runs.csv``.
+writes as ``leaderboard-runs.csv`` beside ``leaderboard.md``; the overall table in
+docs/reports.md is ``summary_markdown`` of the committed ``docs/leaderboard/leaderboard-runs.csv``,
+and ``docs/leaderboard/leaderboard.md`` its ``leaderboard_markdown``.
 
 Definitions (docs/model.md section 13):
 
@@ -362,7 +363,7 @@ def overall_markdown(boards: Sequence[ScenarioBoard]) -> list[str]:
 
 
 def summary_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
-    """The overall table alone, with its one-line legend (the README's table)."""
+    """The overall table alone, with its one-line legend (the table in docs/reports.md)."""
     boards = scenario_boards(rows)
     lines = [
         "Normalised score: 0 = the random rule, 1 = the bound, mean over the scenarios "

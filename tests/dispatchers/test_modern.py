@@ -272,16 +272,16 @@ def test_bad_settings_are_refused_by_name(
     assert str(error.value) == message
 
 
-def test_the_readmes_example_of_the_optional_interface_runs() -> None:
+def test_the_docs_example_of_the_optional_interface_runs() -> None:
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
-    start = readme.index("class NearestIdleCalled")
-    code = readme[
-        readme.rindex("```python", 0, start) + len("```python") : readme.index("```", start)
-    ]
+    page = (Path(__file__).resolve().parents[2] / "docs" / "dispatchers.md").read_text(
+        encoding="utf-8"
+    )
+    start = page.index("class NearestIdleCalled")
+    code = page[page.rindex("```python", 0, start) + len("```python") : page.index("```", start)]
     namespace: dict[str, Any] = {}
-    exec(compile(code, "README.md", "exec"), namespace)
+    exec(compile(code, "docs/dispatchers.md", "exec"), namespace)
     rule = namespace["NearestIdleCalled"]
     summary = check_dispatcher(rule, scenario="paper", horizon_s=600.0)
     assert summary["assemblies_delivered"] > 0

@@ -122,13 +122,16 @@ def test_section_11_lists_every_scenario_key_with_its_default() -> None:
     assert stated == code, "docs/model.md section 11 must list every scenario key and default"
 
 
-CITATION = re.compile(r"docs/model\.md[`,\s]*(?:§|section )(\d+(?:\.\d+)?)")
+# "docs/model.md section 6" in the code and the README; "[`model.md`](model.md) section 6" in
+# the pages beside it.
+CITATION = re.compile(r"model\.md[`),\s]*(?:§|section )(\d+(?:\.\d+)?)")
 
 
 def test_every_citation_of_the_document_names_one_of_its_sections() -> None:
     root = DOC.parents[1]
     headings = set(re.findall(r"^##+ (\d+(?:\.\d+)?)\.? ", DOC.read_text(encoding="utf-8"), re.M))
-    files = [root / "README.md"] + [
+    pages = [path for path in (root / "docs").glob("*.md") if path != DOC]
+    files = [root / "README.md", *pages] + [
         path
         for package in ("fms", "dispatchers", "learners", "fms_bench", "reports", "examples")
         for path in (root / package).rglob("*")

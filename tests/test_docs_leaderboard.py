@@ -1,5 +1,5 @@
-"""The README's leaderboard is what ``fms-bench suite`` writes from the committed results:
-its overall table, and ``docs/leaderboard/leaderboard.md`` in full."""
+"""The leaderboard in the docs is what ``fms-bench suite`` writes from the committed results:
+its overall table in ``docs/reports.md``, and ``docs/leaderboard/leaderboard.md`` in full."""
 
 from __future__ import annotations
 
@@ -12,15 +12,15 @@ BEGIN = "<!-- leaderboard: begin"
 END = "<!-- leaderboard: end -->"
 
 
-def _readme_table() -> str:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+def _page_table() -> str:
+    text = (ROOT / "docs" / "reports.md").read_text(encoding="utf-8")
     start = text.index("\n", text.index(BEGIN)) + 1
     return text[start : text.index(END)]
 
 
-def test_the_readme_table_is_the_tools_output_from_the_committed_runs() -> None:
+def test_the_pages_table_is_the_tools_output_from_the_committed_runs() -> None:
     rows = read_runs_csv(ROOT / "docs" / "leaderboard" / "leaderboard-runs.csv")
-    assert _readme_table() == summary_markdown(rows)
+    assert _page_table() == summary_markdown(rows)
     written = (ROOT / "docs" / "leaderboard" / "leaderboard.md").read_text(encoding="utf-8")
     assert written == leaderboard_markdown(rows)
 

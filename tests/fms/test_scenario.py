@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-import fms.scenario
+import fms
 from fms.layout import load_layout
 from fms.metrics import ceiling
 from fms.scenario import (
@@ -322,17 +322,17 @@ def test_zone_control_rejects_shared_start() -> None:
 
 def test_bad_toml_syntax_names_the_file(tmp_path: Path) -> None:
     path = write(tmp_path, "[agvs\ncount = 2\n", "broken.toml")
-    with pytest.raises(ScenarioError, match="invalid TOML") as info:
+    with pytest.raises(ScenarioError, match="not valid TOML") as info:
         load_scenario(path)
-    assert str(info.value).startswith(f"{path}: invalid TOML: ")
+    assert str(info.value).startswith(f"{path}: not valid TOML: ")
     assert "line 1" in str(info.value)
 
 
 def test_missing_file_names_the_path(tmp_path: Path) -> None:
     path = tmp_path / "nowhere.toml"
-    with pytest.raises(ScenarioError, match="scenario file not found") as info:
+    with pytest.raises(ScenarioError, match="no such file") as info:
         load_scenario(str(path))
-    assert str(path) in str(info.value)
+    assert str(info.value) == f"{path}: no such file"
 
 
 # --------------------------------------------------------------------------- extends
@@ -368,7 +368,7 @@ def test_extends_errors(tmp_path: Path) -> None:
     write(tmp_path, 'extends = "a.toml"\n', "b.toml")
     with pytest.raises(ScenarioError, match="extends cycle"):
         load_scenario(tmp_path / "a.toml")
-    with pytest.raises(ScenarioError, match="scenario file not found"):
+    with pytest.raises(ScenarioError, match=r"missing\.toml: no such file$"):
         load_scenario(write(tmp_path, 'extends = "missing.toml"\n'))
 
 
@@ -518,7 +518,7 @@ def test_an_inherited_start_names_where_it_came_from(tmp_path: Path) -> None:
         load_scenario(path)
     message = str(info.value)
     assert message.startswith(f"{path}: agvs.start must list one node per AGV: 3 for agvs.count")
-    paper = Path(fms.scenario.__file__).parent / "data" / "scenarios" / "paper.toml"
+    paper = Path(fms.__file__).parent / "data" / "scenarios" / "paper.toml"
     assert message.endswith(
         f"(got 4); agvs.start is not set in this scenario: its value comes from {paper}"
     )

@@ -227,7 +227,9 @@ def renamed_testbed(value: object, *, key: str = "testbed") -> str | None:
     return f'{key} = {value!r}: the testbed is now called {new!r} (write {key} = "{new}")'
 
 
-def check_testbed(value: object, *, key: str = "testbed", error: type[FileError] = FileError) -> None:
+def check_testbed(
+    value: object, *, key: str = "testbed", error: type[FileError] = FileError
+) -> None:
     """Refuse an old testbed name (``"fms"``, ``"agv"``) with the one line naming the new."""
     message = renamed_testbed(value, key=key)
     if message is not None:

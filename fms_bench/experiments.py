@@ -4,8 +4,9 @@ Each experiment is a TOML file in ``fms_bench/experiments/`` (one per figure or 
 paper). Keys, all checked on loading (an unknown key is refused by name):
 
 - ``title``, ``claim`` (the paper's words, quoted), ``figure``, ``section``, ``note``;
-- ``testbed``: ``"agv"`` (default, the plant), ``"taxi"``, ``"trash"``, or any other testbed
-  plug's name: an experiment on a testbed this installation lacks is "not yet runnable";
+- ``testbed``: ``"plant"`` (default), ``"taxi"``, ``"trash"``, or any other testbed plug's
+  name: an experiment on a testbed this installation lacks is "not yet runnable" (the
+  plant's old names ``"agv"`` and ``"fms"`` are refused, naming the new one);
 - ``horizon_s`` (default 30,000; in the testbed's unit: seconds on the plant, steps on the
   taxi and trash testbeds), ``seeds`` (default 5, the paper's five repetitions),
   ``quick_horizon_s`` (default a tenth of ``horizon_s``), ``quick_seeds`` (default 3);
@@ -36,8 +37,10 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
-TESTBEDS = ("agv", "taxi", "trash")
-"""The testbeds the built-in experiments name (``agv`` is the plant, plug ``fms``)."""
+from fms.loader import renamed_testbed
+
+TESTBEDS = ("plant", "taxi", "trash")
+"""The testbeds the built-in experiments name, by their plugs' names (``testbeds.TESTBEDS``)."""
 
 TEST_KINDS = ("greater", "lower", "not-greater", "value")
 """What a test asks of its paired differences (``value``: of one dispatcher's level)."""
@@ -112,7 +115,7 @@ class Experiment:
     figure: str = ""
     section: str = ""
     note: str = ""
-    testbed: str = "agv"
+    testbed: str = "plant"
     horizon_s: float = DEFAULT_HORIZON_S
     seeds: int = DEFAULT_SEEDS
     quick_horizon_s: float | None = None
@@ -205,7 +208,10 @@ def parse_experiment(name: str, data: Mapping[str, Any], *, source: str) -> Expe
     for key in ("title", "claim"):
         if key not in top:
             raise ExperimentError(f"{source}: key {key!r} is required")
-    testbed = top.get("testbed", "agv")
+    testbed = top.get("testbed", "plant")
+    renamed = renamed_testbed(testbed)
+    if renamed is not None:
+        raise ExperimentError(f"{source}: {renamed}")
     if not testbed.isidentifier():
         # Any name: whether its testbed is installed is the plan's question, not the file's.
         raise ExperimentError(f"{source}: key 'testbed' is {testbed!r}; a testbed's name")

@@ -93,22 +93,19 @@ def _agv_counts(scenario: Scenario) -> dict[str, int]:
     }
 
 
-COUNTERS: dict[str, Callable[[Any], dict[str, int]]] = {"agv": _agv_counts}
+COUNTERS: dict[str, Callable[[Any], dict[str, int]]] = {"plant": _agv_counts}
 """Experiment testbed -> the function that gives its counts by name (for ``[[counts]]``
 experiments), for a testbed whose plug has no ``counts``: the plant, whose learners live in
 ``learners/`` (which its plug may not import). Every other testbed's counts are its plug's
 ``counts(scenario)`` (``testbeds.taxi.graph.counts``, ``testbeds.trash.graph.counts``)."""
 
-COUNT_SCENARIOS = {"agv": "paper", "taxi": "taxi-rate10", "trash": "trash"}
+COUNT_SCENARIOS = {"plant": "paper", "taxi": "taxi-rate10", "trash": "trash"}
 """Testbed -> the scenario its counts are computed on."""
-
-PLUGS = {"agv": testbeds.DEFAULT}
-"""An experiment's testbed -> the name of its plug in ``testbeds.TESTBEDS`` (if not the same)."""
 
 
 def installed(testbed: str) -> bool:
     """Whether this installation has the testbed an experiment names."""
-    return PLUGS.get(testbed, testbed) in testbeds.TESTBEDS
+    return testbed in testbeds.TESTBEDS
 
 
 def _scenario(name: str, cache: dict[str, Any]) -> Any:
@@ -196,8 +193,7 @@ def plan(
 
 
 def _installed_names() -> list[str]:
-    plugs = {plug: name for name, plug in PLUGS.items()}
-    return [plugs.get(plug, plug) for plug in testbeds.TESTBEDS]
+    return list(testbeds.TESTBEDS)
 
 
 class _NoCounter(Exception):
@@ -207,9 +203,7 @@ class _NoCounter(Exception):
 def _counter(testbed: str) -> Callable[[Any], dict[str, int]] | None:
     if testbed in COUNTERS:
         return COUNTERS[testbed]
-    counts: Callable[[Any], dict[str, int]] | None = getattr(
-        testbeds.get(PLUGS.get(testbed, testbed)), "counts", None
-    )
+    counts: Callable[[Any], dict[str, int]] | None = getattr(testbeds.get(testbed), "counts", None)
     return counts
 
 

@@ -224,7 +224,7 @@ def check_traceable(scenario: Any) -> None:
         name = testbeds.of(scenario).name
         raise testbeds.TestbedError(
             f"scenario {scenario.name!r} (testbed {name!r}) cannot be traced: --trace "
-            "records the plant's AGVs and buffers (testbed 'fms' only)"
+            "records the plant's AGVs and buffers (testbed 'plant' only)"
         )
 
 

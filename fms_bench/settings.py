@@ -6,8 +6,10 @@ keys make nested tables) and applies to every dispatcher of the sweep, or with a
 (``--set coop-hrl:alpha=0.1``) to one. A config file has one table per dispatcher, named by
 its bare name or its versioned id (``[coop-hrl]``, ``[coop-hrl-v0]``), whose keys become the
 kwargs. Precedence, lowest first: the name's table, the id's table, global ``--set``, scoped
-``--set``. Every mistake raises :class:`SettingsError` with one line naming the file or
-option and the key.
+``--set``. Files are read, and settings merged (tables key by key at every depth, other
+values replaced), by the scenario-file loader ``fms.loader``, whose wording the errors share.
+Every mistake raises :class:`SettingsError` with one line naming the file or option and the
+key.
 """
 
 from __future__ import annotations
@@ -21,22 +23,23 @@ from typing import Any
 
 import testbeds
 from dispatchers import UnknownDispatcherError, resolve
+from fms.loader import FileError, merge, read_toml, unknown_key
 from fms_bench.runner import POLICY_HOOKS, DispatcherRecipe
 
+__all__ = [
+    "ConfigFile",
+    "Setting",
+    "SettingsError",
+    "kwargs_for",
+    "load_config",
+    "merge",
+    "parse_set",
+    "validate",
+]
 
-class SettingsError(Exception):
+
+class SettingsError(FileError):
     """A dispatcher setting the user gave is malformed or not accepted."""
-
-
-def merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    """``over`` merged into ``base``, tables key by key, other values replaced."""
-    merged = dict(base)
-    for key, value in over.items():
-        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
-            merged[key] = merge(merged[key], value)
-        else:
-            merged[key] = value
-    return merged
 
 
 @dataclass(frozen=True)
@@ -87,14 +90,9 @@ class ConfigFile:
 
 def load_config(path: Path) -> ConfigFile:
     """Read and check a ``--config`` file."""
-    if not path.is_file():
-        raise SettingsError(f"--config {path}: no such file")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as error:
-        raise SettingsError(f"{path}: cannot read: {error}") from None
-    except tomllib.TOMLDecodeError as error:
-        raise SettingsError(f"{path}: not valid TOML: {error}") from None
+    if path.exists() and not path.is_file():
+        raise SettingsError("cannot read: not a file", source=str(path))
+    data = read_toml(path, str(path), error=SettingsError)
     for key, value in data.items():
         if not isinstance(value, dict):
             raise SettingsError(
@@ -181,10 +179,8 @@ def _validate_factory(
     if accepted is not None:
         for key in recipe.kwargs:
             if key not in accepted:
-                allowed = ", ".join(accepted) or "none"
-                raise SettingsError(
-                    f"dispatcher {recipe.id} takes no setting {key!r} (its settings: {allowed})"
-                )
+                error = unknown_key(key, key, accepted, error=SettingsError)
+                raise error.with_source(f"dispatcher {recipe.id}")
     instance: Any = None
     try:
         instance = factory(**{**defaults, **recipe.kwargs})

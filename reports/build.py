@@ -323,7 +323,7 @@ def scenario_section(
         section.intro.append("No finished runs.")
         return section
     testbed = testbed_of(runs.records, scenario)
-    if testbed != "fms":
+    if testbed != "plant":
         return _testbed_section(runs, scenario, testbed, section, palette, figures)
     horizons = sorted(set(frame["horizon_s"].dropna()))
     warmups = sorted(set(frame["warmup_s"].dropna()))

@@ -19,16 +19,19 @@ import matplotlib.pyplot as plt
 import pandas as pd
 from matplotlib.figure import Figure as PlotFigure
 
+from fms.loader import RENAMED_TESTBEDS
 from reports.figures import Palette, save, style
 from reports.stats import CONFIDENCE, t_interval
 
 
 def testbed_of(records: Sequence[Mapping[str, Any]], scenario: str) -> str:
-    """The testbed the runs of ``scenario`` ran on (the plant, ``"fms"``, by default)."""
+    """The testbed the runs of ``scenario`` ran on (the plant, ``"plant"``, by default; a run
+    recorded under the plant's old name counts as the plant's)."""
     for record in records:
         if record.get("scenario") == scenario:
-            return str(record.get("testbed") or "fms")
-    return "fms"
+            name = str(record.get("testbed") or "plant")
+            return RENAMED_TESTBEDS.get(name, name)
+    return "plant"
 
 
 def measures_of(records: Sequence[Mapping[str, Any]], scenario: str) -> list[str]:

@@ -39,6 +39,7 @@ import numpy as np
 import pandas as pd
 
 from fms.files import write_atomic
+from fms.loader import RENAMED_TESTBEDS
 from reports import ReportError
 from reports.build import provenance_tables
 from reports.document import (
@@ -57,11 +58,19 @@ from reports.runs import RunSet, load_runs
 from reports.stats import CONFIDENCE, Interval, paired_difference, t_interval
 
 COUNT_DOCS = {
-    "agv": "docs/model.md section 9",
+    "plant": "docs/model.md section 9",
     "taxi": "docs/testbeds.md section 6",
     "trash": "docs/trash.md sections 2 and 5",
 }
 """Where each testbed's counts are explained."""
+
+
+def _testbed(definition: Mapping[str, Any]) -> str:
+    """An experiment definition's testbed (a plan written under the plant's old name, the
+    plant's)."""
+    name = str(definition.get("testbed", "plant"))
+    return RENAMED_TESTBEDS.get(name, name)
+
 
 PLAN_FILE = "reproduction.json"
 LOWER_IS_BETTER = frozenset({"mean_wait_steps", "steps", "flow_time_mean_s", "wip"})
@@ -376,8 +385,7 @@ def _section(
         if planned:
             section.intro.append(
                 f"Runs it needs: {'; '.join(planned)}; {definition['seeds']} seeds, horizon "
-                f"{definition['horizon_s']:g}"
-                + (" s." if definition.get("testbed", "agv") == "agv" else ".")
+                f"{definition['horizon_s']:g}" + (" s." if _testbed(definition) == "plant" else ".")
             )
         return section, NOT_RUNNABLE, []
     if entry["counts"]:
@@ -403,7 +411,7 @@ def _section(
                     rows,
                     f"Ours from the learners' own abstractions on scenario "
                     f"{entry['counts'][0]['scenario']} "
-                    f"({COUNT_DOCS.get(definition.get('testbed', 'agv'), 'docs/testbeds.md')}).",
+                    f"({COUNT_DOCS.get(_testbed(definition), 'docs/testbeds.md')}).",
                 ),
             )
         )

@@ -228,7 +228,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--trash-horizon", type=int, default=20000, metavar="STEPS")
     parser.add_argument("--keep", action="store_true", help="keep the run folders (printed)")
     args = parser.parse_args(argv)
-    horizons = {"fms": args.plant_horizon, "taxi": args.taxi_horizon, "trash": args.trash_horizon}
+    horizons = {"plant": args.plant_horizon, "taxi": args.taxi_horizon, "trash": args.trash_horizon}
     commands = plan(horizons)
     for testbed_name, horizon, scenarios, ids in commands:
         pairs = f"{len(scenarios)} scenario(s) x {len(ids)} dispatcher(s)"

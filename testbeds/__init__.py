@@ -10,7 +10,8 @@ never ask which testbed a run belongs to; they call these functions.
 
 A scenario file names its testbed with a top-level ``testbed = "<name>"`` key; a file without
 one belongs to the testbed of the scenario it ``extends``, and otherwise to the plant
-(``"fms"``), so every plant scenario written before testbeds existed still loads.
+(``"plant"``), so every plant scenario written before testbeds existed still loads. The
+plant's old names (``"fms"``, ``"agv"``) are refused with one line giving the new one.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from fms.loader import renamed_testbed
 from testbeds.base import Outcome, Testbed, TestbedError
 
 __all__ = [
@@ -36,11 +38,11 @@ __all__ = [
     "testbed_name",
 ]
 
-DEFAULT = "fms"
+DEFAULT = "plant"
 """The testbed of a scenario that names none: the manufacturing plant."""
 
 TESTBEDS: dict[str, str] = {
-    "fms": "testbeds.plant:TESTBED",
+    "plant": "testbeds.plant:TESTBED",
     "taxi": "testbeds.taxi:TESTBED",
     "trash": "testbeds.trash:TESTBED",
 }
@@ -51,6 +53,9 @@ TESTBEDS: dict[str, str] = {
 def get(name: str) -> Testbed:
     """The testbed called ``name``; ``TestbedError`` naming the allowed ones otherwise."""
     if name not in TESTBEDS:
+        renamed = renamed_testbed(name)
+        if renamed is not None:
+            raise TestbedError(renamed, key="testbed")
         allowed = ", ".join(sorted(TESTBEDS))
         raise TestbedError(f"testbed = {name!r} is not a testbed (allowed: {allowed})")
     module, _, attribute = TESTBEDS[name].partition(":")
@@ -96,9 +101,16 @@ def testbed_name(source: str | Path, _depth: int = 0) -> str:
         return DEFAULT
     named = data.get("testbed")
     if named is not None:
+        renamed = renamed_testbed(named)
+        if renamed is not None:
+            raise TestbedError(renamed, key="testbed", source=str(path))
         if not isinstance(named, str) or named not in TESTBEDS:
             allowed = ", ".join(sorted(TESTBEDS))
-            raise TestbedError(f"{path}: testbed = {named!r} is not a testbed (allowed: {allowed})")
+            raise TestbedError(
+                f"testbed = {named!r} is not a testbed (allowed: {allowed})",
+                key="testbed",
+                source=str(path),
+            )
         return named
     base = data.get("extends")
     if isinstance(base, str) and _depth < 16:

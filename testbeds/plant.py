@@ -37,10 +37,12 @@ def _save_trace(trace: Trace, path: Path) -> None:
 class PlantTestbed:
     """The plant of ``docs/model.md``: horizons in simulated seconds, AGVs as agents."""
 
-    name = "fms"
+    name = "plant"
     horizon_unit = "s"
     baselines: tuple[str, ...] = ()
-    controllers = Controllers("fms", "the plant (testbed 'fms')", registered=True, method="decide")
+    controllers = Controllers(
+        "plant", "the plant (testbed 'plant')", registered=True, method="decide"
+    )
     """Every registered id builds its own entry point here (the industrial rules, the AGV
     learners, every plugin), unless that entry point is another testbed's controller."""
     traces = True

@@ -23,7 +23,6 @@ from typing import Any, ClassVar
 
 from fms.loader import FileError, coerce
 
-
 SCORES = ("throughput", "flow_time")
 """The allowed values of ``metrics.score`` (see :class:`MetricsConfig`)."""
 

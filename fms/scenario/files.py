@@ -184,7 +184,6 @@ def _build(
         raise _inherited(err, source, origins).with_source(source) from None
 
 
-
 def load_scenario(source: str | os.PathLike[str]) -> Scenario:
     """Load a built-in scenario by name, or a scenario TOML file by path.
 

@@ -64,4 +64,3 @@ def _misfit(scenario: Scenario, layout: Layout) -> ScenarioError | None:
             key="agvs.count",
         )
     return None
-

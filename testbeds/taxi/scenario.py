@@ -15,8 +15,7 @@ from typing import Any, ClassVar
 
 import tomli_w
 
-from testbeds.base import ScenarioError
-from testbeds.scenario_files import ScenarioFiles, fail, unknown_key
+from testbeds.scenario_files import ScenarioFiles, describe, fail, testbed_key, typed, unknown
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -114,53 +113,34 @@ _SECTIONS: dict[str, type] = {"reward": TaxiReward, "metrics": TaxiMetrics}
 _TOP = ("testbed", "extends", "name", "description", "taxis", "rate", "arrivals", *_SECTIONS)
 
 
-def _typed(value: Any, expected: type, key: str) -> Any:
-    if expected is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise _fail(key, f"must be a number (got {type(value).__name__} {value!r})")
-        return float(value)
-    if expected is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _fail(key, f"must be an integer (got {type(value).__name__} {value!r})")
-        return value
-    if not isinstance(value, str):
-        raise _fail(key, f"must be a string (got {type(value).__name__} {value!r})")
-    return value
-
-
-def _unknown(key: str, allowed: tuple[str, ...], prefix: str = "") -> ScenarioError:
-    return unknown_key(key, allowed, "taxi", prefix)
-
-
 def scenario_from_dict(data: dict[str, Any]) -> TaxiScenario:
     """A scenario from a resolved dict (no ``extends``); ``ScenarioError`` on any fault."""
     kwargs: dict[str, Any] = {}
     types = {"name": str, "description": str, "taxis": int, "rate": float, "arrivals": str}
     for key, value in data.items():
         if key == "testbed":
-            if value != TaxiScenario.testbed:
-                raise _fail("testbed", f"must be 'taxi' here (got {value!r})")
+            testbed_key(value, TaxiScenario.testbed)
             continue
         if key in _SECTIONS:
             cls = _SECTIONS[key]
             if not isinstance(value, dict):
-                raise _fail(key, "must be a table")
+                raise _fail(key, f"must be a table (got {describe(value)})")
             fields = {f.name: f for f in dataclasses.fields(cls)}
             section: dict[str, Any] = {}
             for name, item in value.items():
                 if name not in fields:
-                    raise _unknown(name, tuple(fields), prefix=f"{key}.")
+                    raise unknown(name, tuple(fields), prefix=f"{key}.")
                 expected = int if fields[name].type in (int, "int") else float
-                section[name] = _typed(item, expected, f"{key}.{name}")
+                section[name] = typed(item, expected, f"{key}.{name}")
             kwargs[key] = cls(**section)
         elif key in types:
-            kwargs[key] = _typed(value, types[key], key)
+            kwargs[key] = typed(value, types[key], key)
         else:
-            raise _unknown(key, tuple(k for k in _TOP if k != "extends"))
+            raise unknown(key, tuple(k for k in _TOP if k != "extends"))
     return TaxiScenario(**kwargs)
 
 
-_FILES = ScenarioFiles("testbeds.taxi", "taxi")
+_FILES = ScenarioFiles("testbeds.taxi")
 
 
 def builtin_scenarios() -> list[str]:

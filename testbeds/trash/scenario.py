@@ -14,8 +14,14 @@ from typing import Any, ClassVar
 
 import tomli_w
 
-from testbeds.base import ScenarioError
-from testbeds.scenario_files import ScenarioFiles, fail, unknown_key
+from testbeds.scenario_files import (
+    ScenarioFiles,
+    check_table,
+    fail,
+    testbed_key,
+    typed,
+    unknown,
+)
 from testbeds.trash.world import (
     FIGURE_1,
     PAPER_STARTS,
@@ -124,8 +130,7 @@ _HEADINGS = tuple(h.name for h in Heading)
 
 
 def _int(value: Any, key: str, low: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise _fail(key, f"must be an integer (got {type(value).__name__} {value!r})")
+    value = typed(value, int, key)
     if value < low:
         raise _fail(key, f"must be >= {low} (got {value})")
     return value
@@ -136,7 +141,7 @@ def _pose(value: Any, key: str) -> Pose:
         raise _fail(key, f'must be a table {{x = ..., y = ..., heading = "N"}} (got {value!r})')
     for name in value:
         if name not in ("x", "y", "heading"):
-            raise _unknown(name, ("x", "y", "heading"), prefix=f"{key}.")
+            raise unknown(name, ("x", "y", "heading"), prefix=f"{key}.")
     if set(value) != {"x", "y", "heading"}:
         missing = ", ".join(sorted({"x", "y", "heading"} - set(value)))
         raise _fail(key, f"needs x, y and heading (missing: {missing})")
@@ -148,19 +153,6 @@ def _pose(value: Any, key: str) -> Pose:
     return pose
 
 
-def _unknown(key: str, allowed: tuple[str, ...], prefix: str = "") -> ScenarioError:
-    return unknown_key(key, allowed, "trash", prefix)
-
-
-def _table(value: Any, key: str, allowed: tuple[str, ...]) -> dict[str, Any]:
-    if not isinstance(value, dict):
-        raise _fail(key, "must be a table")
-    for name in value:
-        if name not in allowed:
-            raise _unknown(name, allowed, prefix=f"{key}.")
-    return value
-
-
 _TOP = ("testbed", "name", "description", "robots", "durations", "episodes", "metrics")
 _DURATIONS = tuple(f.name for f in dataclasses.fields(Durations))
 
@@ -170,14 +162,11 @@ def scenario_from_dict(data: dict[str, Any]) -> TrashScenario:
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
         if key == "testbed":
-            if value != TrashScenario.testbed:
-                raise _fail("testbed", f"must be 'trash' here (got {value!r})")
+            testbed_key(value, TrashScenario.testbed)
         elif key in ("name", "description"):
-            if not isinstance(value, str):
-                raise _fail(key, f"must be a string (got {type(value).__name__} {value!r})")
-            kwargs[key] = value
+            kwargs[key] = typed(value, str, key)
         elif key == "robots":
-            table = _table(value, key, ("start", "single_start", "capacity"))
+            table = check_table(value, key, ("start", "single_start", "capacity"))
             robots: dict[str, Any] = {}
             if "start" in table:
                 starts = table["start"]
@@ -192,27 +181,25 @@ def scenario_from_dict(data: dict[str, Any]) -> TrashScenario:
                 robots["capacity"] = _int(table["capacity"], "robots.capacity")
             kwargs[key] = Robots(**robots)
         elif key == "durations":
-            table = _table(value, key, _DURATIONS)
+            table = check_table(value, key, _DURATIONS)
             kwargs[key] = Durations(
                 **{name: _int(item, f"durations.{name}") for name, item in table.items()}
             )
         elif key == "episodes":
-            table = _table(value, key, ("max_steps",))
+            table = check_table(value, key, ("max_steps",))
             kwargs[key] = Episodes(
                 **{name: _int(item, f"episodes.{name}") for name, item in table.items()}
             )
         elif key == "metrics":
-            table = _table(value, key, ("tail_share",))
+            table = check_table(value, key, ("tail_share",))
             share = table.get("tail_share", TrashMetrics.tail_share)
-            if isinstance(share, bool) or not isinstance(share, int | float):
-                raise _fail("metrics.tail_share", f"must be a number (got {share!r})")
-            kwargs[key] = TrashMetrics(tail_share=float(share))
+            kwargs[key] = TrashMetrics(tail_share=typed(share, float, "metrics.tail_share"))
         else:
-            raise _unknown(key, _TOP)
+            raise unknown(key, _TOP)
     return TrashScenario(**kwargs)
 
 
-_FILES = ScenarioFiles("testbeds.trash", "trash")
+_FILES = ScenarioFiles("testbeds.trash")
 
 
 def builtin_scenarios() -> list[str]:

@@ -193,7 +193,7 @@ def test_an_experiment_on_a_testbed_not_installed_is_not_yet_runnable() -> None:
     (entry,) = plan([parse_experiment("w", data, source="w.toml")], quick=True)
     assert not entry.runnable
     assert entry.reason == (
-        "the warehouse testbed is not here yet: this installation has agv, taxi, trash"
+        "the warehouse testbed is not here yet: this installation has plant, taxi, trash"
     )
     assert entry.runs == entry.specs == []
 
@@ -216,7 +216,7 @@ def test_a_definitions_folder_loads_in_file_name_order(tmp_path: Path) -> None:
     (tmp_path / "notes.txt").write_text("not a definition", encoding="utf-8")
     assert [(e.name, e.testbed) for e in load_experiments(tmp_path)] == [
         ("a", "warehouse"),
-        ("b", "agv"),
+        ("b", "plant"),
     ]
     (tmp_path / "c.toml").write_text("title = ", encoding="utf-8")
     with pytest.raises(ExperimentError, match=rf"^{tmp_path / 'c.toml'}: Invalid value"):
@@ -263,8 +263,8 @@ def test_an_agv_experiment_with_a_wrong_setting_is_a_definition_error() -> None:
     bad["tests"] = [{"kind": "greater", "a": "fcfs@v", "b": "nsf@v"}]
     with pytest.raises(
         ExperimentError,
-        match=r"^experiment bad: dispatcher fcfs-v0 takes no "
-        r"setting 'check_rooms' \(its settings: check_room, request_age\)$",
+        match=r"^experiment bad: dispatcher fcfs-v0: check_rooms: unknown key; did you mean "
+        r"'check_room'\? allowed: check_room, request_age$",
     ):
         plan([parse_experiment("bad", bad, source="bad.toml")], quick=True)
 

@@ -104,7 +104,7 @@ def test_the_report_has_a_verdict_per_claim_and_lists_what_cannot_run(reproduced
     )
     assert "QUICK RUN" in md
     assert (
-        "Not yet runnable: the warehouse testbed is not here yet: this installation has agv, "
+        "Not yet runnable: the warehouse testbed is not here yet: this installation has plant, "
         "taxi, trash.\n" in md
     )
     assert "Runs it needs: warehouse-1: coop-hrl, single-hrl; 5 seeds, horizon 30000.\n" in md

@@ -91,10 +91,10 @@ def test_an_unknown_kwarg_exits_2_naming_key_and_dispatcher(
     out = tmp_path / "never"
     assert main([*RUN, "--dispatcher", "tiny-learner", "--set", "beta=1", "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "dispatcher tiny-learner-v0 takes no setting 'beta'" in err
-    assert "its settings: alpha, epsilon" in err and err.count("\n") == 1
+    assert "dispatcher tiny-learner-v0: beta: unknown key; allowed: alpha, epsilon" in err
+    assert err.count("\n") == 1
     assert main([*RUN, "--dispatcher", "nsf", "--set", "alpha=1", "--out", str(out)]) == 2
-    assert "dispatcher nsf-v0 takes no setting 'alpha'" in capsys.readouterr().err
+    assert "dispatcher nsf-v0: alpha: unknown key;" in capsys.readouterr().err
     assert main([*RUN, "--dispatcher", "tiny-learner", "--set", "alpha=7", "--out", str(out)]) == 2
     assert "rejected its settings (alpha=7): alpha must be in (0, 1]" in capsys.readouterr().err
     assert not out.exists()

@@ -121,7 +121,7 @@ def test_a_dispatcher_of_another_testbed_is_one_line(
         ["run", "--scenario", "paper", "--dispatcher", "nearest-passenger", *base], capsys
     )
     assert message == (
-        "dispatcher 'nearest-passenger-v0' does not run on the plant (testbed 'fms'); it is a "
+        "dispatcher 'nearest-passenger-v0' does not run on the plant (testbed 'plant'); it is a "
         "controller of testbed 'taxi'"
     )
     message = _one_line_exit_2(

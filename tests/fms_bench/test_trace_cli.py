@@ -188,7 +188,7 @@ def test_another_testbed_refuses_trace_before_any_run(
     argv += ["--dispatcher", "coop-hrl", "--seed", "1", "--trace", "--out", str(out), "--quiet"]
     assert _user_error(argv, capsys) == (
         "fms-bench: error: scenario 'taxi-rate5' (testbed 'taxi') cannot be traced: --trace "
-        "records the plant's AGVs and buffers (testbed 'fms' only)"
+        "records the plant's AGVs and buffers (testbed 'plant' only)"
     )
     assert not out.exists()  # not even the plant scenario's runs started
 
@@ -204,7 +204,7 @@ def test_a_traced_spec_of_another_testbed_fails_as_a_run_not_a_crash(tmp_path: P
     assert row["status"] == "failed"
     assert row["error"] == (
         "TestbedError: scenario 'taxi-rate5' (testbed 'taxi') cannot be traced: --trace "
-        "records the plant's AGVs and buffers (testbed 'fms' only)"
+        "records the plant's AGVs and buffers (testbed 'plant' only)"
     )
     assert not (spec.directory(tmp_path) / "trace.npz").exists()
 
@@ -214,7 +214,7 @@ def test_the_plant_testbed_traces_through_its_plug(tmp_path: Path) -> None:
     from fms.scenario import load_scenario
     from testbeds import get
 
-    plant = get("fms")
+    plant = get("plant")
     scenario = load_scenario("paper-breakdowns")
     path = tmp_path / "trace.npz"
     plain = plant.simulate(scenario, dispatchers.make("mod-sttf"), seed=3, horizon=900)

@@ -95,7 +95,7 @@ def test_a_users_mistakes_are_one_line_before_any_run(
         ["run", "--scenario", "paper", "--dispatcher", "nearest-can", *base], capsys
     )
     assert message == (
-        "dispatcher 'nearest-can-v0' does not run on the plant (testbed 'fms'); it is a "
+        "dispatcher 'nearest-can-v0' does not run on the plant (testbed 'plant'); it is a "
         "controller of testbed 'trash'"
     )
     bad = tmp_path / "bad.toml"
@@ -116,7 +116,7 @@ def test_a_users_mistakes_are_one_line_before_any_run(
     message = _one_line_exit_2(
         ["run", "--scenario", str(bad), "--dispatcher", "coop-hrl", *base], capsys
     )
-    assert message.startswith(f"{bad}: episode is not a trash scenario key; did you mean ")
+    assert message.startswith(f"{bad}: episode: unknown key; did you mean ")
     fractional = ["--seed", "1", "--horizon", "100.5", "--out", str(tmp_path / "x")]
     message = _one_line_exit_2(
         ["run", "--scenario", "trash", "--dispatcher", "coop-hrl", *fractional], capsys

@@ -35,9 +35,9 @@ def test_one_id_names_each_testbeds_own_controller() -> None:
     recipe = DispatcherRecipe.resolve("coop-hrl")
     built = {
         name: recipe.build(testbeds.load_scenario(scenario))
-        for name, scenario in (("fms", "paper"), ("taxi", "taxi-rate10"), ("trash", "trash"))
+        for name, scenario in (("plant", "paper"), ("taxi", "taxi-rate10"), ("trash", "trash"))
     }
-    assert isinstance(built["fms"], HierarchicalLearner) and built["fms"].mode == "coop"
+    assert isinstance(built["plant"], HierarchicalLearner) and built["plant"].mode == "coop"
     assert isinstance(built["taxi"], TaxiHRL) and built["taxi"].mode == "coop"
     assert isinstance(built["trash"], TrashHRL) and built["trash"].mode == "coop"
 
@@ -112,13 +112,15 @@ def test_a_setting_cannot_change_what_a_declared_id_means() -> None:
 
 
 def test_the_plant_runs_registered_entry_points_but_not_another_testbeds() -> None:
-    controllers = testbeds.get("fms").controllers
+    controllers = testbeds.get("plant").controllers
     assert controllers.declared == {}
     with pytest.raises(TestbedError) as error:
-        DispatcherRecipe.resolve("nearest-passenger").entry(testbeds.get("fms"))
+        DispatcherRecipe.resolve("nearest-passenger").entry(testbeds.get("plant"))
     assert str(error.value) == (
-        "dispatcher 'nearest-passenger-v0' does not run on the plant (testbed 'fms'); it is a "
+        "dispatcher 'nearest-passenger-v0' does not run on the plant (testbed 'plant'); it is a "
         "controller of testbed 'taxi'"
     )
-    with pytest.raises(TestbedError, match=r"on the plant \(testbed 'fms'\): it has no decide\(\)"):
+    with pytest.raises(
+        TestbedError, match=r"on the plant \(testbed 'plant'\): it has no decide\(\)"
+    ):
         controllers.build("odd-v0", registered_entry=lambda: object)

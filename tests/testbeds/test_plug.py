@@ -18,7 +18,7 @@ def test_every_built_in_scenario_loads_through_the_one_loader() -> None:
     assert isinstance(testbeds.load_scenario("paper"), Scenario)
     taxi = testbeds.load_scenario("taxi-rate20")
     assert isinstance(taxi, TaxiScenario) and taxi.rate == 20.0 and taxi.taxis == 2
-    assert testbeds.of(taxi).name == "taxi" and testbeds.of(Scenario()).name == "fms"
+    assert testbeds.of(taxi).name == "taxi" and testbeds.of(Scenario()).name == "plant"
 
 
 def test_a_file_names_its_testbed_or_inherits_it_through_extends(tmp_path: Path) -> None:
@@ -42,7 +42,7 @@ def test_an_unknown_testbed_is_refused_with_the_allowed_ones(tmp_path: Path) -> 
     path.write_text('testbed = "tram"\nname = "bad"\n')
     with pytest.raises(ScenarioError) as error:
         testbeds.load_scenario(path)
-    allowed = "fms, taxi, trash"
+    allowed = "plant, taxi, trash"
     assert str(error.value) == f"{path}: testbed = 'tram' is not a testbed (allowed: {allowed})"
 
 
@@ -52,13 +52,13 @@ def test_taxi_scenario_keys_are_checked_by_name(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError) as error:
         testbeds.load_scenario(path)
     assert str(error.value).startswith(
-        f"{path}: taxi is not a taxi scenario key; did you mean 'taxis'? (allowed: testbed, name,"
+        f"{path}: taxi: unknown key; did you mean 'taxis'? allowed: testbed, name,"
     )
     path.write_text('extends = "taxi-rate10"\nname = "slow"\nrate = 0.5\n')
     with pytest.raises(ScenarioError, match=r"rate must be a number of steps >= 1 \(got 0.5\)"):
         testbeds.load_scenario(path)
     path.write_text('extends = "taxi-rate10"\nname = "r"\n[reward]\ndelivry = 3\n')
-    with pytest.raises(ScenarioError, match=r"reward\.delivry is not a taxi scenario key; did you"):
+    with pytest.raises(ScenarioError, match=r"reward\.delivry: unknown key; did you"):
         testbeds.load_scenario(path)
 
 

@@ -73,7 +73,7 @@ def runs_on(scenario: Any, spec: Any) -> bool:
 
     testbed = testbeds.of(scenario)
     try:
-        factory, defaults = testbed.factory_for(spec.id, spec.load())
+        factory, defaults = testbed.controllers.entry(spec.id, (), registered_entry=spec.load)
     except testbeds.TestbedError:
         return False
     if isinstance(scenario, Scenario):

@@ -517,7 +517,7 @@ class Scenario:
         return len(self.arrivals.part_mix)
 
 
-_SECTIONS: dict[str, type] = {
+SECTIONS: dict[str, type] = {
     "arrivals": ArrivalConfig,
     "machines": MachineConfig,
     "agvs": AgvConfig,

@@ -46,7 +46,7 @@ from fms.loader import (
     merge,
     unknown_key,
 )
-from fms.scenario.config import _SECTIONS, Scenario, ScenarioError
+from fms.scenario.config import SECTIONS, Scenario, ScenarioError
 
 FILES = ScenarioFiles("fms.data", "scenarios", error=ScenarioError)
 """The plant's scenario files; the built-ins are ``fms/data/scenarios/*.toml``."""
@@ -71,8 +71,8 @@ def _check_keys(data: Mapping[Any, Any], *, allow_extends: bool) -> None:
     top = [*field_names(Scenario), TESTBED, *([EXTENDS] if allow_extends else [])]
     check_keys(data, top, error=ScenarioError)
     for name, value in data.items():
-        if name in _SECTIONS and isinstance(value, Mapping):
-            check_keys(value, field_names(_SECTIONS[name]), prefix=f"{name}.", error=ScenarioError)
+        if name in SECTIONS and isinstance(value, Mapping):
+            check_keys(value, field_names(SECTIONS[name]), prefix=f"{name}.", error=ScenarioError)
     if TESTBED in data:
         check_testbed(data[TESTBED], error=ScenarioError)
         if data[TESTBED] != Scenario.testbed:
@@ -172,12 +172,12 @@ def _build(
         _check_keys(data, allow_extends=False)
         kwargs: dict[str, Any] = {}
         for name, value in data.items():
-            if name in _SECTIONS:
+            if name in SECTIONS:
                 if not isinstance(value, Mapping):
                     raise ScenarioError(
                         f"{name} must be a table (got {describe(value)})", key=str(name)
                     )
-                value = _SECTIONS[name](**value)
+                value = SECTIONS[name](**value)
             kwargs[name] = value
         return Scenario(**kwargs)
     except ScenarioError as err:
@@ -254,7 +254,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for f in dataclasses.fields(s):
         value = getattr(s, f.name)
-        out[f.name] = _config_to_dict(value) if f.name in _SECTIONS else value
+        out[f.name] = _config_to_dict(value) if f.name in SECTIONS else value
     return out
 
 
@@ -295,8 +295,8 @@ def replace_in(s: Scenario, **dotted: Any) -> Scenario:
         if head not in top:
             raise unknown_key(head, head, top, error=ScenarioError).with_source(source)
         if not dot:
-            if head in _SECTIONS:
-                cls = _SECTIONS[head]
+            if head in SECTIONS:
+                cls = SECTIONS[head]
                 if isinstance(value, cls):
                     value = _config_to_dict(value)
                 elif isinstance(value, Mapping):
@@ -309,13 +309,13 @@ def replace_in(s: Scenario, **dotted: Any) -> Scenario:
                     )
             data[head] = value
             continue
-        if head not in _SECTIONS:
+        if head not in SECTIONS:
             raise ScenarioError(
-                f"{key}: {head} is not a table; allowed tables: {', '.join(_SECTIONS)}",
+                f"{key}: {head} is not a table; allowed tables: {', '.join(SECTIONS)}",
                 key=key,
                 source=source,
             )
-        allowed = field_names(_SECTIONS[head])
+        allowed = field_names(SECTIONS[head])
         if tail not in allowed:
             raise unknown_key(key, tail, allowed, error=ScenarioError).with_source(source)
         data[head] = {**data[head], tail: value}

@@ -90,8 +90,6 @@ class ConfigFile:
 
 def load_config(path: Path) -> ConfigFile:
     """Read and check a ``--config`` file."""
-    if path.exists() and not path.is_file():
-        raise SettingsError("cannot read: not a file", source=str(path))
     data = read_toml(path, str(path), error=SettingsError)
     for key, value in data.items():
         if not isinstance(value, dict):

@@ -69,8 +69,8 @@ def suite_scenarios() -> list[str]:
 def _check_keys(data: Mapping[Any, Any], *, allow_extends: bool) -> None:
     """Reject keys that are not scenario fields, at the top level and inside each table."""
     top = [*field_names(Scenario), TESTBED, *([EXTENDS] if allow_extends else [])]
-    check_keys(data, top, error=ScenarioError)
     for name, value in data.items():
+        check_keys({name: value}, top, error=ScenarioError)
         if name in SECTIONS and isinstance(value, Mapping):
             check_keys(value, field_names(SECTIONS[name]), prefix=f"{name}.", error=ScenarioError)
     if TESTBED in data:

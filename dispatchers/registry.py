@@ -25,6 +25,7 @@ from types import MappingProxyType
 from typing import Any
 
 from dispatchers.base import Dispatcher
+from user_errors import UserError
 
 ENTRY_POINT_GROUP = "fms.dispatchers"
 """The ``importlib.metadata`` entry-point group plugins register in."""
@@ -32,7 +33,7 @@ ENTRY_POINT_GROUP = "fms.dispatchers"
 _ID = re.compile(r"^(?P<name>[a-z0-9][a-z0-9_.-]*?)-v(?P<version>\d+)$")
 
 
-class UnknownDispatcherError(LookupError):
+class UnknownDispatcherError(UserError, LookupError):
     """No dispatcher is registered under the name asked for, or its entry point cannot load."""
 
     def __str__(self) -> str:

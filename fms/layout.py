@@ -38,6 +38,8 @@ from enum import IntEnum
 from pathlib import Path
 from typing import Any
 
+from user_errors import UserError
+
 __all__ = [
     "Heading",
     "Layout",
@@ -55,7 +57,7 @@ _NODE_KEYS = ("id", "x", "y")
 _MACHINE_STATION = re.compile(r"([DP])([1-9][0-9]*)")
 
 
-class LayoutError(ValueError):
+class LayoutError(UserError, ValueError):
     """A layout file is missing, unreadable or invalid, or a node id is unknown.
 
     The message always starts with the path of the layout file and names the node, edge or key

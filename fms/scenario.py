@@ -46,6 +46,7 @@ from typing import Any, ClassVar
 import tomli_w
 
 from fms.layout import Layout
+from user_errors import UserError
 
 __all__ = [
     "AgvConfig",
@@ -77,7 +78,7 @@ _EXTENDS = "extends"
 _MAX_EXTENDS_DEPTH = 16
 
 
-class ScenarioError(ValueError):
+class ScenarioError(UserError, ValueError):
     """A scenario that cannot be read or breaks a rule.
 
     The message names the source (file path, ``<dict>``, ...) when there is one, then the dotted

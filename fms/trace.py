@@ -45,6 +45,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from user_errors import UserError
+
 if TYPE_CHECKING:
     from fms.plant import Plant
 
@@ -69,7 +71,7 @@ _ARRAYS = (
 )
 
 
-class TraceError(ValueError):
+class TraceError(UserError, ValueError):
     """A trace file that is missing, unreadable or not a trace of this format."""
 
 

@@ -35,6 +35,7 @@ from types import TracebackType
 from typing import Any
 
 from fms_bench.runner import RunSpec, execute, record_failure
+from user_errors import UserError
 
 ProgressSink = Callable[[int, float], None]
 """Called in the parent with (run index, simulated seconds reached)."""
@@ -48,7 +49,7 @@ DASK_MISSING = (
 )
 
 
-class ExecutorUnavailable(Exception):
+class ExecutorUnavailable(UserError):
     """An executor cannot be used here (a missing optional dependency, no scheduler)."""
 
 

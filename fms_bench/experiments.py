@@ -36,6 +36,8 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
+from user_errors import UserError
+
 TESTBEDS = ("agv", "taxi", "trash")
 """The testbeds the built-in experiments name (``agv`` is the plant, plug ``fms``)."""
 
@@ -50,7 +52,7 @@ DEFAULT_SHARE = 0.1
 DEFAULT_MARGIN = 0.01
 
 
-class ExperimentError(ValueError):
+class ExperimentError(UserError, ValueError):
     """An experiment definition that cannot be used: names the file and the key."""
 
 

@@ -22,9 +22,10 @@ from typing import Any
 import testbeds
 from dispatchers import UnknownDispatcherError, resolve
 from fms_bench.runner import POLICY_HOOKS, DispatcherRecipe
+from user_errors import UserError
 
 
-class SettingsError(Exception):
+class SettingsError(UserError):
     """A dispatcher setting the user gave is malformed or not accepted."""
 
 

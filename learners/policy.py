@@ -22,6 +22,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from user_errors import UserError
+
 if TYPE_CHECKING:
     from learners.maxq import HierarchicalAgent
 
@@ -32,7 +34,7 @@ TRAINED_ON = "trained_on"
 """The metadata key of what the policy was trained on (see :func:`stamp_policy`)."""
 
 
-class PolicyError(ValueError):
+class PolicyError(UserError, ValueError):
     """A policy file is missing, corrupt, or belongs to another learner or plant."""
 
 

@@ -15,10 +15,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from user_errors import UserError
+
 __all__ = ["ReportError", "build_report"]
 
 
-class ReportError(Exception):
+class ReportError(UserError):
     """The report cannot be built from what the user pointed at (no runs, unknown baseline)."""
 
 

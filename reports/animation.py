@@ -22,6 +22,7 @@ import numpy as np
 from fms.layout import Layout, LayoutError, load_layout
 from fms.scenario import ScenarioError, load_scenario
 from fms.trace import TRACE_FILE, Trace, TraceError, load_trace
+from user_errors import UserError
 
 __all__ = [
     "ANIMATION_FILE",
@@ -47,7 +48,7 @@ _DPI = 72
 _SIZE_IN = (6.4, 4.4)
 
 
-class AnimationError(ValueError):
+class AnimationError(UserError, ValueError):
     """A request that cannot be animated: no trace, or a window or rate out of range."""
 
 

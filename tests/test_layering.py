@@ -1,7 +1,9 @@
 """The packages' dependencies point one way: reports and the runner above the deciders,
 the deciders above the model (``fms``), and the MAXQ core below any domain. A testbed is one
 package that imports only the MAXQ core, the testbed base and itself; and no module-level
-import cycle exists among the project's modules.
+import cycle exists among the project's modules. Below them all sits ``user_errors``, the base
+class of every user's mistake: it imports nothing of the project, and every package may import
+it.
 
 For the layering rules every import statement counts, module level or inside a function: an
 import deferred to a call still ties the packages together. For the cycles only module-level
@@ -18,7 +20,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-PACKAGES = ("fms", "testbeds", "dispatchers", "learners", "fms_bench", "reports")
+PACKAGES = ("fms", "testbeds", "dispatchers", "learners", "fms_bench", "reports", "user_errors")
 """The project's top-level packages."""
 
 FORBIDDEN = {
@@ -27,6 +29,9 @@ FORBIDDEN = {
     "dispatchers": {"testbeds", "learners", "fms_bench", "reports"},
     "learners": {"testbeds", "fms_bench", "reports"},
     "reports": {"fms_bench", "testbeds", "dispatchers", "learners"},
+    # The bottom of the order: the plant, the learners' core and the testbeds raise its
+    # UserError, so it may import none of them.
+    "user_errors": {"fms", "testbeds", "dispatchers", "learners", "fms_bench", "reports"},
 }
 """Package -> the top-level packages none of its modules may import."""
 
@@ -35,6 +40,11 @@ LEARNERS_CORE = ("learners.maxq", "learners.schedules", "learners.policy", "lear
 
 TESTBED_BASE = ("testbeds", "testbeds.base", "testbeds.scenario_files")
 """The testbed base: the table of testbeds, the plug's protocol, the scenario files."""
+
+NEUTRAL = ("user_errors",)
+"""Packages of no domain, which the learners' core and the testbeds may import too: the base
+class of the user's mistakes (a policy file that does not fit is one, and the core reads
+policy files)."""
 
 
 def _tree(path: Path) -> ast.Module:
@@ -188,7 +198,7 @@ def test_no_package_imports_one_above_it(package: str) -> None:
 
 def test_the_maxq_core_knows_no_domain() -> None:
     # The plant, the deciders, the testbeds and the AGV task graph are all above the core;
-    # the core's modules import one another only.
+    # the core's modules import one another (and the base class of user errors) only.
     paths = [
         path for path in _modules("learners") if _under(_module_name(path, ROOT), LEARNERS_CORE)
     ]
@@ -197,14 +207,14 @@ def test_the_maxq_core_knows_no_domain() -> None:
         f"{path.relative_to(ROOT)} imports {name}"
         for path in paths
         for name in sorted(_imports(path))
-        if _project_import(name) and not _under(name, LEARNERS_CORE)
+        if _project_import(name) and not _under(name, (*LEARNERS_CORE, *NEUTRAL))
     ]
     assert wrong == []
 
 
 @pytest.mark.parametrize("testbed", TESTBED_PACKAGES)
 def test_a_testbed_imports_only_the_core_the_base_and_itself(testbed: str) -> None:
-    allowed = (*LEARNERS_CORE, f"testbeds.{testbed}")
+    allowed = (*LEARNERS_CORE, *NEUTRAL, f"testbeds.{testbed}")
     wrong = [
         f"{path.relative_to(ROOT)} imports {name}"
         for path in _modules(f"testbeds/{testbed}")

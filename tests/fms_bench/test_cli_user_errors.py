@@ -367,12 +367,12 @@ def test_the_fit_check_leaves_other_errors_to_the_runs(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Only a ValueError from binding is a refusal; anything else is the run's to record."""
-    import fms_bench.cli
+    import fms_bench.cli.checks
 
     def broken(*args: Any, **kwargs: Any) -> None:
         raise RuntimeError("a plugin that breaks in bind")
 
-    monkeypatch.setattr(fms_bench.cli, "Plant", broken)
+    monkeypatch.setattr(fms_bench.cli.checks, "Plant", broken)
     argv = ["run", "--dispatcher", "nsf", "--horizon", "300", "--workers", "1", "--no-report"]
     assert main([*argv, "--quiet", "--out", str(tmp_path / "o")]) == 0
     assert (tmp_path / "o" / "paper" / "nsf-v0" / "seed-1" / "summary.json").exists()

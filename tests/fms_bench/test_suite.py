@@ -165,7 +165,7 @@ def test_the_default_suite_leaves_out_other_testbeds_controllers() -> None:
     # rules drive other testbeds: the plant's suite would refuse them in every run.
     import argparse
 
-    from fms_bench.cli import _suite_recipes
+    from fms_bench.cli.commands.suite import _suite_recipes
 
     args = argparse.Namespace(dispatcher=None, config=[], settings=[])
     recipes, _ = _suite_recipes(args)

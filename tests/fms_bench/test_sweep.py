@@ -229,9 +229,9 @@ def test_seed_and_seeds_together_exit_2(capsys: pytest.CaptureFixture[str]) -> N
 def test_dask_missing_is_one_clear_line(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import fms_bench.cli
+    import fms_bench.cli.checks
 
-    monkeypatch.setattr(fms_bench.cli, "dask_available", lambda: False)
+    monkeypatch.setattr(fms_bench.cli.checks, "dask_available", lambda: False)
     assert main(["run", "--executor", "dask", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "install 'fms-bench[distributed]'" in err

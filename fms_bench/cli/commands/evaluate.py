@@ -1,0 +1,87 @@
+"""``fms-bench evaluate``: a train sweep's policies frozen on held-out seeds, beside the rules.
+
+What runs is planned by :mod:`fms_bench.evaluation`; this module checks the command line, the
+train sweep and every policy file before any run, writes ``protocol.json`` and runs the plan.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from fms_bench import evaluation
+from fms_bench.cli.checks import (
+    check_baseline,
+    check_executor,
+    check_one_seed_option,
+    check_policy,
+    load_scenarios,
+    output_dir,
+)
+from fms_bench.cli.errors import UsageError
+from fms_bench.cli.execute import execute, run_context
+from fms_bench.protocol import PROTOCOL_FILE, TRAINED_POLICY, find_trained
+from fms_bench.runner import DispatcherRecipe
+from fms_bench.settings import parse_set
+from fms_bench.workspace import to_json, write_atomic
+
+
+def command_evaluate(args: argparse.Namespace, command_line: Sequence[str]) -> int:
+    """Evaluate the policies under ``args.dir`` into ``--out`` (default ``DIR/eval``);
+    ``command_line`` goes into each run's provenance."""
+    if not args.dir.is_dir():
+        raise UsageError(f"{args.dir}: no such directory (the --out of fms-bench train)")
+    trained = find_trained(args.dir)
+    if not trained:
+        raise UsageError(
+            f"{args.dir}: no trained policies (no run directory with summary.json and "
+            f"{TRAINED_POLICY}); train first with fms-bench train --out {args.dir}"
+        )
+    check_executor(args)
+    check_one_seed_option(args)
+    held = evaluation.held_out_seeds(
+        trained,
+        seeds=args.seed,
+        count=args.seeds,
+        allow_overlap=args.allow_seed_overlap,
+        training_dir=args.dir,
+    )
+    horizon = evaluation.evaluation_horizon(trained, args.horizon, args.dir)
+    chosen = load_scenarios([args.scenario])[0] if args.scenario is not None else None
+    settings = [parse_set(text) for text in args.settings]
+    evaluated = [chosen] if chosen is not None else [run.scenario for run in trained]
+    rules = evaluation.evaluation_rules(evaluated, args.rule)
+    check_baseline(args, evaluation.evaluated_ids(evaluation.trained_groups(trained), rules))
+    out = output_dir(args, default=args.dir / "eval")
+    context = run_context(args, command_line)
+    checked: set[tuple[str, Path]] = set()
+
+    def check(recipe: DispatcherRecipe, policy: Path, scenario: Any) -> None:
+        check_policy(
+            recipe,
+            policy,
+            scenario,
+            checked,
+            allow_other_scenario=args.allow_other_scenario,
+            label="",
+        )
+
+    planned = evaluation.plan(
+        trained,
+        held_out=held,
+        horizon_s=horizon,
+        rules=rules,
+        rule_names=args.rule,
+        scenario=chosen,
+        settings=settings,
+        context=context,
+        training_dir=args.dir,
+        debug=args.debug,
+        allow_other_scenario=args.allow_other_scenario,
+        check_policy=check,
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(out / PROTOCOL_FILE, to_json(evaluation.protocol_record(planned, args.dir, out)))
+    return execute(args, planned.specs, out, context)

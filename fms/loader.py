@@ -47,6 +47,8 @@ from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Any
 
+from user_errors import UserError
+
 __all__ = [
     "EXTENDS",
     "MAX_EXTENDS_DEPTH",
@@ -76,7 +78,7 @@ RENAMED_TESTBEDS = {"fms": "plant", "agv": "plant"}
 """Old testbed names -> the name the testbed has now; a file that still says one is refused."""
 
 
-class FileError(Exception):
+class FileError(UserError):
     """A file (or option) of settings that cannot be read or breaks a rule.
 
     The message names the source (file path, ``<dict>``, ``--config FILE``) when there is one,

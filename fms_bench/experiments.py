@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from fms.loader import renamed_testbed
+from user_errors import UserError
 
 TESTBEDS = ("plant", "taxi", "trash")
 """The testbeds the built-in experiments name, by their plugs' names (``testbeds.TESTBEDS``)."""
@@ -53,7 +54,7 @@ DEFAULT_SHARE = 0.1
 DEFAULT_MARGIN = 0.01
 
 
-class ExperimentError(ValueError):
+class ExperimentError(UserError, ValueError):
     """An experiment definition that cannot be used: names the file and the key."""
 
 

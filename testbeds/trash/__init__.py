@@ -34,9 +34,15 @@ import numpy as np
 
 from testbeds.base import Controller, Controllers, Outcome, ProgressCallback
 from testbeds.trash import scenario as trash_scenario
-from testbeds.trash.episodes import TIMESERIES_COLUMNS, make_world, row, summarize
+from testbeds.trash.episodes import (
+    TIMESERIES_COLUMNS,
+    Episode,
+    make_world,
+    row,
+    run_episode,
+    summarize,
+)
 from testbeds.trash.scenario import TrashScenario
-from testbeds.trash.world import Episode, run_episode
 
 _HRL = "testbeds.trash.learners:TrashHRL"
 

@@ -1,9 +1,12 @@
-"""A trash run as episodes: the world a scenario makes, one time-series row per episode and
-the run's measures (``docs/trash.md`` section 7)."""
+"""A trash run as episodes: ``run_episode`` drives a world with a team controller until both
+cans are in the Dump (or the cut); the world a scenario makes, one time-series row per episode
+and the run's measures (``docs/trash.md`` section 7)."""
 
 from __future__ import annotations
 
-from typing import Any
+import math
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -11,7 +14,7 @@ from testbeds.trash.scenario import TrashScenario
 from testbeds.trash.world import (
     FIGURE_1,
     N_CANS,
-    Episode,
+    TRASH_IN_DUMP,
     TrashWorld,
     floor_plan,
     served_labels,
@@ -131,3 +134,139 @@ def summarize(
             "labels": served_labels(policy.served, world.n_robots),
         }
     return summary
+
+
+class TeamController(Protocol):
+    """Decides for the robots of a world, one robot at a time (tau_continue)."""
+
+    def act(self, robot: int, view: int, reward: float, now: float) -> int:
+        """The next behaviour of ``robot``, which sees ``view``; ``reward`` is what its last
+        behaviour earned (0 at its first decision of an episode), ``now`` the run's clock."""
+        ...
+
+    def finish(self, robot: int, view: int, reward: float, now: float, terminal: bool) -> None:
+        """The episode is over for ``robot``: ``terminal`` if its task is done, else cut."""
+        ...
+
+
+@dataclass
+class Episode:
+    """What one episode was.
+
+    Attributes:
+        steps: steps until both cans were in the Dump (or until the cut).
+        finished: the task was done (not cut).
+        behaviours: behaviours started, all robots together.
+        served: per can, the 1-based robot that put its trash in the Dump (0: none).
+        paths: per robot, the cells it passed through, in order (when recorded).
+    """
+
+    steps: int
+    finished: bool
+    behaviours: int
+    served: tuple[int, ...]
+    paths: list[list[tuple[int, int]]] = field(default_factory=list)
+
+
+def run_episode(
+    world: TrashWorld,
+    controller: TeamController,
+    *,
+    clock: int = 0,
+    max_steps: int = 2000,
+    record_paths: bool = False,
+) -> Episode:
+    """One episode from the starts: every robot decides when its behaviour ends.
+
+    Rewards are minus each behaviour's duration, so a robot's return is minus the steps it
+    spent working. Robots whose behaviours end at the same step land and decide in index
+    order, after all of them have landed (two picks of one can at the same step: the lower
+    index gets it). A robot for which nothing is left (no trash at a can, none on it) ends
+    its episode then and waits; the episode ends when both cans' trash is in the Dump, or is
+    cut at ``max_steps`` (a behaviour that would end later is interrupted at the cut).
+
+    Args:
+        world: the world, reset here.
+        controller: decides every behaviour.
+        clock: the run's clock at the episode's start (steps of earlier episodes), passed
+            on as ``now`` so that schedules run across episodes.
+        max_steps: the episode's cut.
+        record_paths: record every robot's cells (for drawing a policy).
+    """
+    world.reset()
+    n = world.n_robots
+    served = [0] * N_CANS
+    paths: list[list[tuple[int, int]]] = (
+        [[(pose.x, pose.y)] for pose in world.poses] if record_paths else []
+    )
+    free = [0.0] * n  # when each robot's behaviour ends; inf once it waits for good
+    started = [0] * n
+    behaviours = 0
+    for robot in range(n):
+        if world.idle(robot):
+            free[robot] = math.inf
+            continue
+        action = controller.act(robot, world.view(robot), 0.0, float(clock))
+        free[robot] = world.begin(robot, action)
+        behaviours += 1
+    while True:
+        now = min(free)
+        if now == math.inf:
+            # Every robot waits and the task is not done: the world is stuck (cannot happen
+            # in a layout where every can and the Dump are reachable).
+            return Episode(int(max_steps), False, behaviours, tuple(served), paths)
+        if now > max_steps:
+            _cut(world, controller, free, started, at=max_steps, now=clock + max_steps)
+            return Episode(max_steps, False, behaviours, tuple(served), paths)
+        # Every behaviour ending now lands first; then the robots decide, in index order.
+        landing = [robot for robot in range(n) if free[robot] == now]
+        for robot in landing:
+            carrying = robot in world.trash
+            world.end(robot)
+            if record_paths:
+                pose = world.poses[robot]
+                if world.last_via is not None and paths[robot][-1] != world.last_via:
+                    paths[robot].append(world.last_via)
+                if paths[robot][-1] != (pose.x, pose.y):
+                    paths[robot].append((pose.x, pose.y))
+            if carrying:  # a put may have landed: each can reaches the Dump once
+                for k in range(N_CANS):
+                    if world.trash[k] == TRASH_IN_DUMP and not served[k]:
+                        served[k] = robot + 1
+        if world.done or now >= max_steps:
+            done = world.done
+            for robot in landing:
+                reward = -float(now - started[robot])
+                controller.finish(robot, world.view(robot), reward, float(clock + now), done)
+                free[robot] = math.inf
+            _cut(world, controller, free, started, at=int(now), now=clock + now, terminal=done)
+            return Episode(int(now), done, behaviours, tuple(served), paths)
+        for robot in landing:
+            reward = -float(now - started[robot])
+            if world.idle(robot):
+                controller.finish(robot, world.view(robot), reward, float(clock + now), True)
+                free[robot] = math.inf
+                continue
+            action = controller.act(robot, world.view(robot), reward, float(clock + now))
+            started[robot] = int(now)
+            free[robot] = now + world.begin(robot, action)
+            behaviours += 1
+
+
+def _cut(
+    world: TrashWorld,
+    controller: TeamController,
+    free: list[float],
+    started: list[int],
+    *,
+    at: int,
+    now: float,
+    terminal: bool = False,
+) -> None:
+    """End the episode at step ``at`` for every robot still in a behaviour, unlanded: its
+    reward is minus the steps it ran."""
+    for robot in range(world.n_robots):
+        if free[robot] != math.inf:
+            world.interrupt(robot)
+            controller.finish(robot, world.view(robot), -float(at - started[robot]), now, terminal)
+            free[robot] = math.inf

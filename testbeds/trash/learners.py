@@ -40,7 +40,7 @@ class TrashHRL(TeamLearner):
     """Hierarchical learners on the trash task, one agent per robot, each with its own tables.
 
     The controller protocol of the testbed (``testbeds.trash``): ``bind(world, rng)``, then
-    ``act`` and ``finish`` (``testbeds.trash.world.TeamController``).
+    ``act`` and ``finish`` (``testbeds.trash.episodes.TeamController``).
 
     Built from the keyword settings of ``testbeds.trash.config.TrashHRLConfig``.
     """

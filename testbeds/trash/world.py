@@ -12,17 +12,15 @@ of the three doors or between them: 4), and its heading, 124 values; and per can
 trash is still at the can, carried by this robot, or gone (carried by the other robot or in
 the Dump): 124 x 3 x 3 = 1,116 views.
 
-This module is the domain alone: no learner, no drawing. ``run_episode`` drives it with any
-``TeamController``.
+This module is the domain alone: no learner, no drawing. ``testbeds.trash.episodes.run_episode``
+drives it with any ``TeamController``.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import IntEnum
-from typing import Protocol
 
 
 class Heading(IntEnum):
@@ -95,8 +93,8 @@ N_VIEWS = N_LOCATIONS * 3 * 3
 HALL = N_ROOMS * ZONES_PER_ROOM + 3
 
 # Global trash status: a robot index while carried, else one of these.
-_AT_CAN = -1
-_IN_DUMP = -2
+TRASH_AT_CAN = -1
+TRASH_IN_DUMP = -2
 
 
 @dataclass(frozen=True)
@@ -379,21 +377,21 @@ class TrashWorld:
     def reset(self) -> None:
         """Every robot at its start, both cans full, the clock at 0."""
         self.poses = list(self.starts)
-        self.trash = [_AT_CAN] * N_CANS
+        self.trash = [TRASH_AT_CAN] * N_CANS
         self._pending: list[tuple[Action, Outcome | None] | None] = [None] * self.n_robots
         self.last_via: tuple[int, int] | None = None
 
     @property
     def done(self) -> bool:
         """Both cans' trash is in the Dump."""
-        return all(status == _IN_DUMP for status in self.trash)
+        return all(status == TRASH_IN_DUMP for status in self.trash)
 
     def trash_status(self, can: int) -> str:
         """``"at-can"``, ``"dump"`` or ``"robot<i>"`` (1-based) for can ``can`` (0 for T1)."""
         status = self.trash[can]
-        if status == _AT_CAN:
+        if status == TRASH_AT_CAN:
             return "at-can"
-        if status == _IN_DUMP:
+        if status == TRASH_IN_DUMP:
             return "dump"
         return f"robot{status + 1}"
 
@@ -403,13 +401,13 @@ class TrashWorld:
         loc = self._class[self._cell_index[(pose.x, pose.y)]] * 4 + pose.heading
         code = loc
         for status in self.trash:
-            seen = AT_CAN if status == _AT_CAN else CARRIED if status == robot else GONE
+            seen = AT_CAN if status == TRASH_AT_CAN else CARRIED if status == robot else GONE
             code = code * 3 + seen
         return code
 
     def at_can(self, can: int) -> bool:
         """Whether can ``can``'s trash (0 for T1) is still at the can."""
-        return self.trash[can] == _AT_CAN
+        return self.trash[can] == TRASH_AT_CAN
 
     def carrying(self, robot: int) -> bool:
         """Whether ``robot`` carries some can's trash."""
@@ -417,7 +415,7 @@ class TrashWorld:
 
     def idle(self, robot: int) -> bool:
         """Nothing is left for ``robot``: no trash at a can, none on it."""
-        return all(status != _AT_CAN and status != robot for status in self.trash)
+        return all(status != TRASH_AT_CAN and status != robot for status in self.trash)
 
     def legal(self, robot: int, action: int) -> bool:
         """Whether ``action`` would act (move, turn, pick or put) for ``robot`` now."""
@@ -466,7 +464,7 @@ class TrashWorld:
                 self.trash[can] = robot
             return can >= 0
         if cell == self.layout.dump and robot in self.trash:
-            self.trash = [_IN_DUMP if status == robot else status for status in self.trash]
+            self.trash = [TRASH_IN_DUMP if status == robot else status for status in self.trash]
             return True
         return False
 
@@ -475,7 +473,7 @@ class TrashWorld:
         if self.trash.count(robot) >= self.capacity:
             return -1
         for k in range(N_CANS):
-            if self.layout.cans[k] == cell and self.trash[k] == _AT_CAN:
+            if self.layout.cans[k] == cell and self.trash[k] == TRASH_AT_CAN:
                 return k
         return -1
 
@@ -488,7 +486,7 @@ class TrashWorld:
         its can, in the Dump or on one robot; no robot carrying more than its capacity;
         every robot on a cell of the layout."""
         for k, status in enumerate(self.trash):
-            if status not in (_AT_CAN, _IN_DUMP) and not 0 <= status < self.n_robots:
+            if status not in (TRASH_AT_CAN, TRASH_IN_DUMP) and not 0 <= status < self.n_robots:
                 raise AssertionError(f"T{k + 1}'s trash has no place (status {status})")
         for robot, pose in enumerate(self.poses):
             if self.trash.count(robot) > self.capacity:
@@ -567,142 +565,3 @@ def served_labels(served: Sequence[int], robots: int) -> list[str]:
         cans = [f"T{k + 1}" for k, who in enumerate(served) if who == robot]
         labels.append(f"A{robot}: {', '.join(cans) if cans else 'none'}")
     return labels
-
-
-# ------------------------------------------------------------------- episodes
-
-
-class TeamController(Protocol):
-    """Decides for the robots of a world, one robot at a time (tau_continue)."""
-
-    def act(self, robot: int, view: int, reward: float, now: float) -> int:
-        """The next behaviour of ``robot``, which sees ``view``; ``reward`` is what its last
-        behaviour earned (0 at its first decision of an episode), ``now`` the run's clock."""
-        ...
-
-    def finish(self, robot: int, view: int, reward: float, now: float, terminal: bool) -> None:
-        """The episode is over for ``robot``: ``terminal`` if its task is done, else cut."""
-        ...
-
-
-@dataclass
-class Episode:
-    """What one episode was.
-
-    Attributes:
-        steps: steps until both cans were in the Dump (or until the cut).
-        finished: the task was done (not cut).
-        behaviours: behaviours started, all robots together.
-        served: per can, the 1-based robot that put its trash in the Dump (0: none).
-        paths: per robot, the cells it passed through, in order (when recorded).
-    """
-
-    steps: int
-    finished: bool
-    behaviours: int
-    served: tuple[int, ...]
-    paths: list[list[tuple[int, int]]] = field(default_factory=list)
-
-
-def run_episode(
-    world: TrashWorld,
-    controller: TeamController,
-    *,
-    clock: int = 0,
-    max_steps: int = 2000,
-    record_paths: bool = False,
-) -> Episode:
-    """One episode from the starts: every robot decides when its behaviour ends.
-
-    Rewards are minus each behaviour's duration, so a robot's return is minus the steps it
-    spent working. Robots whose behaviours end at the same step land and decide in index
-    order, after all of them have landed (two picks of one can at the same step: the lower
-    index gets it). A robot for which nothing is left (no trash at a can, none on it) ends
-    its episode then and waits; the episode ends when both cans' trash is in the Dump, or is
-    cut at ``max_steps`` (a behaviour that would end later is interrupted at the cut).
-
-    Args:
-        world: the world, reset here.
-        controller: decides every behaviour.
-        clock: the run's clock at the episode's start (steps of earlier episodes), passed
-            on as ``now`` so that schedules run across episodes.
-        max_steps: the episode's cut.
-        record_paths: record every robot's cells (for drawing a policy).
-    """
-    world.reset()
-    n = world.n_robots
-    served = [0] * N_CANS
-    paths: list[list[tuple[int, int]]] = (
-        [[(pose.x, pose.y)] for pose in world.poses] if record_paths else []
-    )
-    free = [0.0] * n  # when each robot's behaviour ends; inf once it waits for good
-    started = [0] * n
-    behaviours = 0
-    for robot in range(n):
-        if world.idle(robot):
-            free[robot] = math.inf
-            continue
-        action = controller.act(robot, world.view(robot), 0.0, float(clock))
-        free[robot] = world.begin(robot, action)
-        behaviours += 1
-    while True:
-        now = min(free)
-        if now == math.inf:
-            # Every robot waits and the task is not done: the world is stuck (cannot happen
-            # in a layout where every can and the Dump are reachable).
-            return Episode(int(max_steps), False, behaviours, tuple(served), paths)
-        if now > max_steps:
-            _cut(world, controller, free, started, at=max_steps, now=clock + max_steps)
-            return Episode(max_steps, False, behaviours, tuple(served), paths)
-        # Every behaviour ending now lands first; then the robots decide, in index order.
-        landing = [robot for robot in range(n) if free[robot] == now]
-        for robot in landing:
-            carrying = robot in world.trash
-            world.end(robot)
-            if record_paths:
-                pose = world.poses[robot]
-                if world.last_via is not None and paths[robot][-1] != world.last_via:
-                    paths[robot].append(world.last_via)
-                if paths[robot][-1] != (pose.x, pose.y):
-                    paths[robot].append((pose.x, pose.y))
-            if carrying:  # a put may have landed: each can reaches the Dump once
-                for k in range(N_CANS):
-                    if world.trash[k] == _IN_DUMP and not served[k]:
-                        served[k] = robot + 1
-        if world.done or now >= max_steps:
-            done = world.done
-            for robot in landing:
-                reward = -float(now - started[robot])
-                controller.finish(robot, world.view(robot), reward, float(clock + now), done)
-                free[robot] = math.inf
-            _cut(world, controller, free, started, at=int(now), now=clock + now, terminal=done)
-            return Episode(int(now), done, behaviours, tuple(served), paths)
-        for robot in landing:
-            reward = -float(now - started[robot])
-            if world.idle(robot):
-                controller.finish(robot, world.view(robot), reward, float(clock + now), True)
-                free[robot] = math.inf
-                continue
-            action = controller.act(robot, world.view(robot), reward, float(clock + now))
-            started[robot] = int(now)
-            free[robot] = now + world.begin(robot, action)
-            behaviours += 1
-
-
-def _cut(
-    world: TrashWorld,
-    controller: TeamController,
-    free: list[float],
-    started: list[int],
-    *,
-    at: int,
-    now: float,
-    terminal: bool = False,
-) -> None:
-    """End the episode at step ``at`` for every robot still in a behaviour, unlanded: its
-    reward is minus the steps it ran."""
-    for robot in range(world.n_robots):
-        if free[robot] != math.inf:
-            world.interrupt(robot)
-            controller.finish(robot, world.view(robot), -float(at - started[robot]), now, terminal)
-            free[robot] = math.inf

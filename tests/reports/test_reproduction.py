@@ -8,7 +8,7 @@ from typing import Any
 import pandas as pd
 import pytest
 
-from reports.reproduction import (
+from reports.verdicts import (
     CONTRADICTED,
     INCONCLUSIVE,
     REPRODUCED,

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from testbeds.trash.episodes import run_episode
 from testbeds.trash.rules import NearestCan, steps_to
-from testbeds.trash.world import PAPER_STARTS, SINGLE_START, Heading, TrashWorld, run_episode
+from testbeds.trash.world import PAPER_STARTS, SINGLE_START, Heading, TrashWorld
 
 
 def test_the_routes_are_the_shortest_by_hand() -> None:

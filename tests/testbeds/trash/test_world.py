@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import pytest
 
+from testbeds.trash.episodes import run_episode
 from testbeds.trash.world import (
     AT_CAN,
     CARRIED,
@@ -31,7 +32,6 @@ from testbeds.trash.world import (
     TrashWorld,
     Zone,
     legal_moves_by_location,
-    run_episode,
 )
 
 A = Action

@@ -9,7 +9,8 @@ action as the event's value; the AGV waits on that event. An external driver
 threads.
 
 The ``Controller`` protocol itself is ``fms.plant.Controller``: it names the ``Plant`` a
-controller binds to, and the plant names it, so both live in one module. This module imports
+controller binds to, and the plant names it, so both live in one module. What the plant's
+processes call on a bound controller, ``Decider``, is here, below both. This module imports
 nothing of ``fms``; the plant and the deciders import it.
 """
 
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Generator
 from enum import StrEnum
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import simpy
 
@@ -36,3 +37,18 @@ class Level(StrEnum):
 
 class ControllerError(RuntimeError):
     """A controller answered with something that is not an action of its level."""
+
+
+@runtime_checkable
+class Decider(Protocol):
+    """What the plant's processes call on their controller once it is bound: its level and
+    ``decide`` (``fms.plant.Controller`` adds ``bind``)."""
+
+    @property
+    def level(self) -> Level:
+        """Whether ``decide`` answers with task codes or primitive codes."""
+        ...
+
+    def decide(self, agv: int) -> int | simpy.Event:
+        """Choose the next action of AGV ``agv`` (0-based), or return an event that will."""
+        ...

@@ -14,33 +14,24 @@ from collections.abc import Callable
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-import simpy
 
-from fms.control import Level
+from fms.control import Decider, Level
 from fms.layout import Layout
 from fms.plant.agvs import Vehicles
 from fms.scenario import Scenario
 
 
 @runtime_checkable
-class Controller(Protocol):
+class Controller(Decider, Protocol):
     """What the plant needs from a decider. Dispatchers and learners implement it.
 
-    It sits beside ``Plant`` because each names the other; ``Level`` and
+    A ``fms.control.Decider`` (its ``level`` and ``decide``) that ``bind`` attaches to a run.
+    It sits beside ``Plant`` because each names the other; ``Decider``, ``Level`` and
     ``ControllerError`` are in ``fms.control``, below both.
     """
 
-    @property
-    def level(self) -> Level:
-        """Whether ``decide`` answers with task codes or primitive codes."""
-        ...
-
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         """Attach to a new run before it starts; ``rng`` is the run's dispatcher stream."""
-        ...
-
-    def decide(self, agv: int) -> int | simpy.Event:
-        """Choose the next action of AGV ``agv`` (0-based), or return an event that will."""
         ...
 
 

@@ -18,20 +18,17 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import simpy
 
 from fms.actions import EMPTY, Primitive, n_primitive_actions, n_tasks
-from fms.control import ProcessGenerator
+from fms.control import Decider, ProcessGenerator
 from fms.layout import Layout
 from fms.scenario import Scenario, ScenarioError, check_layout
 from fms.streams import (
     RunStreams,
 )
-
-if TYPE_CHECKING:
-    from fms.plant.model import Controller
 
 Item = tuple[float, float]
 """A part or assembly on its way through the shop: (arrival time, release time)."""
@@ -173,7 +170,7 @@ class PlantState:
         self,
         scenario: Scenario,
         layout: Layout,
-        controller: Controller,
+        controller: Decider,
         *,
         seed: int,
         debug: bool = False,

@@ -6,8 +6,8 @@ import ast
 from pathlib import Path
 
 import fms
-from fms.control import ControllerError, Level
-from fms.plant import Controller
+from fms.control import ControllerError, Decider, Level
+from fms.plant import Controller, Plant
 
 PACKAGE = Path(fms.__file__).resolve().parent
 
@@ -60,5 +60,5 @@ def test_control_imports_nothing_of_fms() -> None:
 
 
 def test_the_controller_protocol_sits_with_the_plant_it_binds_to() -> None:
-    assert Controller.__module__ == "fms.plant"
-    assert Level.__module__ == ControllerError.__module__ == "fms.control"
+    assert Controller.__module__ == Plant.__module__ == "fms.plant.model"
+    assert Level.__module__ == ControllerError.__module__ == Decider.__module__ == "fms.control"

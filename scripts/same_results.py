@@ -163,13 +163,25 @@ def read(path: Path) -> tuple[list[str], dict[tuple[str, ...], dict[str, str]]]:
         return list(reader.fieldnames or []), rows
 
 
+RENAMED: set[tuple[str, str, str]] = set()
+"""``(key, old, new)``: value changes the change under test makes on purpose (``--renamed``),
+counted in ``RENAMES_SEEN`` and not reported as differences."""
+RENAMES_SEEN: dict[tuple[str, str, str], int] = {}
+
+
 def differing(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
-    """``name: old -> new`` for every key, wall time aside, whose values differ."""
-    return [
-        f"{name}: {old.get(name)!r} -> {new.get(name)!r}"
-        for name in dict.fromkeys([*old, *new])
-        if not wall_time(name) and old.get(name) != new.get(name)
-    ]
+    """``name: old -> new`` for every key, wall time and declared renames aside, whose values
+    differ."""
+    lines = []
+    for name in dict.fromkeys([*old, *new]):
+        if wall_time(name) or old.get(name) == new.get(name):
+            continue
+        rename = (name, str(old.get(name)), str(new.get(name)))
+        if rename in RENAMED:
+            RENAMES_SEEN[rename] = RENAMES_SEEN.get(rename, 0) + 1
+            continue
+        lines.append(f"{name}: {old.get(name)!r} -> {new.get(name)!r}")
+    return lines
 
 
 def compare_run(old: Path, new: Path) -> list[str]:
@@ -227,7 +239,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--taxi-horizon", type=int, default=5000, metavar="STEPS")
     parser.add_argument("--trash-horizon", type=int, default=20000, metavar="STEPS")
     parser.add_argument("--keep", action="store_true", help="keep the run folders (printed)")
+    parser.add_argument(
+        "--renamed",
+        action="append",
+        default=[],
+        metavar="KEY=OLD:NEW",
+        help="a value the change renames on purpose (e.g. testbed=fms:plant); counted, "
+        "not reported as a difference",
+    )
     args = parser.parse_args(argv)
+    for text in args.renamed:
+        key, _, values = text.partition("=")
+        old_value, _, new_value = values.partition(":")
+        if not (key and old_value and new_value):
+            parser.error(f"--renamed takes KEY=OLD:NEW (got {text!r})")
+        RENAMED.add((key, old_value, new_value))
     horizons = {"plant": args.plant_horizon, "taxi": args.taxi_horizon, "trash": args.trash_horizon}
     commands = plan(horizons)
     for testbed_name, horizon, scenarios, ids in commands:
@@ -272,6 +298,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"runs kept in {work}")
         else:
             shutil.rmtree(work, ignore_errors=True)
+    for (key, old_value, new_value), count in sorted(RENAMES_SEEN.items()):
+        print(f"renamed on purpose: {key} {old_value!r} -> {new_value!r} in {count} file(s)")
     if differences:
         print(f"{len(differences)} difference(s) in {runs} runs against {args.against}:")
         for line in differences:

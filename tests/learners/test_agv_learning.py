@@ -9,12 +9,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-import learners.agv_dispatchers
 from dispatchers import make
 from fms.run import simulate
 from fms.scenario import load_scenario, replace_in
 from learners.agv_dispatchers import PAPER_EPSILON, HierarchicalLearner
 from learners.maxq import HierarchicalAgent, ReferenceAgent
+from learners.team import TeamLearner
 
 
 def _frozen_throughput(learner: HierarchicalLearner, seed: int, horizon_s: float) -> float:
@@ -146,7 +146,7 @@ def test_fast_leaf_steps_update_and_choose_as_the_general_path(
         general = HierarchicalLearner(mode=mode)
         with monkeypatch.context() as patch:
             # The learner builds its agents on the general path alone.
-            patch.setattr(learners.agv_dispatchers, "HierarchicalAgent", ReferenceAgent)
+            patch.setattr(TeamLearner, "agent_class", ReferenceAgent)
             simulate(scenario, general, seed=seed, horizon_s=4000.0)
         assert {type(agent) for agent in general.agents} == {ReferenceAgent}
         assert _tables(fast) == _tables(general)

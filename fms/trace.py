@@ -284,6 +284,13 @@ def load_trace(path: Path) -> Trace:
         TraceError: the file is missing, not an ``.npz`` archive, or not a trace of this
             format.
     """
+    path = Path(path)
+    if not path.is_file():
+        raise TraceError(f"{path}: no such file")
+    # numpy reads a file that is no zip archive as a pickled one and then advises loading
+    # it unsafely: a user must never see that, so such a file is refused here by what it is.
+    if not zipfile.is_zipfile(path):
+        raise TraceError(f"{path}: not a trace (not a numpy .npz archive; empty or damaged?)")
     try:
         with np.load(path, allow_pickle=False) as archive:
             missing = [name for name in (*_ARRAYS, "meta") if name not in archive.files]
@@ -293,7 +300,7 @@ def load_trace(path: Path) -> Trace:
             arrays = {name: archive[name] for name in _ARRAYS}
     except FileNotFoundError:
         raise TraceError(f"{path}: no such file") from None
-    except (OSError, ValueError, zipfile.BadZipFile) as error:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
         if isinstance(error, TraceError):
             raise
         raise TraceError(f"{path}: not a readable trace ({error})") from None

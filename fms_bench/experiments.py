@@ -30,6 +30,7 @@ unless the experiment itself is about a setting (``settings``).
 
 from __future__ import annotations
 
+import math
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -209,6 +210,14 @@ def parse_experiment(name: str, data: Mapping[str, Any], *, source: str) -> Expe
     for key in ("title", "claim"):
         if key not in top:
             raise ExperimentError(f"{source}: key {key!r} is required")
+    for key in ("horizon_s", "quick_horizon_s"):
+        if key in top and not (math.isfinite(top[key]) and top[key] > 0):
+            raise ExperimentError(f"{source}: key {key!r} must be a number > 0, not {top[key]!r}")
+    for key in ("seeds", "quick_seeds"):
+        if key in top and top[key] < 1:
+            raise ExperimentError(
+                f"{source}: key {key!r} must be a whole number >= 1, not {top[key]!r}"
+            )
     testbed = top.get("testbed", "plant")
     renamed = renamed_testbed(testbed)
     if renamed is not None:
@@ -252,6 +261,8 @@ def parse_experiment(name: str, data: Mapping[str, Any], *, source: str) -> Expe
             raise ExperimentError(f"{where}: key 'over' is {test['over']!r}; allowed: first, last")
         if not 0.0 < test.get("share", DEFAULT_SHARE) <= 1.0:
             raise ExperimentError(f"{where}: key 'share' must be in (0, 1]")
+        if not test.get("margin", 0.0) >= 0.0:
+            raise ExperimentError(f"{where}: key 'margin' must be a number >= 0")
         if groups:
             test.setdefault("scenario", groups[0].scenario)
         tests.append(Check(**test))

@@ -174,24 +174,35 @@ def find_trained(root: Path) -> list[TrainedRun]:
 
     Raises:
         ScenarioError: a run's ``scenario.toml`` no longer loads.
+        PolicyError: a run holds a policy beside a ``summary.json`` that cannot be read.
     """
     found = []
     for directory in sorted(path for path in root.glob("*/*/seed-*") if path.is_dir()):
         policy = directory / TRAINED_POLICY
+        summary_path = directory / "summary.json"
+        if not policy.is_file() or not summary_path.is_file():
+            continue  # not a finished training run
         try:
-            summary = json.loads((directory / "summary.json").read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            continue
-        if not policy.is_file() or not isinstance(summary, dict):
-            continue
+            summary = json.loads(summary_path.read_text(encoding="utf-8"))
+            if not isinstance(summary, dict):
+                raise ValueError("not a JSON object")
+            dispatcher, seed = str(summary["dispatcher"]), int(summary["seed"])
+            horizon_s = float(summary["horizon_s"])
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            # A policy beside a summary that cannot be read is a damaged training run: said
+            # by name, not passed over as if there were none.
+            raise PolicyError(
+                f"{summary_path}: unreadable ({error}); the policy beside it cannot be "
+                "evaluated: train that run again, or move its folder out"
+            ) from None
         found.append(
             TrainedRun(
                 directory=directory,
                 scenario=testbeds.load_scenario(directory / "scenario.toml"),
-                dispatcher=str(summary["dispatcher"]),
+                dispatcher=dispatcher,
                 kwargs=dict(summary.get("dispatcher_kwargs") or {}),
-                seed=int(summary["seed"]),
-                horizon_s=float(summary["horizon_s"]),
+                seed=seed,
+                horizon_s=horizon_s,
                 policy=policy,
             )
         )

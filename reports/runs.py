@@ -87,11 +87,17 @@ class RunSet:
         return list(dict.fromkeys(frame["dispatcher"]))
 
 
-def _json(path: Path) -> dict[str, Any] | None:
+def _json(path: Path, unreadable: list[str] | None = None) -> dict[str, Any] | None:
+    """The JSON object in ``path``; None if it cannot be read, said in a warning, or added
+    to ``unreadable`` for the caller to say."""
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as error:
-        warnings.warn(f"{path}: unreadable, left out of the report: {error}", stacklevel=3)
+        problem = f"{path}: unreadable, left out of the report: {error}"
+        if unreadable is None:
+            warnings.warn(problem, stacklevel=3)
+        else:
+            unreadable.append(problem)
         return None
     return data if isinstance(data, dict) else None
 
@@ -135,13 +141,17 @@ def load_runs(roots: Sequence[Path]) -> RunSet:
     series: list[pd.DataFrame] = []
     runs = RunSet(summaries=pd.DataFrame(), records=[], timeseries=pd.DataFrame())
     seen: set[tuple[str, str, int]] = set()
-    for directory in _run_dirs(roots):
+    directories = _run_dirs(roots)
+    unreadable: list[str] = []  # said once the report is known to go on (else in the error)
+    for directory in directories:
         summary = (
-            _json(directory / "summary.json") if (directory / "summary.json").exists() else None
+            _json(directory / "summary.json", unreadable)
+            if (directory / "summary.json").exists()
+            else None
         )
         error = None
         if summary is None and (directory / "error.json").exists():
-            error = _json(directory / "error.json")
+            error = _json(directory / "error.json", unreadable)
         record = summary if summary is not None else error
         if record is None:
             continue
@@ -187,7 +197,14 @@ def load_runs(roots: Sequence[Path]) -> RunSet:
             series.append(frame)
     if not summaries and not runs.errors:
         where = ", ".join(str(root) for root in roots)
+        if unreadable:
+            raise ReportError(
+                f"no readable run files under {where}: {len(unreadable)} of "
+                f"{len(directories)} run file(s) cannot be read ({unreadable[0]})"
+            )
         raise ReportError(f"no run files (summary.json or error.json) under {where}")
+    for problem in unreadable:
+        warnings.warn(problem, stacklevel=2)
     columns = [*SUMMARY_COLUMNS, "directory"]
     runs.summaries = pd.DataFrame(summaries, columns=columns)
     for column in SUMMARY_COLUMNS[3:]:

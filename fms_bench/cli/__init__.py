@@ -23,7 +23,9 @@ The package, one job a module:
 from __future__ import annotations
 
 import sys
+import warnings
 from collections.abc import Callable, Sequence
+from typing import TextIO
 
 from fms_bench.cli.commands.animate import command_animate
 from fms_bench.cli.commands.bench import command_bench, command_bench_sweep
@@ -42,6 +44,19 @@ __all__ = ["main"]
 
 PROGRAM = "fms-bench"
 """The program's name, first in the command line the runs record."""
+
+
+def _one_line_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: TextIO | None = None,
+    line: str | None = None,
+) -> None:
+    """A warning as the command line words everything it says: one line, no source path."""
+    del category, filename, lineno, file, line  # the user needs the message alone
+    print(f"fms-bench: warning: {message}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -66,7 +81,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "reproduce": lambda: command_reproduce(args, command_line),
     }
     try:
-        return commands[args.command]()
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line_warning
+            return commands[args.command]()
     except UserError as error:
         print(f"fms-bench: error: {error}", file=sys.stderr)
         return EXIT_USAGE

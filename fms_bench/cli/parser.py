@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from fms_bench.cli.arguments import (
     count,
@@ -31,9 +31,22 @@ from fms_bench.suite import (
 )
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, as every other error of the command
+    line is: argparse's usage block would bury the line that says what is wrong (``--help``
+    shows the usage)."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``fms-bench: error: <command>: <message>`` and exit with code 2."""
+        command = self.prog.removeprefix("fms-bench").strip()
+        where = f"{command}: " if command else ""
+        help_for = f"fms-bench {command} --help" if command else "fms-bench --help"
+        self.exit(2, f"fms-bench: error: {where}{message} (see {help_for})\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every ``fms-bench`` command."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="fms-bench",
         description="Benchmark AGV dispatchers on a simulated flexible manufacturing system.",
     )

@@ -233,7 +233,7 @@ def test_load_refuses_what_is_not_a_trace(traced: RunResult, tmp_path: Path) -> 
         load_trace(tmp_path / "missing.npz")
     text = tmp_path / "text.npz"
     text.write_text("hello")
-    with pytest.raises(TraceError, match="not a readable trace"):
+    with pytest.raises(TraceError, match=r"not a trace \(not a numpy \.npz archive"):
         load_trace(text)
     other = tmp_path / "other.npz"
     _archive(other, {"x": np.zeros(3)})

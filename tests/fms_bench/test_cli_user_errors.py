@@ -269,10 +269,10 @@ def test_a_seed_beyond_64_bits_exits_2_before_any_run(
     with pytest.raises(SystemExit) as info:
         main([*argv, "--seed", "99999999999999999999999"])
     assert info.value.code == 2
-    assert capsys.readouterr().err.splitlines()[-1] == (
-        "fms-bench run: error: argument --seed: must be <= 9223372036854775807 (2**63 - 1) "
-        "(got 99999999999999999999999)"
-    )
+    assert capsys.readouterr().err.splitlines() == [  # one line, no usage block
+        "fms-bench: error: run: argument --seed: must be <= 9223372036854775807 (2**63 - 1) "
+        "(got 99999999999999999999999) (see fms-bench run --help)"
+    ]
     assert not out.exists()
     # The largest seed allowed goes through the runs and the report.
     assert main([*argv, "--seed", str(2**63 - 1)]) == 0

@@ -133,8 +133,9 @@ def test_animate_refuses_bad_input_in_one_line(
     broken = tmp_path / "broken"
     broken.mkdir()
     (broken / "trace.npz").write_text("not a zip")
-    assert _user_error(["animate", str(broken)], capsys).startswith(
-        f"fms-bench: error: {broken / 'trace.npz'}: not a readable trace ("
+    assert _user_error(["animate", str(broken)], capsys) == (
+        f"fms-bench: error: {broken / 'trace.npz'}: not a trace (not a numpy .npz archive; "
+        "empty or damaged?)"
     )
     assert not list(tmp_path.glob("*.gif"))
 
@@ -170,12 +171,17 @@ def test_bench_trace_prints_the_ratio_and_the_size_per_hour(
     assert per_hour == pytest.approx(10 * megabytes, abs=0.01)  # 360 s is a tenth of an hour
 
 
-def test_a_broken_trace_leaves_the_animation_out_of_the_report(tmp_path: Path) -> None:
+def test_a_broken_trace_leaves_the_animation_out_of_the_report(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "broken"
     assert main([*RUN, "--seed", "1", "--trace", "--out", str(out), "--no-report"]) == 0
     (_run_dir(out) / "trace.npz").write_bytes(b"PK\x03\x04 truncated")
-    with pytest.warns(UserWarning, match="animation left out: .*not a readable trace"):
-        assert main(["report", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["report", str(out)]) == 0
+    warned = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    assert len(warned) == 1 and warned[0].startswith("fms-bench: warning: "), warned
+    assert "animation left out: " in warned[0] and "not a numpy .npz archive" in warned[0]
     html = (out / "report.html").read_text()
     assert "image/gif" not in html and "data:image/png;base64," in html
 

@@ -1,0 +1,170 @@
+"""Careless and hostile input, command by command: one line, exit 2, nothing on disk changed.
+
+Each case builds a folder of files (a copy of a real run, then damaged as a user might
+damage it), runs one command line against it, and asserts what every user's mistake gets:
+exit code 2, exactly one line on stderr (``fms-bench: error: ...``), no traceback, and the
+folder exactly as it was (the sha256 of every file before and after, and no file added).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from fms_bench.cli import main
+
+Setup = Callable[[Path], None]
+"""Writes a case's files into its (empty) folder."""
+
+
+def _checksums(root: Path) -> dict[str, str]:
+    return {
+        str(path.relative_to(root)): hashlib.sha256(path.read_bytes()).hexdigest()
+        for path in sorted(root.rglob("*"))
+        if path.is_file()
+    }
+
+
+@pytest.fixture(scope="module")
+def traced_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A finished, traced NSF run on ``paper`` (600 s): its sweep folder."""
+    out = tmp_path_factory.mktemp("traced") / "sweep"
+    argv = ["run", "--scenario", "paper", "--dispatcher", "nsf", "--seeds", "1"]
+    assert main([*argv, "--horizon", "600", "--trace", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A finished ``fms-bench train`` of coop-hrl on ``paper`` (600 s): its folder."""
+    out = tmp_path_factory.mktemp("trained") / "train"
+    argv = ["train", "--scenario", "paper", "--dispatcher", "coop-hrl", "--seeds", "1"]
+    assert main([*argv, "--horizon", "600", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def _run_folder(sweep: Path) -> Path:
+    return next(sweep.glob("*/*/seed-*"))
+
+
+def _experiment(folder: Path, extra: str) -> None:
+    (folder / "exp").mkdir()
+    (folder / "exp" / "mine.toml").write_text(
+        f'title = "mine"\nclaim = "a claim"\n{extra}\n'
+        '[[runs]]\nscenario = "paper"\ndispatchers = ["nsf"]\n'
+    )
+
+
+def _copy(source: Path, folder: Path) -> Path:
+    copy = folder / source.name
+    shutil.copytree(source, copy)
+    return copy
+
+
+CASES: dict[str, tuple[str, list[str], str]] = {
+    # name: (setup, argv with {f} for the case's folder, what the line must say)
+    "animate an empty trace": (
+        "empty-trace",
+        ["animate", "{f}/sweep/paper/nsf-v0/seed-1", "--out", "{f}/a.gif"],
+        "not a trace (not a numpy .npz archive",
+    ),
+    "animate a trace of random bytes": (
+        "random-trace",
+        ["animate", "{f}/sweep/paper/nsf-v0/seed-1", "--out", "{f}/a.gif"],
+        "not a trace (not a numpy .npz archive",
+    ),
+    "report a sweep whose only summary.json is corrupt": (
+        "corrupt-summary",
+        ["report", "{f}/sweep"],
+        "no readable run files under",
+    ),
+    "evaluate a training run whose summary.json is corrupt": (
+        "corrupt-trained-summary",
+        ["evaluate", "{f}/train", "--out", "{f}/eval", "--seeds", "1", "--horizon", "600"],
+        "summary.json: unreadable",
+    ),
+    "an experiment with seeds = 0": (
+        "experiment-seeds-0",
+        ["reproduce", "--experiments", "{f}/exp", "--out", "{f}/repro"],
+        "key 'seeds' must be a whole number >= 1, not 0",
+    ),
+    "an experiment with a negative horizon": (
+        "experiment-negative-horizon",
+        ["reproduce", "--experiments", "{f}/exp", "--out", "{f}/repro"],
+        "key 'horizon_s' must be a number > 0, not -600.0",
+    ),
+    "run --horizon 0": ("nothing", ["run", "--horizon", "0"], "run: argument --horizon"),
+    "run --seeds 0": ("nothing", ["run", "--seeds", "0"], "run: argument --seeds"),
+    "run --workers 0": ("nothing", ["run", "--workers", "0"], "run: argument --workers"),
+    "no command at all": ("nothing", [], "the following arguments are required: COMMAND"),
+    "evaluate without its folder": ("nothing", ["evaluate"], "evaluate: the following"),
+    "an unknown option": ("nothing", ["run", "--bogus"], "unrecognized arguments: --bogus"),
+}
+"""The cases, each a class of mistake (the module docstring says what each must get)."""
+
+
+def _setups(traced: Path, trained: Path) -> dict[str, Setup]:
+    def empty_trace(folder: Path) -> None:
+        (_run_folder(_copy(traced, folder)) / "trace.npz").write_bytes(b"")
+
+    def random_trace(folder: Path) -> None:
+        (_run_folder(_copy(traced, folder)) / "trace.npz").write_bytes(bytes(range(256)) * 2)
+
+    def corrupt_summary(folder: Path) -> None:
+        (_run_folder(_copy(traced, folder)) / "summary.json").write_text("{not json")
+
+    def corrupt_trained_summary(folder: Path) -> None:
+        (_run_folder(_copy(trained, folder)) / "summary.json").write_text("{not json")
+
+    return {
+        "empty-trace": empty_trace,
+        "random-trace": random_trace,
+        "corrupt-summary": corrupt_summary,
+        "corrupt-trained-summary": corrupt_trained_summary,
+        "experiment-seeds-0": lambda folder: _experiment(folder, "seeds = 0"),
+        "experiment-negative-horizon": lambda folder: _experiment(folder, "horizon_s = -600"),
+        "nothing": lambda folder: None,
+    }
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_a_mistake_is_one_line_exit_2_and_nothing_changes(
+    name: str,
+    traced_run: Path,
+    trained_run: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    setup, argv, expected = CASES[name]
+    folder = tmp_path / "case"
+    folder.mkdir()
+    _setups(traced_run, trained_run)[setup](folder)
+    before = _checksums(folder)
+    capsys.readouterr()
+    try:
+        code = main([part.replace("{f}", str(folder)) for part in argv])
+    except SystemExit as exit_:  # argparse's own checks exit from the parser
+        code = exit_.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("fms-bench: error: ") and expected in lines[0], lines[0]
+    assert _checksums(folder) == before
+
+
+def test_a_report_beside_a_damaged_trace_warns_in_one_line(
+    traced_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sweep = _copy(traced_run, tmp_path)
+    (_run_folder(sweep) / "trace.npz").write_bytes(b"")
+    capsys.readouterr()
+    assert main(["report", str(sweep)]) == 0  # the report goes on without the animation
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("fms-bench: warning: "), err
+    assert "animation left out" in err[0] and "site-packages" not in err[0]

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import testbeds
+from dispatchers import resolve
 from dispatchers.registry import INDUSTRIAL_RULES
 from fms_bench.protocol import HELD_OUT_START, TrainedRun, pair_policies
 from fms_bench.runner import DispatcherRecipe, RunContext, RunSpec
@@ -117,6 +118,14 @@ def rules_for(scenario: Any, names: Sequence[str] | None) -> list[DispatcherReci
     """The rules run on ``scenario``: ``names`` if given, else its testbed's own baselines
     (the plant's: the industrial rules), once each."""
     chosen = names or testbeds.of(scenario).baselines or INDUSTRIAL_RULES
+    for name in chosen:
+        spec = resolve(name)
+        learns = spec.family == "learner" or hasattr(spec.load(), "save_policy")
+        if learns:  # it would learn online on the held-out seeds, beside frozen learners
+            raise EvaluationError(
+                f"--rule {spec.id}: a learner, not a rule; evaluate runs a learner frozen "
+                "from its training folder (train it with fms-bench train)"
+            )
     return list({r.id: r for r in (DispatcherRecipe.resolve(n) for n in chosen)}.values())
 
 

@@ -44,7 +44,10 @@ def read_protocol(directory: Path) -> dict[str, Any] | None:
 
 
 def online_throughput(timeseries: pd.DataFrame, share: float = ONLINE_SHARE) -> float:
-    """Mean throughput per minute over the last ``share`` of a run's windows (at least one)."""
+    """Mean throughput per minute over the last ``share`` of a run's windows (at least one);
+    NaN for a time series without it (another testbed's, which counts in steps)."""
+    if "throughput_per_min" not in timeseries:
+        return math.nan
     values = timeseries["throughput_per_min"].astype(float).tolist()
     if not values:
         return math.nan
@@ -280,7 +283,10 @@ def protocol_sections(
                         ),
                     )
                 )
-            if curves:
+            # The plant's curves (throughput per minute over seconds); another testbed's
+            # training curves are in its training report, in its own measures.
+            plant_curves = all({"t_s", "throughput_per_min"} <= set(c.columns) for c in curves)
+            if curves and plant_curves:
                 path = figures / f"{slug(scenario)}-online-learning-curves.png"
                 bounds = runs.summaries.loc[
                     runs.summaries["scenario"] == scenario, "bound_full_fleet_per_min"

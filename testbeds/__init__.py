@@ -16,13 +16,14 @@ plant's old names (``"fms"``, ``"agv"``) are refused with one line giving the ne
 
 from __future__ import annotations
 
+import difflib
 import importlib
 import tomllib
 from functools import cache
 from pathlib import Path
 from typing import Any
 
-from fms.loader import renamed_testbed
+from fms.loader import looks_like_path, renamed_testbed
 from testbeds.base import Outcome, Testbed, TestbedError
 
 __all__ = [
@@ -128,4 +129,24 @@ def load_scenario(source: str | Path) -> Any:
         ScenarioError: the testbed's loader refused it (one line naming file and key).
         TestbedError: the file names an unknown testbed.
     """
+    if (
+        isinstance(source, str)
+        and not (looks_like_path(source) or Path(source).is_file())
+        and _builtin_owner(source) is None
+    ):
+        raise _unknown_builtin(source)
     return get(testbed_name(source)).load_scenario(source)
+
+
+def _unknown_builtin(name: str) -> TestbedError:
+    """A name that is no testbed's built-in scenario: every testbed's, the closest first."""
+    names = [n for testbed in TESTBEDS for n in get(testbed).builtin_scenarios()]
+    close = difflib.get_close_matches(name, names, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ";"
+    listed = "; ".join(
+        f"{testbed}: {', '.join(get(testbed).builtin_scenarios())}" for testbed in TESTBEDS
+    )
+    return TestbedError(
+        f"unknown built-in scenario {name!r}{hint} built-ins ({listed}) "
+        "(or give a path to a .toml file)"
+    )

@@ -12,9 +12,13 @@ from pathlib import Path
 
 from fms.streams import MAX_SEED
 
+MAX_HORIZON = 1e9
+"""The longest horizon a run may have, in seconds or steps: 31 simulated years of the plant,
+hours of wall time on any testbed. Beyond it a run would seem to hang for ever."""
+
 
 def positive_float(text: str) -> float:
-    """A finite number above 0 (a horizon, in seconds or steps)."""
+    """A number above 0 and at most ``MAX_HORIZON`` (a horizon, in seconds or steps)."""
     try:
         value = float(text)
     except ValueError:
@@ -23,6 +27,8 @@ def positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be positive (got {text})")
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"must be finite (got {text})")
+    if value > MAX_HORIZON:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_HORIZON:g} (got {text})")
     return value
 
 
@@ -81,7 +87,7 @@ def what_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:
         default=None,
         metavar="SECONDS",
         help="per run: simulated seconds on the plant, steps on the taxi and the trash task "
-        "(default: 20000; 200000 steps on the trash task)",
+        f"(default: 20000; 200000 steps on the trash task; at most {MAX_HORIZON:g})",
     )
     what.add_argument(
         "--debug", action="store_true", help="check the plant's invariants after every event"

@@ -38,18 +38,17 @@ def format_table(rows: list[dict[str, Any]]) -> str:
                 (row["scenario"], row["dispatcher"], str(row["seed"]), "failed", *[""] * 6)
             )
             continue
-        if row["throughput_per_min"] is None:  # another testbed: its own headline measure
+        if row["throughput_per_min"] is None:
+            # Another testbed: its own headline measure is its score (the plant's columns,
+            # per minute and against the plant's ceiling, mean nothing there).
+            score = f"{row['headline_value']:.3f} ({row['headline']})"
             lines.append(
                 (
                     row["scenario"],
                     row["dispatcher"],
                     str(row["seed"]),
-                    "",
-                    "",
-                    f"{row['headline']} {row['headline_value']:.3f}",
-                    "",
-                    "",
-                    "",
+                    score,
+                    *[""] * 5,
                     f"{row['wall_s']:.2f}",
                 )
             )

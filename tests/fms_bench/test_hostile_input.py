@@ -47,6 +47,15 @@ def trained_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def trained_taxi(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A finished ``fms-bench train`` of coop-hrl on ``taxi-rate10`` (2,000 steps)."""
+    out = tmp_path_factory.mktemp("taxi") / "taxi"
+    argv = ["train", "--scenario", "taxi-rate10", "--dispatcher", "coop-hrl", "--seeds", "1"]
+    assert main([*argv, "--horizon", "2000", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
 def _run_folder(sweep: Path) -> Path:
     return next(sweep.glob("*/*/seed-*"))
 
@@ -57,6 +66,10 @@ def _experiment(folder: Path, extra: str) -> None:
         f'title = "mine"\nclaim = "a claim"\n{extra}\n'
         '[[runs]]\nscenario = "paper"\ndispatchers = ["nsf"]\n'
     )
+
+
+def _place(source: Path, folder: Path) -> None:
+    shutil.copytree(source, folder / source.name)
 
 
 def _copy(source: Path, folder: Path) -> Path:
@@ -97,6 +110,52 @@ CASES: dict[str, tuple[str, list[str], str]] = {
         ["reproduce", "--experiments", "{f}/exp", "--out", "{f}/repro"],
         "key 'horizon_s' must be a number > 0, not -600.0",
     ),
+    "evaluate with a learner as its rule": (
+        "trained",
+        ["evaluate", "{f}/train", "--rule", "selfish-hrl", "--out", "{f}/eval", "--seeds", "1"],
+        "--rule selfish-hrl-v0: a learner, not a rule",
+    ),
+    "evaluate a taxi training with a fractional horizon": (
+        "trained-taxi",
+        ["evaluate", "{f}/taxi", "--out", "{f}/eval", "--seeds", "1", "--horizon", "1.5"],
+        "--horizon 1.5: scenario 'taxi-rate10' counts whole steps",
+    ),
+    "the suite on a taxi scenario": (
+        "nothing",
+        ["suite", "--scenario", "taxi-rate10", "--dispatcher", "nsf", "--out", "{f}/suite"],
+        "scenario 'taxi-rate10' is a taxi scenario; the suite and its leaderboard score",
+    ),
+    "the suite on the trash task": (
+        "nothing",
+        ["suite", "--scenario", "trash", "--out", "{f}/suite"],
+        "scenario 'trash' is a trash scenario",
+    ),
+    "bench on a taxi scenario": (
+        "nothing",
+        ["bench", "--scenario", "taxi-rate10"],
+        "bench times the plant model; scenario 'taxi-rate10' is a taxi scenario",
+    ),
+    "bench on the trash task": ("nothing", ["bench", "--scenario", "trash"], "a trash scenario"),
+    "bench with the trash task's rule": (
+        "nothing",
+        ["bench", "--dispatcher", "nearest-can"],
+        "dispatcher 'nearest-can-v0' does not run on the plant",
+    ),
+    "bench-sweep on a taxi scenario": (
+        "nothing",
+        ["bench-sweep", "--scenario", "taxi-rate10"],
+        "bench-sweep times the plant model",
+    ),
+    "an unknown scenario name": (
+        "nothing",
+        ["run", "--scenario", "taxi-rate1", "--out", "{f}/o"],
+        "did you mean 'taxi-rate10'? built-ins (plant: paper,",
+    ),
+    "a horizon no run would finish": (
+        "nothing",
+        ["run", "--horizon", "1e20", "--out", "{f}/o"],
+        "argument --horizon: must be at most 1e+09",
+    ),
     "run --horizon 0": ("nothing", ["run", "--horizon", "0"], "run: argument --horizon"),
     "run --seeds 0": ("nothing", ["run", "--seeds", "0"], "run: argument --seeds"),
     "run --workers 0": ("nothing", ["run", "--workers", "0"], "run: argument --workers"),
@@ -107,7 +166,7 @@ CASES: dict[str, tuple[str, list[str], str]] = {
 """The cases, each a class of mistake (the module docstring says what each must get)."""
 
 
-def _setups(traced: Path, trained: Path) -> dict[str, Setup]:
+def _setups(traced: Path, trained: Path, taxi: Path) -> dict[str, Setup]:
     def empty_trace(folder: Path) -> None:
         (_run_folder(_copy(traced, folder)) / "trace.npz").write_bytes(b"")
 
@@ -127,6 +186,8 @@ def _setups(traced: Path, trained: Path) -> dict[str, Setup]:
         "corrupt-trained-summary": corrupt_trained_summary,
         "experiment-seeds-0": lambda folder: _experiment(folder, "seeds = 0"),
         "experiment-negative-horizon": lambda folder: _experiment(folder, "horizon_s = -600"),
+        "trained": lambda folder: _place(trained, folder),
+        "trained-taxi": lambda folder: _place(taxi, folder),
         "nothing": lambda folder: None,
     }
 
@@ -136,13 +197,14 @@ def test_a_mistake_is_one_line_exit_2_and_nothing_changes(
     name: str,
     traced_run: Path,
     trained_run: Path,
+    trained_taxi: Path,
     tmp_path: Path,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     setup, argv, expected = CASES[name]
     folder = tmp_path / "case"
     folder.mkdir()
-    _setups(traced_run, trained_run)[setup](folder)
+    _setups(traced_run, trained_run, trained_taxi)[setup](folder)
     before = _checksums(folder)
     capsys.readouterr()
     try:
@@ -168,3 +230,15 @@ def test_a_report_beside_a_damaged_trace_warns_in_one_line(
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith("fms-bench: warning: "), err
     assert "animation left out" in err[0] and "site-packages" not in err[0]
+
+
+def test_a_taxi_evaluation_writes_its_report_and_scores_in_its_own_measure(
+    trained_taxi: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "eval"
+    argv = ["evaluate", str(trained_taxi), "--out", str(out), "--seeds", "1"]
+    assert main([*argv, "--horizon", "3000", "--quiet"]) == 0
+    assert (out / "report.html").is_file()
+    table = capsys.readouterr().out
+    row = next(line for line in table.splitlines() if line.startswith("taxi-rate10  coop"))
+    assert "(throughput_per_5000_steps)" in row  # in the score column, not under thr/min

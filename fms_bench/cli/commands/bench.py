@@ -10,8 +10,11 @@ import argparse
 import os
 import sys
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
+import testbeds
 from dispatchers import resolve
 from fms.layout import load_layout
 from fms.metrics import ceiling
@@ -21,6 +24,25 @@ from fms_bench.cli.checks import load_scenarios
 from fms_bench.cli.errors import UsageError
 from fms_bench.executors import DASK_MISSING, dask_available
 from fms_bench.runner import DispatcherRecipe, RunSpec, check_traceable
+from fms_bench.settings import validate
+
+BENCHMARKS = {"taxi": "python -m testbeds.taxi.bench"}
+"""Another testbed's own benchmark, named where the plant's refuses its scenario."""
+
+
+def _plant_only(command: str, scenario: Any, dispatchers: Sequence[str]) -> None:
+    """Refuse, in one line, what the plant's benchmarks cannot measure: another testbed's
+    scenario, or a dispatcher that does not run on the plant."""
+    testbed = testbeds.of(scenario).name
+    if testbed != testbeds.DEFAULT:
+        other = BENCHMARKS.get(testbed)
+        hint = f" (its benchmark: {other})" if other else ""
+        raise UsageError(
+            f"{command} times the plant model; scenario {scenario.name!r} is a {testbed} "
+            f"scenario{hint}"
+        )
+    for name in dispatchers:
+        validate(DispatcherRecipe.resolve(name), scenarios=[scenario])
 
 
 def command_bench(args: argparse.Namespace) -> int:
@@ -28,6 +50,7 @@ def command_bench(args: argparse.Namespace) -> int:
     scenario = load_scenarios([args.scenario])[0]
     if args.repeat < 1:
         raise UsageError(f"--repeat must be >= 1 (got {args.repeat})")
+    _plant_only("bench", scenario, [args.dispatcher])
     bound = ceiling(scenario, load_layout(scenario.layout))
     result = run_bench(
         scenario,
@@ -97,6 +120,7 @@ def command_bench_sweep(args: argparse.Namespace) -> int:
     """Time one sweep on each executor and worker count asked for; print the speed-ups."""
     scenario = load_scenarios([args.scenario])[0]
     names = args.dispatcher or ["fcfs", "hqf", "nsf", "mroqs"]
+    _plant_only("bench-sweep", scenario, names)
     recipes = [DispatcherRecipe.resolve(name) for name in dict.fromkeys(names)]
     seeds = range(1, args.seeds + 1)
     worker_counts = list(dict.fromkeys(args.workers or [1, 2]))

@@ -15,6 +15,7 @@ from fms_bench import evaluation
 from fms_bench.cli.checks import (
     check_baseline,
     check_executor,
+    check_horizon_unit,
     check_one_seed_option,
     check_policy,
     load_scenarios,
@@ -52,6 +53,8 @@ def command_evaluate(args: argparse.Namespace, command_line: Sequence[str]) -> i
     chosen = load_scenarios([args.scenario])[0] if args.scenario is not None else None
     settings = [parse_set(text) for text in args.settings]
     evaluated = [chosen] if chosen is not None else [run.scenario for run in trained]
+    for scenario in evaluated:
+        check_horizon_unit(scenario, horizon)  # a taxi or trash run counts whole steps
     rules = evaluation.evaluation_rules(evaluated, args.rule)
     check_baseline(args, evaluation.evaluated_ids(evaluation.trained_groups(trained), rules))
     out = output_dir(args, default=args.dir / "eval")

@@ -125,6 +125,13 @@ def command_suite(args: argparse.Namespace, command_line: Sequence[str]) -> int:
     if not names:
         raise UsageError("no built-in scenario has suite = true; name scenarios with --scenario")
     scenarios = load_scenarios(names)
+    for scenario in scenarios:
+        testbed = testbeds.of(scenario).name
+        if testbed != testbeds.DEFAULT:
+            raise UsageError(
+                f"scenario {scenario.name!r} is a {testbed} scenario; the suite and its "
+                "leaderboard score the plant's scenarios (run it with fms-bench run)"
+            )
     recipes, families = _suite_recipes(args)
     seeds = args.seeds or (QUICK["seeds"] if args.quick else DEFAULT_SEEDS)
     horizon = args.horizon or (QUICK["horizon_s"] if args.quick else DEFAULT_HORIZON_S)
@@ -136,6 +143,12 @@ def command_suite(args: argparse.Namespace, command_line: Sequence[str]) -> int:
         raise UsageError(f"--out {out}: exists and is not a directory")
     context = run_context(args, command_line)
     refused = refusals(scenarios, recipes)
+    if len(refused) == len(scenarios) * len(recipes):
+        raise UsageError(
+            "nothing to run: every dispatcher refuses every scenario ("
+            + "; ".join(f"{d} refuses {n}: {m}" for (n, d), m in refused.items())
+            + ")"
+        )
     for (name, dispatcher), message in refused.items():
         if not args.quiet:
             print(f"fms-bench: {dispatcher} refuses {name}: {message}", file=sys.stderr)

@@ -313,6 +313,25 @@ def holds_reproduction(out: Path) -> bool:
     )
 
 
+def refuse_changed_runs(by_root: dict[str, list[RunSpec]], out: Path) -> None:
+    """``--resume`` completes a reproduction; it never replaces a finished run of other
+    settings (``by_root``: :func:`unique_specs`).
+
+    Raises:
+        ExperimentError: naming the first such run and what differs.
+    """
+    from fms_bench.sweep import differs
+
+    for root, specs in by_root.items():
+        for spec in specs:
+            why = differs(spec, out / root)
+            if why is not None:
+                raise ExperimentError(
+                    f"--resume: {root}/{spec.scenario.name}/{spec.recipe.id}/seed-"
+                    f"{spec.seed} holds another run ({why}); choose another --out"
+                )
+
+
 def reproduce(
     planned: list[Planned],
     out: Path,
@@ -333,19 +352,12 @@ def reproduce(
             (nothing is replaced).
     """
     from fms_bench.executors import make_executor
-    from fms_bench.sweep import differs, is_complete, run_sweep
+    from fms_bench.sweep import is_complete, run_sweep
     from fms_bench.workspace import to_json, write_atomic
 
     by_root = unique_specs(planned)
     if resume:
-        for root, specs in by_root.items():
-            for spec in specs:
-                why = differs(spec, out / root)
-                if why is not None:
-                    raise ExperimentError(
-                        f"--resume: {root}/{spec.scenario.name}/{spec.recipe.id}/seed-"
-                        f"{spec.seed} holds another run ({why}); choose another --out"
-                    )
+        refuse_changed_runs(by_root, out)
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / PLAN_FILE, to_json(plan_record(planned, quick=quick, command=command)))
     result = Reproduction(planned)

@@ -102,6 +102,7 @@ def where_arguments(
         action="store_true",
         help="complete the sweep in --out: skip finished runs, rerun failed or missing ones",
     )
+    overwrite_argument(where)
     where.add_argument(
         "--workers",
         type=count,
@@ -124,6 +125,19 @@ def where_arguments(
         "--quiet", action="store_true", help="no progress bar and no line per run on stderr"
     )
     return where
+
+
+OVERWRITE_HELP = (
+    "replace files at the paths this command writes that fms-bench did not write (a report, "
+    "a leaderboard, a policy or GIF file of yours); without it they are refused, before any "
+    "run. A finished run is never replaced, nor a folder another command made"
+)
+
+
+def overwrite_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """``--overwrite``, the one option of every command that lets it replace a file it does
+    not own (see :mod:`fms_bench.ownership`)."""
+    parser.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
 
 
 def setting_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:

@@ -26,6 +26,7 @@ from fms.plant import Plant
 from fms.scenario import Scenario
 from fms_bench.cli.errors import UsageError
 from fms_bench.executors import DASK_MISSING, dask_available
+from fms_bench.ownership import refuse_other_command
 from fms_bench.protocol import check_fit
 from fms_bench.runner import DispatcherRecipe, RunSpec
 from fms_bench.settings import kwargs_for, load_config, parse_set, validate
@@ -221,11 +222,12 @@ def check_baseline(args: argparse.Namespace, ids: Sequence[str]) -> None:
 
 
 def output_dir(args: argparse.Namespace, default: Path | None = None) -> Path:
-    """``--out`` (else ``default``, else ``runs/<timestamp>``), refused if it is a file or
-    already holds results and ``--resume`` is not given."""
+    """``--out`` (else ``default``, else ``runs/<timestamp>``), refused if it is a file, a
+    folder another command made, or already holds results and ``--resume`` is not given."""
     out: Path = args.out or default or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: exists and is not a directory")
+    refuse_other_command(out, args.command)
     if not args.resume and holds_results(out):
         raise UsageError(
             f"--out {out} already holds results; add --resume to complete that sweep "

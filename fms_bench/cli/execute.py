@@ -8,17 +8,18 @@ import dataclasses
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from fms_bench.cli.checks import check_writable, refuse_changed_runs, warn_warmup
 from fms_bench.cli.errors import EXIT_FAILED, EXIT_INTERRUPTED, os_error
+from fms_bench.cli.owned import Writes
 from fms_bench.cli.table import format_table
 from fms_bench.executors import make_executor
 from fms_bench.runner import RunContext, RunSpec
 from fms_bench.sweep import RESULTS, is_complete, run_sweep
-from fms_bench.workspace import git_commit
+from fms_bench.workspace import git_commit, write_atomic
 from reports import ReportError, build_report
 
 
@@ -35,17 +36,30 @@ def run_context(args: argparse.Namespace, command_line: Sequence[str]) -> RunCon
 
 
 def execute(
-    args: argparse.Namespace, specs: Sequence[RunSpec], out: Path, context: RunContext
+    args: argparse.Namespace,
+    specs: Sequence[RunSpec],
+    out: Path,
+    context: RunContext,
+    records: Mapping[str, str] | None = None,
 ) -> int:
     """Run ``specs`` into ``out`` as a sweep, print the table, write the report.
 
     ``context`` is the provenance the specs were made with; the runs record it with the
-    executor and workers that run them.
+    executor and workers that run them. ``records`` are files (name -> text) written into
+    ``out`` once every check has passed, before the runs (``evaluate``'s protocol.json).
     """
+    records = records or {}
     if args.resume:
         refuse_changed_runs(specs, out)
     todo = [spec for spec in specs if not (args.resume and is_complete(spec, out))]
+    writes = Writes(out, args.command)
+    writes.add(records)
+    writes.sweep(out, specs, todo, report=not args.no_report)
+    writes.check(args)
     check_writable(out, "--out")
+    writes.claim()
+    for name, text in records.items():
+        write_atomic(out / name, text)
     for scenario, horizon_s in {(spec.scenario, spec.horizon_s) for spec in specs}:
         warn_warmup(scenario, horizon_s)
     workers = args.workers or os.cpu_count() or 1

@@ -13,6 +13,7 @@ from typing import Any
 
 from fms_bench.cli.arguments import (
     count,
+    overwrite_argument,
     positive_float,
     report_arguments,
     seed,
@@ -97,6 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument(
         "--out", type=Path, metavar="DIR", help="report folder (default: the first DIR)"
     )
+    overwrite_argument(rep)
 
     animate = commands.add_parser(
         "animate",
@@ -123,6 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument(
         "--out", type=Path, metavar="FILE", help="the GIF (default: RUN_DIR/animation.gif)"
     )
+    overwrite_argument(animate)
 
     bench = commands.add_parser("bench", help="measure the model's speed against bare SimPy")
     bench.add_argument("--scenario", default="paper", metavar="NAME|FILE")

@@ -67,6 +67,7 @@ def _summary_rows(md: str) -> dict[str, list[str]]:
 def test_the_report_has_a_verdict_per_claim_and_lists_what_cannot_run(reproduced: Path) -> None:
     assert sorted(p.name for p in reproduced.iterdir()) == [
         "figures",
+        "fms-bench.json",
         "reproduction.html",
         "reproduction.json",
         "reproduction.md",

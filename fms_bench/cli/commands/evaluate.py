@@ -1,7 +1,7 @@
 """``fms-bench evaluate``: a train sweep's policies frozen on held-out seeds, beside the rules.
 
 What runs is planned by :mod:`fms_bench.evaluation`; this module checks the command line, the
-train sweep and every policy file before any run, writes ``protocol.json`` and runs the plan.
+train sweep and every policy file before any run, and runs the plan (``protocol.json`` first).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from fms_bench.cli.execute import execute, run_context
 from fms_bench.protocol import PROTOCOL_FILE, TRAINED_POLICY, find_trained
 from fms_bench.runner import DispatcherRecipe
 from fms_bench.settings import parse_set
-from fms_bench.workspace import to_json, write_atomic
+from fms_bench.workspace import to_json
 
 
 def command_evaluate(args: argparse.Namespace, command_line: Sequence[str]) -> int:
@@ -54,7 +54,15 @@ def command_evaluate(args: argparse.Namespace, command_line: Sequence[str]) -> i
     evaluated = [chosen] if chosen is not None else [run.scenario for run in trained]
     rules = evaluation.evaluation_rules(evaluated, args.rule)
     check_baseline(args, evaluation.evaluated_ids(evaluation.trained_groups(trained), rules))
-    out = output_dir(args, default=args.dir / "eval")
+    out = args.out or args.dir / "eval"
+    if out.resolve() == args.dir.resolve():
+        # Held-out runs among the training runs would share results.csv and the report,
+        # where a dispatcher's online and frozen runs read as one row of more seeds.
+        raise UsageError(
+            f"--out {out} is the training folder {args.dir}: the held-out runs go beside the "
+            f"training runs, never among them; choose another --out (default: {args.dir}/eval)"
+        )
+    out = output_dir(args, default=out)
     context = run_context(args, command_line)
     checked: set[tuple[str, Path]] = set()
 
@@ -82,6 +90,5 @@ def command_evaluate(args: argparse.Namespace, command_line: Sequence[str]) -> i
         allow_other_scenario=args.allow_other_scenario,
         check_policy=check,
     )
-    out.mkdir(parents=True, exist_ok=True)
-    write_atomic(out / PROTOCOL_FILE, to_json(evaluation.protocol_record(planned, args.dir, out)))
-    return execute(args, planned.specs, out, context)
+    protocol = to_json(evaluation.protocol_record(planned, args.dir, out))
+    return execute(args, planned.specs, out, context, records={PROTOCOL_FILE: protocol})

@@ -6,6 +6,7 @@ import argparse
 
 from fms_bench.cli.checks import check_writable
 from fms_bench.cli.errors import UsageError
+from fms_bench.cli.owned import REPORT_FILES, Writes
 from reports import build_report
 
 
@@ -16,7 +17,13 @@ def command_report(args: argparse.Namespace) -> int:
         if not directory.is_dir():
             raise UsageError(f"{directory}: no such directory")
     out = args.out or args.dirs[0]
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a directory")
+    writes = Writes(out, None)
+    writes.add(REPORT_FILES)
+    writes.check(args)
     check_writable(out, "--out" if args.out else "report folder (the first DIR; give --out)")
+    writes.claim()
     path = build_report(args.dirs, out=out, baseline=args.baseline)
     print(f"report: {path}")
     print(f"        {path.with_suffix('.md')}")

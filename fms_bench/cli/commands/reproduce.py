@@ -6,10 +6,39 @@ import argparse
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 from fms_bench.cli.checks import check_executor, check_writable
 from fms_bench.cli.errors import EXIT_FAILED, EXIT_INTERRUPTED, UsageError
 from fms_bench.cli.execute import run_context
+from fms_bench.cli.owned import Writes
+from fms_bench.ownership import refuse_other_command
+
+if TYPE_CHECKING:
+    from fms_bench.reproduce import Planned
+
+
+def _check_owned(args: argparse.Namespace, planned: Sequence[Planned]) -> None:
+    """Before any run: refuse a folder another command made, a changed run with ``--resume``
+    and any file the reproduction would replace that fms-bench did not write; then claim
+    every path in the folder's record."""
+    from fms_bench.reproduce import PLAN_FILE, refuse_changed_runs, unique_specs
+    from fms_bench.sweep import is_complete
+
+    out: Path = args.out
+    refuse_other_command(out, "reproduce")
+    by_root = unique_specs(planned)
+    if args.resume:
+        refuse_changed_runs(by_root, out)
+    writes = Writes(out, "reproduce")
+    writes.add([PLAN_FILE, "reproduction.html", "reproduction.md", "figures/"])
+    for root, specs in by_root.items():
+        todo = [spec for spec in specs if not (args.resume and is_complete(spec, out / root))]
+        writes.sweep(out / root, specs, todo, report=False)
+    writes.check(args)
+    check_writable(out, "--out")
+    writes.claim()
 
 
 def command_reproduce(args: argparse.Namespace, command_line: Sequence[str]) -> int:
@@ -38,7 +67,7 @@ def command_reproduce(args: argparse.Namespace, command_line: Sequence[str]) -> 
         seeds=args.seeds,
         context=context,
     )
-    check_writable(args.out, "--out")
+    _check_owned(args, planned)
     result = reproduce(
         planned,
         args.out,

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import testbeds
 from dispatchers import registered, resolve
-from fms.scenario import suite_scenarios
+from fms.scenario import Scenario, suite_scenarios
 from fms_bench.cli.checks import (
     check_executor,
     check_writable,
@@ -28,7 +28,9 @@ from fms_bench.cli.checks import (
 )
 from fms_bench.cli.errors import EXIT_FAILED, EXIT_INTERRUPTED, UsageError
 from fms_bench.cli.execute import run_context
+from fms_bench.cli.owned import Writes
 from fms_bench.executors import make_executor
+from fms_bench.ownership import refuse_other_command
 from fms_bench.runner import DispatcherRecipe, RunSpec
 from fms_bench.suite import (
     DEFAULT_HORIZON_S,
@@ -37,6 +39,7 @@ from fms_bench.suite import (
     LEADERBOARD_MD,
     LEADERBOARD_RUNS,
     QUICK,
+    SuitePlan,
     evaluation_specs,
     leaderboard_rows,
     plan,
@@ -117,6 +120,44 @@ def _sweep_into(
     return 0, result.failed
 
 
+def _check_owned(
+    args: argparse.Namespace,
+    out: Path,
+    suite: SuitePlan,
+    scenarios: Sequence[Scenario],
+    recipes: Sequence[DispatcherRecipe],
+    refused: dict[tuple[str, str], str],
+) -> None:
+    """Before any run: refuse a folder another command made, a stage already holding results
+    without ``--resume``, and any file the suite would replace that fms-bench did not write;
+    then claim every path in the suite folder's record."""
+    refuse_other_command(out, "suite")
+    stages = [out / "train", out / "eval"] if suite.train else [out / "eval"]
+    if not args.resume and any(holds_results(stage) for stage in stages):
+        raise UsageError(
+            f"--out {out} already holds results; add --resume to complete that suite, "
+            "or choose another --out"
+        )
+    writes = Writes(out, "suite")
+    writes.add([LEADERBOARD_MD, LEADERBOARD_RUNS])
+    if suite.train:
+        train = out / "train"
+        todo = [spec for spec in suite.train if not (args.resume and is_complete(spec, train))]
+        writes.sweep(train, suite.train, todo, report=False)
+    # Every held-out run the evaluation may make (a learner's only if its training succeeds).
+    held_out = [
+        RunSpec(scenario=scenario, dispatcher=recipe, seed=seed, horizon_s=suite.horizon_s)
+        for scenario in scenarios
+        for recipe in recipes
+        if (scenario.name, recipe.id) not in refused
+        for seed in suite.held_out
+    ]
+    writes.sweep(out / "eval", held_out, held_out, report=not args.no_report)
+    writes.check(args)
+    check_writable(out, "--out")
+    writes.claim()
+
+
 def command_suite(args: argparse.Namespace, command_line: Sequence[str]) -> int:
     """Run the suite into ``--out`` (default ``runs/suite-<timestamp>``); ``command_line``
     goes into each run's provenance."""
@@ -151,6 +192,7 @@ def command_suite(args: argparse.Namespace, command_line: Sequence[str]) -> int:
         refused=refused,
         debug=args.debug,
     )
+    _check_owned(args, out, suite, scenarios, recipes, refused)
     failed: list[tuple[str, str]] = []
     if suite.train:
         code, failures = _sweep_into(args, suite.train, out / "train", "training")

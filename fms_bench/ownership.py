@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -79,12 +79,18 @@ class Record:
 
     made_by: str | None
     files: tuple[str, ...]
+    _set: frozenset[str] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_set", frozenset(self.files))  # a lookup per checked file
 
     def claims(self, relative: str) -> bool:
         """Whether ``relative`` (a path under the record's folder, ``/``-separated) is
         claimed, by itself or by a folder above it."""
-        return relative in self.files or any(
-            claimed.endswith("/") and relative.startswith(claimed) for claimed in self.files
+        files = self._set
+        parts = relative.split("/")
+        return relative in files or any(
+            "/".join(parts[:depth]) + "/" in files for depth in range(1, len(parts))
         )
 
 
@@ -122,13 +128,19 @@ def _holds_our_runs(folder: Path) -> bool:
     return any(_by_fms_bench(path.parent) for path in folder.glob(_PROVENANCE_GLOBS[0]))
 
 
-def owns(path: Path) -> bool:
-    """Whether fms-bench wrote ``path``, as a record or a run's provenance says."""
+def owns(path: Path, records: dict[Path, Record | None] | None = None) -> bool:
+    """Whether fms-bench wrote ``path``, as a record or a run's provenance says.
+
+    ``records`` caches the records read, folder by folder, across the paths of one check.
+    """
+    records = {} if records is None else records
     path = _absolute(path)
     if path.name == RECORD and path.is_file():
         return read_record(path.parent) is not None
     for folder in path.parents:
-        record = read_record(folder)
+        if folder not in records:
+            records[folder] = read_record(folder)
+        record = records[folder]
         if record is not None and record.claims(path.relative_to(folder).as_posix()):
             return True
     # Folders written before records existed: a run's own directory, and the results.csv
@@ -190,8 +202,9 @@ def refuse_unowned(paths: Iterable[Path], *, overwrite: bool, instead: str = "")
     if overwrite:
         return
     foreign: list[Path] = []
+    records: dict[Path, Record | None] = {}
     for path in dict.fromkeys(paths):
-        foreign += [file for file in _existing_files(path) if not owns(file)]
+        foreign += [file for file in _existing_files(path) if not owns(file, records)]
     if foreign:
         more = f" (and {len(foreign) - 1} more)" if len(foreign) > 1 else ""
         raise OwnershipError(

@@ -11,6 +11,7 @@ import argparse
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
+from fms.files import write_atomic
 from fms.trace import TRACE_FILE
 from fms_bench.ownership import RECORD, claim, refuse_unowned, relative
 from fms_bench.runner import RunSpec
@@ -45,6 +46,7 @@ class Writes:
         self.checked: list[Path] = [root / RECORD]
         self.policies: list[Path] = []
         self.claimed: list[str] = []
+        self._before: str | None = None
 
     def add(self, paths: Iterable[str]) -> None:
         """Files (or folders, ending in ``/``) the command writes, relative to ``root``."""
@@ -80,7 +82,18 @@ class Writes:
     def claim(self) -> None:
         """Record every path in the folder's record (once :meth:`check` has passed, before
         any of them is written)."""
+        record = self.root / RECORD
+        self._before = record.read_text(encoding="utf-8") if record.is_file() else None
         claim(self.root, self.made_by, self.claimed)
+
+    def release(self) -> None:
+        """Put the record back as it was before :meth:`claim`: the command was refused after
+        all (a report's baseline that names no dispatcher), and leaves nothing changed."""
+        record = self.root / RECORD
+        if self._before is None:
+            record.unlink(missing_ok=True)
+        else:
+            write_atomic(record, self._before)
 
     def check(self, args: argparse.Namespace, option: str = "--out") -> None:
         """Refuse a path about to be replaced that fms-bench did not write."""

@@ -140,7 +140,8 @@ def test_the_cli_report_takes_a_baseline_and_an_out(
     assert main(["report", str(sweep), "--baseline", "fcfs", "--out", str(out)]) == 0
     assert "Δ score vs fcfs-v0" in (out / "report.md").read_text()
     assert str(out / "report.html") in capsys.readouterr().out
-    assert main(["report", str(sweep), "--baseline", "hqf"]) == 2
+    # Into the report's own folder: the sweep's report was built through the API, unrecorded.
+    assert main(["report", str(sweep), "--baseline", "hqf", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "--baseline 'hqf': no runs of that dispatcher" in err and "nsf-v0" in err
     assert main(["report", str(tmp_path / "nothing-here")]) == 2

@@ -7,7 +7,7 @@ import argparse
 from fms_bench.cli.checks import check_writable
 from fms_bench.cli.errors import UsageError
 from fms_bench.cli.owned import REPORT_FILES, Writes
-from reports import build_report
+from reports import ReportError, build_report
 
 
 def command_report(args: argparse.Namespace) -> int:
@@ -24,7 +24,11 @@ def command_report(args: argparse.Namespace) -> int:
     writes.check(args)
     check_writable(out, "--out" if args.out else "report folder (the first DIR; give --out)")
     writes.claim()
-    path = build_report(args.dirs, out=out, baseline=args.baseline)
+    try:
+        path = build_report(args.dirs, out=out, baseline=args.baseline)
+    except ReportError:
+        writes.release()  # refused before writing: no runs, or no such baseline
+        raise
     print(f"report: {path}")
     print(f"        {path.with_suffix('.md')}")
     return 0

@@ -39,6 +39,7 @@ __all__ = [
     "read_record",
     "refuse_other_command",
     "refuse_unowned",
+    "relative",
 ]
 
 RECORD = "fms-bench.json"

@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 
 from fms.streams import MAX_SEED
+from fms_bench.ownership import OVERWRITE
 
 
 def positive_float(text: str) -> float:
@@ -137,7 +138,7 @@ OVERWRITE_HELP = (
 def overwrite_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
     """``--overwrite``, the one option of every command that lets it replace a file it does
     not own (see :mod:`fms_bench.ownership`)."""
-    parser.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
+    parser.add_argument(OVERWRITE, action="store_true", help=OVERWRITE_HELP)
 
 
 def setting_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:

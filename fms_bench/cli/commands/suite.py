@@ -177,9 +177,6 @@ def command_suite(args: argparse.Namespace, command_line: Sequence[str]) -> int:
         raise UsageError(f"--out {out}: exists and is not a directory")
     context = run_context(args, command_line)
     refused = refusals(scenarios, recipes)
-    for (name, dispatcher), message in refused.items():
-        if not args.quiet:
-            print(f"fms-bench: {dispatcher} refuses {name}: {message}", file=sys.stderr)
     suite = plan(
         scenarios,
         recipes,
@@ -193,6 +190,9 @@ def command_suite(args: argparse.Namespace, command_line: Sequence[str]) -> int:
         debug=args.debug,
     )
     _check_owned(args, out, suite, scenarios, recipes, refused)
+    for (name, dispatcher), message in refused.items():
+        if not args.quiet:
+            print(f"fms-bench: {dispatcher} refuses {name}: {message}", file=sys.stderr)
     failed: list[tuple[str, str]] = []
     if suite.train:
         code, failures = _sweep_into(args, suite.train, out / "train", "training")

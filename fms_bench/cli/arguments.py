@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 
 from fms.streams import MAX_SEED
+from fms_bench.ownership import OVERWRITE
 
 MAX_HORIZON = 1e9
 """The longest horizon a run may have, in seconds or steps: 31 simulated years of the plant,
@@ -108,6 +109,7 @@ def where_arguments(
         action="store_true",
         help="complete the sweep in --out: skip finished runs, rerun failed or missing ones",
     )
+    overwrite_argument(where)
     where.add_argument(
         "--workers",
         type=count,
@@ -130,6 +132,19 @@ def where_arguments(
         "--quiet", action="store_true", help="no progress bar and no line per run on stderr"
     )
     return where
+
+
+OVERWRITE_HELP = (
+    "replace files at the paths this command writes that fms-bench did not write (a report, "
+    "a leaderboard, a policy or GIF file of yours); without it they are refused, before any "
+    "run. A finished run is never replaced, nor a folder another command made"
+)
+
+
+def overwrite_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """``--overwrite``, the one option of every command that lets it replace a file it does
+    not own (see :mod:`fms_bench.ownership`)."""
+    parser.add_argument(OVERWRITE, action="store_true", help=OVERWRITE_HELP)
 
 
 def setting_arguments(parser: argparse.ArgumentParser) -> argparse._ArgumentGroup:

@@ -12,6 +12,7 @@ executes the graph.
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Sequence
 
@@ -25,6 +26,21 @@ from learners.maxq.team import Team
 LOWEST = -math.inf
 """Where a search for the best value starts."""
 
+
+
+def check_epsilon_names(settings: Settings, graph: TaskGraph) -> None:
+    """Refuse an exploration table per subtask that names a subtask the graph lacks (a
+    misspelt name would otherwise fall silently to the ``"*"`` entry)."""
+    if not isinstance(settings.epsilon, dict):
+        return
+    names = [task.name for task in graph.subtasks]
+    for name in settings.epsilon:
+        if name != "*" and name not in names:
+            close = difflib.get_close_matches(name, names, n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise ValueError(
+                f"epsilon: no subtask is named {name!r}; {hint}subtasks: {', '.join(names)}"
+            )
 
 class AgentCore:
     """The state of one agent executing a task graph, and the schedules and draws it reads.
@@ -66,6 +82,7 @@ class AgentCore:
         self.index = index
         if settings.planning and tables.model is None:
             tables.model = [{} for _ in graph.subtasks]
+        check_epsilon_names(settings, graph)
         if team is not None:
             team.agents.append(self)
         elif graph.joint_values:

@@ -78,6 +78,9 @@ def _copy(source: Path, folder: Path) -> Path:
     return copy
 
 
+EPSILON_TYPO = 'epsilon={Rooot = 0.1, "*" = 0.2}'
+"""An exploration table whose Root entry is misspelt (it would fall to ``"*"`` unsaid)."""
+
 CASES: dict[str, tuple[str, list[str], str]] = {
     # name: (setup, argv with {f} for the case's folder, what the line must say)
     "animate an empty trace": (
@@ -155,6 +158,21 @@ CASES: dict[str, tuple[str, list[str], str]] = {
         "nothing",
         ["run", "--horizon", "1e20", "--out", "{f}/o"],
         "argument --horizon: must be at most 1e+09",
+    ),
+    "run with a misspelt subtask in the exploration table": (
+        "nothing",
+        ["run", "--dispatcher", "coop-hrl", "--out", "{f}/o", "--set", EPSILON_TYPO],
+        "epsilon: no subtask is named 'Rooot'; did you mean 'Root'?",
+    ),
+    "train with a misspelt subtask in the exploration table": (
+        "nothing",
+        ["train", "--dispatcher", "coop-hrl", "--out", "{f}/o", "--set", EPSILON_TYPO],
+        "epsilon: no subtask is named 'Rooot'",
+    ),
+    "evaluate with a misspelt subtask in the exploration table": (
+        "trained",
+        ["evaluate", "{f}/train", "--out", "{f}/eval", "--seeds", "1", "--set", EPSILON_TYPO],
+        "epsilon: no subtask is named 'Rooot'",
     ),
     "run --horizon 0": ("nothing", ["run", "--horizon", "0"], "run: argument --horizon"),
     "run --seeds 0": ("nothing", ["run", "--seeds", "0"], "run: argument --seeds"),

@@ -15,6 +15,7 @@ from fms_bench import evaluation
 from fms_bench.cli.checks import (
     check_baseline,
     check_executor,
+    check_fits,
     check_horizon_unit,
     check_one_seed_option,
     check_policy,
@@ -93,5 +94,10 @@ def command_evaluate(args: argparse.Namespace, command_line: Sequence[str]) -> i
         allow_other_scenario=args.allow_other_scenario,
         check_policy=check,
     )
+    # Every (scenario, dispatcher with its settings) bound once, as run and train do: a
+    # setting the plant refuses (an exploration table naming no subtask, say) is one line.
+    pairs = {(spec.scenario.name, spec.recipe.id): spec for spec in planned.specs}
+    for spec in pairs.values():
+        check_fits([spec.scenario], [spec.recipe])
     protocol = to_json(evaluation.protocol_record(planned, args.dir, out))
     return execute(args, planned.specs, out, context, records={PROTOCOL_FILE: protocol})

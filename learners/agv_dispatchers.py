@@ -73,6 +73,15 @@ class HierarchicalLearner(TeamLearner):
 
     __signature__ = signature_of(HRLConfig)  # the settings a user may give: HRLConfig's
 
+    table_settings = (
+        "joint",
+        "root_abstraction",
+        "task_abstraction",
+        "gamma",
+        "discount",
+        "mix_window_s",
+    )  # what the tables key on or sum; a policy of another reward is refused on apply
+
     def __init__(self, **settings: Any) -> None:
         options = HRLConfig(**settings)
         self.options = options

@@ -11,6 +11,8 @@ a policy of another learner, task graph or team size.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +26,13 @@ from learners.maxq import (
     Team,
     communication_stats,
 )
-from learners.policy import load_team_tables, read_policy, save_team_tables
+from learners.policy import (
+    PolicyError,
+    load_team_tables,
+    policy_meta,
+    read_policy,
+    save_team_tables,
+)
 
 
 class TeamLearner:
@@ -42,6 +50,11 @@ class TeamLearner:
     """The settings a saved policy records (the learner's config dataclass, ``recorded``)."""
     graph: TaskGraph
     agents: list[HierarchicalAgent]
+    options: Any
+    """The learner's config dataclass (its settings as given)."""
+    table_settings: tuple[str, ...] = ()
+    """The settings that change what a saved table means (its keys, or what its values sum):
+    a policy saved under other values of these is refused, whatever else may differ."""
     _loaded: dict[str, np.ndarray] | None = None
     _policy_path: Path | None = None
 
@@ -98,12 +111,34 @@ class TeamLearner:
 
     def load_policy(self, path: Path) -> None:
         """Continue from the tables in ``path`` (applied when the learner binds, or now if it
-        is bound)."""
-        self._loaded = read_policy(path)
+        is bound), refusing one saved under other ``table_settings``."""
+        arrays = read_policy(path)
+        self._check_table_settings(policy_meta(arrays, path), path)
+        self._loaded = arrays
         self._policy_path = path
         if self.agents:
             self.apply_policy(self._loaded)
 
+    def _check_table_settings(self, meta: dict[str, Any], path: Path) -> None:
+        saved = meta.get("config")
+        if not isinstance(saved, dict):
+            return  # a policy without its settings: the tables' shapes are checked on apply
+        defaults = {f.name: f.default for f in dataclasses.fields(self.options)}
+        for key in self.table_settings:
+            trained = saved.get(key, defaults.get(key))
+            now = getattr(self.options, key)
+            if trained != now:
+                raise PolicyError(
+                    f"{path}: policy saved with {key}={trained!r}, this run has {key}={now!r}; "
+                    f"its tables mean something else under {key}={now!r} (evaluate with the "
+                    f"setting it was trained with: --set '{key}={_toml(trained)}')"
+                )
+
     def apply_policy(self, arrays: dict[str, np.ndarray]) -> None:
         """Load ``arrays`` (a read policy) into the bound agents, refusing a mismatch."""
         load_team_tables(arrays, self.agents, self.policy_signature(), self._policy_path)
+
+
+def _toml(value: Any) -> str:
+    """``value`` as a TOML value for ``--set`` (strings quoted, booleans lower case)."""
+    return json.dumps(value)

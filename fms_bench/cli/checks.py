@@ -172,7 +172,9 @@ def check_policy(
     if (recipe.id, path) in checked:
         return
     checked.add((recipe.id, path))
-    dispatcher: Any = recipe.factory()(**{**recipe.defaults, **recipe.kwargs})
+    # The controller this id builds on the scenario's own testbed (the taxi's learner for
+    # a taxi policy), with the run's settings: it reads the policy as the run will.
+    dispatcher: Any = recipe.build(scenario)
     try:
         dispatcher.load_policy(path)
     except ValueError as error:  # the learners' PolicyError is a ValueError

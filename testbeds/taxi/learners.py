@@ -36,9 +36,11 @@ class TaxiHRL(TeamLearner):
     testbed = "taxi"  # the testbed it runs on; the plant refuses it by this
 
     __signature__ = signature_of(TaxiHRLConfig)  # the settings a user may give
+    table_settings = ("root_state", "gamma")  # what Root keys on; what the values sum
 
     def __init__(self, **settings: Any) -> None:
         options = TaxiHRLConfig(**settings)
+        self.options = options
         self.mode = options.mode
         self.settings = options.learning_settings()
         self.config = options.recorded()

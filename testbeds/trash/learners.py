@@ -48,9 +48,11 @@ class TrashHRL(TeamLearner):
     testbed = "trash"  # the testbed it runs on; the plant refuses it by this
 
     __signature__ = signature_of(TrashHRLConfig)  # the settings a user may give
+    table_settings = ("gamma",)  # what the values sum
 
     def __init__(self, **settings: Any) -> None:
         options = TrashHRLConfig(**settings)
+        self.options = options
         self.mode = options.mode
         self.single_robot = options.mode == "single"
         self.legal_only = options.legal_only

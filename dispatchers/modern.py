@@ -117,7 +117,7 @@ class ReassigningSTTF(_Reacting):
 
     def __init__(self, *, min_gain: int = 1) -> None:
         super().__init__()
-        if not (isinstance(min_gain, int) and min_gain >= 1):
+        if isinstance(min_gain, bool) or not (isinstance(min_gain, int) and min_gain >= 1):
             raise ValueError(f"min_gain must be an integer >= 1 (got {min_gain!r})")
         self.min_gain = min_gain
 
@@ -229,16 +229,23 @@ class MultiAttribute(ReassigningSTTF):
     ) -> None:
         super().__init__(min_gain=min_gain)
         merged = dict(MULTI_ATTRIBUTE_WEIGHTS)
+        if weights is not None and not isinstance(weights, Mapping):
+            raise ValueError(
+                f"weights must be a table of attribute = weight (got {weights!r}); "
+                f"attributes: {', '.join(MULTI_ATTRIBUTE_WEIGHTS)}"
+            )
         for name, value in (weights or {}).items():
             if name not in MULTI_ATTRIBUTE_WEIGHTS:
                 raise ValueError(
                     f"weights: unknown attribute {name!r} "
                     f"(allowed: {', '.join(MULTI_ATTRIBUTE_WEIGHTS)})"
                 )
-            if not (isinstance(value, int | float) and value >= 0):
+            if isinstance(value, bool) or not (isinstance(value, int | float) and value >= 0):
                 raise ValueError(f"weights.{name} must be a number >= 0 (got {value!r})")
             merged[name] = float(value)
         self.weights = merged
+        if not isinstance(reassign, bool):  # a string such as "false" would read as true
+            raise ValueError(f"reassign must be true or false (got {reassign!r})")
         self.reassign = reassign
 
     def choose(self, plant: Plant, agv: int, requests: list[int]) -> int:

@@ -137,8 +137,8 @@ def check_fits(scenarios: Sequence[Scenario], recipes: Sequence[DispatcherRecipe
             continue  # another testbed's scenario: its testbed checks its controllers
         layout = load_layout(scenario.layout)
         for recipe in recipes:
-            dispatcher: Any = recipe.factory()(**{**recipe.defaults, **recipe.kwargs})
             try:
+                dispatcher: Any = recipe.factory()(**{**recipe.defaults, **recipe.kwargs})
                 Plant(scenario, layout, dispatcher, seed=0)
             except ValueError as error:
                 raise UsageError(

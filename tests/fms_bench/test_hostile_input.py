@@ -193,6 +193,26 @@ CASES: dict[str, tuple[str, list[str], str]] = {
         ["evaluate", "{f}/train", "--out", "{f}/eval", "--seeds", "1", "--set", "gamma=0.9"],
         "policy saved with gamma=0.99, this run has gamma=0.9",
     ),
+    "a boolean rule setting given as a string": (
+        "nothing",
+        ["run", "--dispatcher", "multi-attribute", "--out", "{f}/o", "--set", 'reassign="false"'],
+        "reassign must be true or false (got 'false')",
+    ),
+    "a count given as a boolean": (
+        "nothing",
+        ["run", "--dispatcher", "sttf-reassign", "--out", "{f}/o", "--set", "min_gain=true"],
+        "min_gain must be an integer >= 1 (got True)",
+    ),
+    "a weight given as a boolean": (
+        "nothing",
+        ["run", "--dispatcher", "multi-attribute", "--out", "{f}/o", "--set", "weights={age=true}"],
+        "weights.age must be a number >= 0 (got True)",
+    ),
+    "a table given as a number": (
+        "nothing",
+        ["run", "--dispatcher", "multi-attribute", "--out", "{f}/o", "--set", "weights=3"],
+        "weights must be a table of attribute = weight (got 3)",
+    ),
     "run --horizon 0": ("nothing", ["run", "--horizon", "0"], "run: argument --horizon"),
     "run --seeds 0": ("nothing", ["run", "--seeds", "0"], "run: argument --seeds"),
     "run --workers 0": ("nothing", ["run", "--workers", "0"], "run: argument --workers"),

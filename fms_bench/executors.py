@@ -273,7 +273,7 @@ class DaskExecutor(Executor):
             else:
                 self._client = Client(scheduler, timeout="10s")
                 self.workers = max(1, len(self._client.scheduler_info().get("workers", {})))
-        except OSError as error:
+        except (OSError, ValueError) as error:  # ValueError: an address Dask cannot parse
             self.close()
             where = scheduler or "a local cluster"
             raise ExecutorUnavailable(f"cannot connect to Dask at {where}: {error}") from None

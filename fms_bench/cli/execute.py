@@ -56,16 +56,21 @@ def execute(
     writes.add(records)
     writes.sweep(out, specs, todo, report=not args.no_report)
     writes.check(args)
-    check_writable(out, "--out")
-    writes.claim()
-    for name, text in records.items():
-        write_atomic(out / name, text)
-    for scenario, horizon_s in {(spec.scenario, spec.horizon_s) for spec in specs}:
-        warn_warmup(scenario, horizon_s)
     workers = args.workers or os.cpu_count() or 1
+    # Connected before anything is written: a scheduler that cannot be reached leaves nothing.
     executor = make_executor(
         args.executor, workers=workers, n_jobs=max(1, len(todo)), scheduler=args.scheduler
     )
+    try:
+        check_writable(out, "--out")
+        writes.claim()
+        for name, text in records.items():
+            write_atomic(out / name, text)
+    except BaseException:
+        executor.close()
+        raise
+    for scenario, horizon_s in {(spec.scenario, spec.horizon_s) for spec in specs}:
+        warn_warmup(scenario, horizon_s)
     # The provenance names what runs them, not what was asked: local x1 runs in process.
     context = dataclasses.replace(context, executor=executor.kind, workers=executor.workers)
     specs = [dataclasses.replace(spec, context=context) for spec in specs]

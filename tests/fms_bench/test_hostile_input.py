@@ -213,6 +213,11 @@ CASES: dict[str, tuple[str, list[str], str]] = {
         ["run", "--dispatcher", "multi-attribute", "--out", "{f}/o", "--set", "weights=3"],
         "weights must be a table of attribute = weight (got 3)",
     ),
+    "a Dask scheduler address that is none": (
+        "nothing",
+        ["run", "--executor", "dask", "--scheduler", "x", "--horizon", "100", "--out", "{f}/o"],
+        "cannot connect to Dask at x",
+    ),
     "run --horizon 0": ("nothing", ["run", "--horizon", "0"], "run: argument --horizon"),
     "run --seeds 0": ("nothing", ["run", "--seeds", "0"], "run: argument --seeds"),
     "run --workers 0": ("nothing", ["run", "--workers", "0"], "run: argument --workers"),

@@ -30,6 +30,7 @@ unless the experiment itself is about a setting (``settings``).
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -185,9 +186,11 @@ def _typed(table: Mapping[str, Any], allowed: Mapping[str, type], where: str) ->
     out: dict[str, Any] = {}
     for key, value in table.items():
         if key not in allowed:
-            raise ExperimentError(
-                f"{where}: unknown key {key!r}; allowed: {', '.join(sorted(allowed))}"
-            )
+            # The scenario files' wording (fms.loader.unknown_key), with the closest key.
+            names = sorted(allowed)
+            close = difflib.get_close_matches(str(key), names, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ";"
+            raise ExperimentError(f"{where}: {key}: unknown key{hint} allowed: {', '.join(names)}")
         wanted = allowed[key]
         if wanted is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)

@@ -12,6 +12,7 @@ It reads only run files: the run directory's ``trace.npz`` (``fms.trace``) and
 
 from __future__ import annotations
 
+import json
 import math
 import shutil
 from dataclasses import dataclass
@@ -229,6 +230,16 @@ def run_layout(run_dir: Path) -> Layout:
         raise AnimationError(f"{path}: {error}") from None
 
 
+def _testbed_of_run(run_dir: Path) -> str | None:
+    """The testbed a run's ``summary.json`` names (None if it names none or cannot be read)."""
+    try:
+        summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    testbed = summary.get("testbed") if isinstance(summary, dict) else None
+    return str(testbed) if testbed is not None else None
+
+
 def load_run_trace(run_dir: Path) -> Trace:
     """The trace in ``run_dir``.
 
@@ -239,6 +250,11 @@ def load_run_trace(run_dir: Path) -> Trace:
         raise AnimationError(f"{run_dir}: no such run directory")
     path = run_dir / TRACE_FILE
     if not path.exists():
+        testbed = _testbed_of_run(run_dir)
+        if testbed not in (None, "plant", "fms"):  # "fms": the plant, in older runs
+            raise AnimationError(
+                f"{run_dir}: a {testbed} run; only the plant's runs are traced and animated"
+            )
         raise AnimationError(
             f"{run_dir}: no {TRACE_FILE}; record one with fms-bench run ... --trace"
         )

@@ -73,7 +73,8 @@ def test_defaults_full_and_quick() -> None:
     [
         (
             {"horizon": 5},
-            "x.toml: unknown key 'horizon'; allowed: claim, context, counts, figure, horizon_s, "
+            "x.toml: horizon: unknown key; did you mean 'horizon_s'? allowed: claim, context, "
+            "counts, figure, horizon_s, "
             "note, quick_horizon_s, quick_seeds, runs, section, seeds, testbed, tests, title",
         ),
         ({"seeds": "5"}, "x.toml: key 'seeds' must be a int, not '5'"),

@@ -242,9 +242,7 @@ class FlatQLearner:
 
     def __init__(self, **settings: Any) -> None:
         options = FlatQConfig(**settings)
-        self.alpha = config.schedule("alpha", options.alpha, 0.0, 1.0)
-        self.epsilon = config.schedule("epsilon", options.epsilon, 0.0, None)
-        self.gamma = float(options.gamma)
+        self.alpha, self.epsilon, self.gamma = config.flat_q_schedules(options)
         self.legal_only = options.legal_only
         self.config = options.recorded()
         self.plant: Plant | None = None

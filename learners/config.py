@@ -108,3 +108,14 @@ def hierarchical_settings(options: Any, epsilon: Any = None, **extra: Any) -> Se
         comm_cost=number("comm_cost", options.comm_cost, 0.0, float("inf")),
         **extra,
     )
+
+
+def flat_q_schedules(options: Any) -> tuple[Schedule, Schedule, float]:
+    """The learning rate and exploration schedules and the discount of a flat Q-learner's
+    config (fields ``alpha``, ``epsilon``, ``gamma``), each checked: what its config
+    checks once and its learner runs with."""
+    return (
+        schedule("alpha", options.alpha, 0.0, 1.0),
+        schedule("epsilon", options.epsilon, 0.0, None),
+        number("gamma", options.gamma, 0.0, 1.0),
+    )

@@ -70,9 +70,7 @@ class TaxiFlatQConfig:
     """The discount per step, in [0, 1]."""
 
     def __post_init__(self) -> None:
-        config.schedule("alpha", self.alpha, 0.0, 1.0)
-        config.schedule("epsilon", self.epsilon, 0.0, None)
-        config.number("gamma", self.gamma, 0.0, 1.0)
+        config.flat_q_schedules(self)
 
     def recorded(self) -> dict[str, Any]:
         """What a saved policy keeps: every setting."""

@@ -103,9 +103,7 @@ class TaxiFlatQ:
 
     def __init__(self, **settings: Any) -> None:
         options = TaxiFlatQConfig(**settings)
-        self.alpha = config.schedule("alpha", options.alpha, 0.0, 1.0)
-        self.epsilon = config.schedule("epsilon", options.epsilon, 0.0, None)
-        self.gamma = float(options.gamma)
+        self.alpha, self.epsilon, self.gamma = config.flat_q_schedules(options)
         self.config = options.recorded()
         self.learners: list[FlatQ] = []
         self.sim: TaxiSim | None = None

@@ -76,9 +76,7 @@ class TrashFlatQConfig:
     """Offer only behaviours that act in the view (``testbeds.trash.learners.flat_options``)."""
 
     def __post_init__(self) -> None:
-        config.schedule("alpha", self.alpha, 0.0, 1.0)
-        config.schedule("epsilon", self.epsilon, 0.0, None)
-        config.number("gamma", self.gamma, 0.0, 1.0)
+        config.flat_q_schedules(self)
         config.flag("legal_only", self.legal_only)
 
     def recorded(self) -> dict[str, Any]:

@@ -8,6 +8,7 @@ and the simulation runs on to the next decision. Both drive the very same ``Plan
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -122,6 +123,17 @@ class _Deferred:
         return event
 
 
+@dataclass
+class _DeferredOpenings(_Deferred):
+    """``_Deferred`` that also hears of every request that opens (``request_opened``), and
+    keeps the openings for the stepper's caller, in the order the plant delivered them."""
+
+    opened: deque[int] = field(default_factory=deque)
+
+    def request_opened(self, request: int) -> None:
+        self.opened.append(request)
+
+
 class Stepper:
     """Steps the plant one decision at a time from outside, with no threads.
 
@@ -139,6 +151,10 @@ class Stepper:
         level: whether actions are task codes or primitive codes.
         layout: the scenario's layout if already loaded.
         debug: check the invariants after every event.
+        openings: also stop when a request opens (task level): the plant then delivers each
+            opening to ``openings``, as it calls an in-process controller's
+            ``request_opened``, and ``next_agent`` returns with no AGV awaiting a decision
+            while ``openings`` holds one (``fms.envs.fleet`` answers them by diverting).
     """
 
     def __init__(
@@ -150,9 +166,16 @@ class Stepper:
         level: Level,
         layout: Layout | None = None,
         debug: bool = False,
+        openings: bool = False,
     ) -> None:
         _check_horizon(horizon_s)
-        self._controller = _Deferred(level=level)
+        self._controller = (
+            _DeferredOpenings(level=level) if openings else _Deferred(level=level)
+        )
+        self.openings: deque[int] = (
+            self._controller.opened if isinstance(self._controller, _DeferredOpenings) else deque()
+        )
+        """The requests whose opening the caller has not handled yet (with ``openings``)."""
         self.plant = Plant(
             scenario, layout_for(scenario, layout), self._controller, seed=seed, debug=debug
         )
@@ -166,11 +189,22 @@ class Stepper:
         return self._recorder.rows
 
     def next_agent(self) -> int | None:
-        """Run until an AGV awaits a decision and return it; None once the horizon is reached."""
+        """Run until an AGV awaits a decision and return it; None once the horizon is reached.
+
+        With ``openings``, it returns -1 while ``openings`` holds a request the caller has
+        not handled (an opening comes before any decision still pending).
+        """
         env = self.plant.env
         pending = self._controller.pending
+        opened = self.openings
         debug = self.plant.debug
-        while not pending:
+        while True:
+            # An opening first: if one was delivered while an answer was being taken up, it
+            # happened before any decision still pending was asked.
+            if opened:
+                return -1
+            if pending:
+                return pending[0][0]
             if env.peek() > self.horizon_s:
                 # Events at exactly the horizon are part of the run, as in Plant.run.
                 if env.now < self.horizon_s:
@@ -179,14 +213,20 @@ class Stepper:
             env.step()
             if debug:
                 self.plant.check_invariants()
-        return pending[0][0]
 
-    def act(self, action: int) -> None:
-        """Answer the decision of the AGV that ``next_agent`` returned."""
+    def act(self, action: int, then: Callable[[], None] | None = None) -> None:
+        """Answer the decision of the AGV that ``next_agent`` returned.
+
+        ``then``, if given, is called once the answer is scheduled and before the AGV takes
+        it up: a diversion made there (``Plant.divert``) comes after the answer, as it does
+        when an in-process controller diverts another AGV inside ``decide`` and returns.
+        """
         if not self._controller.pending:
             raise RuntimeError("no AGV is awaiting a decision; call next_agent() first")
         _, event = self._controller.pending.popleft()
         event.answer(action)
+        if then is not None:
+            then()
         # Rule: the AGV takes its action up (declaring its task, claiming what it serves)
         # before the next decision is handed out, as it does when a controller answers at
         # once; otherwise two AGVs deciding at the same instant could claim the same request.

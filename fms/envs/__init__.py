@@ -3,6 +3,8 @@
 * ``aec_env(scenario=..., level="task" | "primitive", horizon_s=...)``: the plant as a
   PettingZoo AEC environment, one agent per AGV, following the simulation's decision epochs;
   ``raw_env`` is the same without PettingZoo's checking wrappers.
+* ``FleetDispatch-v0``: the whole fleet dispatched centrally at the plant's events, a request
+  slot (or a rule) per decision, masked (``fms.envs.fleet_env.FleetDispatchEnv``).
 * ``AGV-v0``: the one-AGV plant as a Gymnasium environment, registered when this package is
   imported, so ``gymnasium.make("fms.envs:AGV-v0", scenario="paper")`` works with nothing
   imported first.
@@ -16,12 +18,20 @@ import gymnasium
 
 from fms.envs.aec import FmsAecEnv, aec_env, raw_env
 from fms.envs.core import Observer
+from fms.envs.fleet import FleetView
+from fms.envs.fleet_env import FleetDispatchEnv
 from fms.envs.gym_env import AgvEnv
 
-__all__ = ["AgvEnv", "FmsAecEnv", "Observer", "aec_env", "raw_env"]
+__all__ = ["AgvEnv", "FleetDispatchEnv", "FleetView", "FmsAecEnv", "Observer", "aec_env", "raw_env"]
 
 GYM_ID = "AGV-v0"
 """The Gymnasium id of ``AgvEnv``; make it as ``"fms.envs:AGV-v0"``."""
 
 if GYM_ID not in gymnasium.registry:
     gymnasium.register(id=GYM_ID, entry_point="fms.envs.gym_env:AgvEnv")
+
+FLEET_ID = "FleetDispatch-v0"
+"""The Gymnasium id of ``FleetDispatchEnv``; make it as ``"fms.envs:FleetDispatch-v0"``."""
+
+if FLEET_ID not in gymnasium.registry:
+    gymnasium.register(id=FLEET_ID, entry_point="fms.envs.fleet_env:FleetDispatchEnv")

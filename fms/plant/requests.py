@@ -139,6 +139,10 @@ class Requests(PlantState):
             return action == IDLE
         return 0 <= action <= RIGHT
 
+    def agv_waiting(self, agv: int) -> bool:
+        """Whether ``agv`` waits for a location to free (zone control) now."""
+        return self._waiting_since[agv] >= 0.0
+
     def agv_next_node(self, agv: int) -> int:
         """The node ``agv`` is at, or moving to if it is moving: where a diversion starts."""
         loc = self.agv_location[agv]

@@ -160,7 +160,8 @@ class FleetView:
         self._dropoff = [stations[f"D{i + 1}"] for i in range(n)] + [unload] * n
         scale = 1.0 / self.max_moves
         self._scale = scale
-        self._carry = [distance[p][d] * scale for p, d in zip(self._pickup, self._dropoff)]
+        legs = zip(self._pickup, self._dropoff, strict=True)
+        self._carry = [distance[p][d] * scale for p, d in legs]
         self._type = [(r % n) / (n - 1) if n > 1 else 0.0 for r in range(self.n_slots)]
         self._to_load = [row[load] * scale for row in distance]
         self._to_unload = [row[unload] * scale for row in distance]
@@ -243,7 +244,7 @@ class FleetView:
             return deliver
         if holders is None:
             holders = self.holders(decision.agv)
-        return [True, *[s >= 0.0 or h >= 0 for s, h in zip(since, holders)]]
+        return [True, *[s >= 0.0 or h >= 0 for s, h in zip(since, holders, strict=True)]]
 
     def apply_opening(self, decision: Decision, action: int) -> None:
         """Carry out ``action`` at an ``OPENING`` decision: divert the vehicle, or not."""

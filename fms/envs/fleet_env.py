@@ -159,10 +159,8 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
         self.view = FleetView(self.scenario, self.layout)
         n_actions = len(rules) if action_space == "rule" else self.view.n_actions
         self.n_actions = n_actions
-        self.observation_space = gymnasium.spaces.Box(  # type: ignore[assignment]
-            0.0, 1.0, (self.view.size,), dtype=np.float32
-        )
-        self.action_space = gymnasium.spaces.Discrete(n_actions)  # type: ignore[assignment]
+        self.observation_space = gymnasium.spaces.Box(0.0, 1.0, (self.view.size,), np.float32)
+        self.action_space = gymnasium.spaces.Discrete(n_actions)
         self.episode_seed: int | None = None
         self.decision: Decision | None = None
         """The decision the next ``step`` answers; None once the episode is over."""
@@ -275,9 +273,9 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
             request = self._offer_request
             while self._offer:
                 # The opening's offer, vehicle by vehicle, until one takes the request.
-                agv = self._offer.pop(0)
-                if since[request] >= 0.0 and plant.divertible(agv):
-                    decision = Decision(OPENING, agv, request)
+                offered = self._offer.pop(0)
+                if since[request] >= 0.0 and plant.divertible(offered):
+                    decision = Decision(OPENING, offered, request)
                     self._mask = self._decision_mask(decision)
                     return decision
             agv = stepper.next_agent()

@@ -256,3 +256,26 @@ register(
     summary="trash: nearest unreserved can, shortest routes",
     family="rule",
 )
+
+register(
+    "policy-v0",
+    "dispatchers.policy:policy_dispatcher",
+    summary="your policy over FleetDispatch-v0: policy = 'module:function' or model = 'sb3.zip'",
+    family="plugin",
+)
+register(
+    "ppo-v0",
+    "learners.ppo:PPODispatcher",
+    kwargs={"action_space": "request"},
+    summary="MaskablePPO over FleetDispatch-v0's request slots (pip install '.[deep]')",
+    family="learner",
+)
+register(
+    "ppo-rule-v0",
+    "learners.ppo:PPODispatcher",
+    kwargs={"action_space": "rule"},
+    summary="MaskablePPO choosing a rule per decision, the mixed rule (pip install '.[deep]')",
+    family="learner",
+)
+DEEP_LEARNERS = ("ppo-v0", "ppo-rule-v0")
+"""Ids of the deep-RL baselines (the ``deep`` extra trains them)."""

@@ -375,6 +375,16 @@ def execute(
             )
             loaded, transfer = fit.record, fit.transfer
             dispatcher.load_policy(spec.load_policy)
+        train_offline = getattr(dispatcher, "train_offline", None)
+        if spec.save_policy is not None and not spec.evaluation and callable(train_offline):
+            # A learner trained outside the run (the deep-RL baselines, on FleetDispatch-v0):
+            # it trains first, then the run scores what it learned on the training seed.
+            train_offline(
+                scenario=spec.scenario,
+                seed=spec.seed,
+                horizon_s=spec.horizon_s,
+                directory=directory,
+            )
         if spec.evaluation:
             dispatcher.set_evaluation(True)
         trace_path = directory / TRACE_FILE if spec.trace else None

@@ -197,3 +197,8 @@ def _validate_factory(
             raise SettingsError(
                 f"dispatcher {recipe.id} has no policy {what} (it has no {method}() method)"
             )
+    if getattr(target, "needs_policy", False) and not {"save", "load"} & set(hooks):
+        raise SettingsError(
+            f"dispatcher {recipe.id} runs a trained policy: train one (fms-bench train "
+            f"--dispatcher {recipe.id}) or load one (--load-policy FILE)"
+        )

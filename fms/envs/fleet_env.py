@@ -44,7 +44,7 @@ from fms.envs.core import (
 )
 from fms.envs.fleet import FREE, OPENING, Decision, FleetView
 from fms.layout import Layout, load_layout
-from fms.metrics import flow_time_bound, window_measures
+from fms.metrics import flow_time_bound, summarize, window_measures
 from fms.plant import Controller, Plant
 from fms.run import RunResult, Stepper
 from fms.scenario import Scenario, check_layout
@@ -229,7 +229,11 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
         self.decision = self._next_decision()
         assert self._score is not None
         reward = self._score.reward()
-        return self._observation(), reward, False, self.decision is None, self._info()
+        info = self._info()
+        if self.decision is None:
+            # The episode's score, as summary.json would give it (the training curves).
+            info["episode_score"] = summarize(stepper.plant, horizon_s=self.horizon_s)["score"]
+        return self._observation(), reward, False, self.decision is None, info
 
     def action_masks(self) -> np.ndarray:
         """The current action mask as booleans (sb3-contrib's MaskablePPO convention)."""

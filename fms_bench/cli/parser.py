@@ -193,7 +193,13 @@ def _protocol_parsers(commands: Any) -> None:
         f"with learning on; each run saves its policy as {TRAINED_POLICY} in its run "
         "directory. Then evaluate the frozen policies with: fms-bench evaluate OUT.",
     )
-    what_arguments(train)
+    what_arguments(train).add_argument(
+        "--steps",
+        type=count,
+        metavar="N",
+        help="the training budget of the deep-RL baselines (ppo, ppo-rule), in decisions "
+        "(their setting steps; default: learners/data/ppo.toml's)",
+    )
     where_arguments(train)
     setting_arguments(train)
     report_arguments(train)

@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 from collections.abc import Sequence
 
+from dispatchers.registry import DEEP_LEARNERS, resolve
 from fms_bench.cli.checks import (
     check_baseline,
     check_executor,
@@ -35,6 +36,15 @@ def command_train(args: argparse.Namespace, command_line: Sequence[str]) -> int:
     seeds = seeds_of(args)
     check_executor(args)
     scenarios = load_scenarios(args.scenario or ["paper"])
+    if args.steps is not None:
+        # The budget of the learners trained outside the run, as their setting steps.
+        args.settings = [*args.settings, f"steps={args.steps}"]
+        deep = [resolve(name).id for name in args.dispatcher if resolve(name).id in DEEP_LEARNERS]
+        if len(deep) != len(args.dispatcher):
+            raise UsageError(
+                "--steps is the training budget of the deep-RL baselines "
+                f"({', '.join(DEEP_LEARNERS)}); the paper's learners train for --horizon"
+            )
     recipes = dispatcher_recipes(args, scenarios)
     check_fits(scenarios, recipes)
     check_baseline(args, [recipe.id for recipe in recipes])

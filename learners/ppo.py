@@ -1,0 +1,377 @@
+"""The deep-RL baselines: MaskablePPO on ``FleetDispatch-v0``, as ``ppo-v0`` and ``ppo-rule-v0``.
+
+``ppo-v0`` chooses a request slot at each decision, ``ppo-rule-v0`` one of the mixed rules
+(``dispatchers.mixed``). ``fms-bench train --dispatcher ppo --steps N`` trains one per
+scenario and seed with sb3-contrib's MaskablePPO (``pip install torch==2.13.0``, then
+``pip install '.[deep]'``), ``steps`` decisions in all; the hyperparameters are the settings
+``learners/data/ppo.toml`` gives (docs/rl-environments.md, "Deep-RL baselines").
+
+The trained policy network is saved as a learners' policy file (``learners.policy``: numpy
+arrays and JSON, never pickle), beside the provenance every policy file carries, and runs
+frozen in NumPy: ``evaluate`` and ``suite`` need neither torch nor Stable-Baselines3. A
+frozen policy takes the most probable action the mask allows.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dispatchers.mixed import MIXED_RULES, mixed_rules
+from dispatchers.policy import FleetPolicyDispatcher
+from fms.scenario import Scenario
+from learners.policy import PolicyError, policy_meta, read_policy, write_policy
+
+LEARNER = "maskable-ppo"
+"""The ``learner`` of a PPO policy file's metadata."""
+
+TRAINING_CURVE = "training.csv"
+"""The file a training run writes beside its policy: one row per finished episode."""
+
+
+def default_hyperparameters() -> dict[str, Any]:
+    """The settings of ``learners/data/ppo.toml``."""
+    text = resources.files("learners").joinpath("data/ppo.toml").read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+HYPERPARAMETERS: Mapping[str, Any] = default_hyperparameters()
+"""The committed hyperparameters (``learners/data/ppo.toml``)."""
+
+_INTEGERS = ("steps", "n_envs", "n_steps", "batch_size", "n_epochs")
+_FLOATS = (
+    "learning_rate",
+    "gamma",
+    "gae_lambda",
+    "clip_range",
+    "ent_coef",
+    "vf_coef",
+    "max_grad_norm",
+)
+
+
+def check_hyperparameters(values: Mapping[str, Any]) -> dict[str, Any]:
+    """``values`` over the defaults, each checked; ValueError naming the key otherwise."""
+    merged = dict(HYPERPARAMETERS)
+    for key, value in values.items():
+        if key not in merged:
+            allowed = ", ".join(sorted(merged))
+            raise ValueError(f"unknown PPO setting {key!r} (allowed: {allowed})")
+        merged[key] = value
+    for key in _INTEGERS:
+        value = merged[key]
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{key} must be an integer >= 1 (got {value!r})")
+    for key in _FLOATS:
+        value = merged[key]
+        if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
+            raise ValueError(f"{key} must be a number >= 0 (got {value!r})")
+        merged[key] = float(value)
+    if not 0.0 < merged["gamma"] <= 1.0:
+        raise ValueError(f"gamma must be in (0, 1] (got {merged['gamma']!r})")
+    arch = merged["net_arch"]
+    if (
+        not isinstance(arch, list)
+        or not arch
+        or not all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in arch)
+    ):
+        raise ValueError(f"net_arch must be a list of layer widths >= 1 (got {arch!r})")
+    if merged["batch_size"] > merged["n_steps"] * merged["n_envs"]:
+        raise ValueError(
+            f"batch_size {merged['batch_size']} is larger than a rollout "
+            f"(n_steps x n_envs = {merged['n_steps'] * merged['n_envs']})"
+        )
+    return merged
+
+
+@dataclass(frozen=True)
+class MlpPolicy:
+    """A trained policy network run in NumPy: tanh hidden layers, then the action logits.
+
+    Attributes:
+        hidden: (weights, bias) of each hidden layer, weights shaped (out, in).
+        output: (weights, bias) of the logits layer.
+    """
+
+    hidden: tuple[tuple[np.ndarray, np.ndarray], ...]
+    output: tuple[np.ndarray, np.ndarray]
+
+    def logits(self, observation: np.ndarray) -> np.ndarray:
+        """The action logits of ``observation``."""
+        h = np.asarray(observation, dtype=np.float32)
+        for weights, bias in self.hidden:
+            h = np.tanh(weights @ h + bias)
+        weights, bias = self.output
+        return weights @ h + bias
+
+    def __call__(self, observation: np.ndarray, mask: np.ndarray) -> int:
+        """The most probable action the mask allows (the lowest index on a tie)."""
+        logits = self.logits(observation)
+        return int(np.argmax(np.where(mask, logits, -np.inf)))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The layers as named arrays, for a policy file."""
+        out: dict[str, np.ndarray] = {}
+        for j, (weights, bias) in enumerate(self.hidden):
+            out[f"hidden{j}/weight"], out[f"hidden{j}/bias"] = weights, bias
+        out["output/weight"], out["output/bias"] = self.output
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray], path: Path | None = None) -> MlpPolicy:
+        """The network ``arrays`` holds; ``PolicyError`` if a layer is missing or misshapen."""
+        hidden = []
+        j = 0
+        try:
+            while f"hidden{j}/weight" in arrays:
+                hidden.append(
+                    (
+                        np.asarray(arrays[f"hidden{j}/weight"], np.float32),
+                        np.asarray(arrays[f"hidden{j}/bias"], np.float32),
+                    )
+                )
+                j += 1
+            output = (
+                np.asarray(arrays["output/weight"], np.float32),
+                np.asarray(arrays["output/bias"], np.float32),
+            )
+        except KeyError as error:
+            raise PolicyError(f"{path}: not a PPO policy (no layer {error})") from None
+        width = None
+        for weights, bias in (*hidden, output):
+            if weights.ndim != 2 or bias.shape != (weights.shape[0],) or (
+                width is not None and weights.shape[1] != width
+            ):
+                raise PolicyError(f"{path}: the PPO policy's layers do not fit together")
+            width = weights.shape[0]
+        return cls(hidden=tuple(hidden), output=output)
+
+    @property
+    def n_inputs(self) -> int:
+        """The observation length the network takes."""
+        first = self.hidden[0][0] if self.hidden else self.output[0]
+        return int(first.shape[1])
+
+    @property
+    def n_outputs(self) -> int:
+        """The number of actions."""
+        return int(self.output[0].shape[0])
+
+
+class PPODispatcher(FleetPolicyDispatcher):
+    """``ppo-v0`` / ``ppo-rule-v0``: a MaskablePPO policy over ``FleetDispatch-v0``.
+
+    Settings: ``action_space``, ``rules`` and ``openings`` as ``FleetPolicyDispatcher``,
+    and the training's hyperparameters (``learners/data/ppo.toml``). A run needs a trained
+    policy: ``fms-bench train`` trains one (``train_offline``), ``--load-policy`` loads one.
+    """
+
+    needs_policy = True
+    """A run needs a trained policy: ``fms-bench train`` or ``--load-policy`` gives it."""
+
+    def __init__(
+        self,
+        *,
+        action_space: str = "request",
+        rules: Sequence[str] = MIXED_RULES,
+        openings: bool = True,
+        **hyperparameters: Any,
+    ) -> None:
+        super().__init__(None, action_space=action_space, rules=rules, openings=openings)
+        self.hyperparameters = check_hyperparameters(hyperparameters)
+        self.network: MlpPolicy | None = None
+
+    def bind(self, plant: Any, rng: np.random.Generator) -> None:
+        """Attach to a run; refused with a trained policy of another shape."""
+        super().bind(plant, rng)
+        assert self.view is not None
+        network = self.network
+        if network is not None and (
+            network.n_inputs != self.view.size or network.n_outputs != self.n_actions
+        ):
+            raise ValueError(
+                f"the PPO policy takes {network.n_inputs} observation entries and "
+                f"{network.n_outputs} actions; scenario {plant.scenario.name!r} has "
+                f"{self.view.size} and {self.n_actions}"
+            )
+
+    def set_evaluation(self, evaluation: bool) -> None:
+        """A no-op: a trained network is always run frozen."""
+
+    def _meta(self) -> dict[str, Any]:
+        return {
+            "learner": LEARNER,
+            "action_space": self.action_space,
+            "rules": list(self.rule_ids) if self.action_space == "rule" else [],
+            "openings": self.openings,
+            "hyperparameters": self.hyperparameters,
+        }
+
+    def save_policy(self, path: Path) -> None:
+        """Write the trained network to ``path`` (a learners' policy file)."""
+        if self.network is None:
+            raise ValueError("no trained PPO policy to save")
+        write_policy(Path(path), self.network.arrays(), self._meta())
+
+    def load_policy(self, path: Path) -> None:
+        """Read a network ``save_policy`` wrote; ``PolicyError`` if it is another kind."""
+        arrays = read_policy(Path(path))
+        meta = policy_meta(arrays, Path(path))
+        if meta.get("learner") != LEARNER:
+            raise PolicyError(f"{path}: not a PPO policy (learner {meta.get('learner')!r})")
+        mine = self._meta()
+        for key in ("action_space", "rules", "openings"):
+            if meta.get(key) != mine[key]:
+                raise PolicyError(
+                    f"{path}: policy trained with {key} {meta.get(key)!r}, "
+                    f"this run has {mine[key]!r}"
+                )
+        self.network = MlpPolicy.from_arrays(arrays, Path(path))
+        self.set_policy(self.network)
+
+    def train_offline(
+        self, *, scenario: Scenario, seed: int, horizon_s: float, directory: Path
+    ) -> None:
+        """Train on ``scenario`` with MaskablePPO for ``steps`` decisions, episodes of
+        ``horizon_s``; write the curve to ``directory / TRAINING_CURVE``."""
+        network, curve = train_maskable_ppo(
+            scenario,
+            seed=seed,
+            horizon_s=horizon_s,
+            action_space=self.action_space,
+            rules=self.rule_ids,
+            openings=self.openings,
+            hyperparameters=self.hyperparameters,
+        )
+        self.network = network
+        self.set_policy(network)
+        write_curve(directory / TRAINING_CURVE, curve)
+
+
+def write_curve(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
+    """The training curve as CSV: decisions, episode, env, episode seed, score, return."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    columns = ("decisions", "episode", "env", "score", "return")
+    with path.open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=columns)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({key: row[key] for key in columns})
+
+
+def train_maskable_ppo(
+    scenario: Scenario,
+    *,
+    seed: int,
+    horizon_s: float,
+    action_space: str,
+    rules: Sequence[str],
+    openings: bool,
+    hyperparameters: Mapping[str, Any],
+) -> tuple[MlpPolicy, list[dict[str, Any]]]:
+    """MaskablePPO on ``FleetDispatch-v0`` for ``hyperparameters["steps"]`` decisions.
+
+    ``n_envs`` environments step together in one process; environment i's first episode
+    is seeded ``10_000 * seed + i`` and its later ones from its own generator, so no
+    training episode uses the held-out seeds (1001 on) but by a chance of about 1e-15.
+    Torch runs on one thread: the same seed gives the same network on one machine.
+
+    Returns:
+        the trained network, and one curve row per finished episode.
+
+    Raises:
+        ValueError: sb3-contrib or torch is not installed (how to install them).
+    """
+    try:
+        import torch
+        from sb3_contrib import MaskablePPO
+        from stable_baselines3.common.callbacks import BaseCallback
+        from stable_baselines3.common.vec_env import DummyVecEnv
+    except ImportError:
+        raise ValueError(
+            "training a PPO dispatcher needs the deep extra: pip install torch==2.13.0, then "
+            "pip install 'fms-bench[deep]'"
+        ) from None
+    from fms.envs import FleetDispatchEnv
+
+    h = dict(hyperparameters)
+    torch.set_num_threads(1)
+    factories = mixed_rules(rules) if action_space == "rule" else ()
+
+    def make_env() -> FleetDispatchEnv:
+        return FleetDispatchEnv(
+            scenario=scenario,
+            horizon_s=horizon_s,
+            action_space=action_space,
+            rules=factories,
+            openings=openings,
+        )
+
+    env = DummyVecEnv([make_env for _ in range(h["n_envs"])])
+    env.seed(10_000 * seed)
+    curve: list[dict[str, Any]] = []
+
+    class Curve(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.returns = [0.0] * h["n_envs"]
+
+        def _on_step(self) -> bool:
+            rewards, dones = self.locals["rewards"], self.locals["dones"]
+            infos = self.locals["infos"]
+            for i, done in enumerate(dones):
+                self.returns[i] += float(rewards[i])
+                if done:
+                    curve.append(
+                        {
+                            "decisions": self.num_timesteps,
+                            "episode": len(curve) + 1,
+                            "env": i,
+                            "score": infos[i].get("episode_score", math.nan),
+                            "return": self.returns[i],
+                        }
+                    )
+                    self.returns[i] = 0.0
+            return True
+
+    model = MaskablePPO(
+        "MlpPolicy",
+        env,
+        learning_rate=h["learning_rate"],
+        n_steps=h["n_steps"],
+        batch_size=h["batch_size"],
+        n_epochs=h["n_epochs"],
+        gamma=h["gamma"],
+        gae_lambda=h["gae_lambda"],
+        clip_range=h["clip_range"],
+        ent_coef=h["ent_coef"],
+        vf_coef=h["vf_coef"],
+        max_grad_norm=h["max_grad_norm"],
+        policy_kwargs={"net_arch": list(h["net_arch"]), "activation_fn": torch.nn.Tanh},
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
+    model.learn(total_timesteps=h["steps"], callback=Curve())
+    return network_of(model), curve
+
+
+def network_of(model: Any) -> MlpPolicy:
+    """The actor of a MaskablePPO ``MlpPolicy`` as an ``MlpPolicy`` in NumPy."""
+    state = {key: value.detach().cpu().numpy() for key, value in model.policy.state_dict().items()}
+    hidden = []
+    j = 0
+    while f"mlp_extractor.policy_net.{j}.weight" in state:
+        prefix = f"mlp_extractor.policy_net.{j}"
+        hidden.append((state[f"{prefix}.weight"], state[f"{prefix}.bias"]))
+        j += 2  # Linear, Tanh, Linear, Tanh, ...
+    output = (state["action_net.weight"], state["action_net.bias"])
+    return MlpPolicy(hidden=tuple(hidden), output=output)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import testbeds
 from dispatchers import registered, resolve
+from dispatchers.registry import DEEP_LEARNERS
 from fms.scenario import Scenario, suite_scenarios
 from fms_bench.cli.checks import (
     check_executor,
@@ -67,6 +68,8 @@ def _suite_recipes(args: argparse.Namespace) -> tuple[list[DispatcherRecipe], di
             if spec.family == "plugin" and plugin_health(spec).startswith("BROKEN"):
                 print(f"fms-bench: warning: leaving out {plugin_health(spec)}", file=sys.stderr)
                 continue
+            if spec.id in NAMED_ONLY:
+                continue  # your policy, or the deep extra and minutes of training a run
             if getattr(spec.load(), "testbed", testbeds.DEFAULT) != testbeds.DEFAULT:
                 continue  # a controller of another testbed (the taxi's, the trash task's)
             names.append(spec.id)
@@ -156,6 +159,11 @@ def _check_owned(
     writes.check(args)
     check_writable(out, "--out")
     writes.claim()
+
+
+NAMED_ONLY = ("policy-v0", *DEEP_LEARNERS)
+"""Dispatchers the suite runs only when ``--dispatcher`` names them: ``policy-v0`` needs a
+policy of yours, the deep-RL baselines the ``deep`` extra and minutes of training a run."""
 
 
 def command_suite(args: argparse.Namespace, command_line: Sequence[str]) -> int:

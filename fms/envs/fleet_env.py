@@ -52,6 +52,9 @@ from fms.scenario import Scenario, check_layout
 ACTION_SPACES = ("request", "rule")
 """The action spaces of ``FleetDispatchEnv``."""
 
+MASKED_ACTIONS = ("idle", "raise")
+"""What ``FleetDispatchEnv`` does with an action its mask rules out."""
+
 RuleFactory = Callable[[], Controller]
 """What ``rules`` holds: a callable that builds a fresh task-level controller."""
 
@@ -101,7 +104,8 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
     returns the reward earned meanwhile; ``terminated`` is always False (the plant runs on),
     ``truncated`` True at ``horizon_s``. ``action_masks()`` is the current mask (the method
     sb3-contrib's MaskablePPO calls); the observation carries the request slots' part of it
-    too (the ``available`` columns). An action the mask rules out raises ``ValueError``.
+    too (the ``available`` columns). An action the mask rules out is carried out as 0
+    (``masked_actions``).
 
     Args:
         scenario: a built-in scenario name, a path to a scenario TOML file, or a ``Scenario``
@@ -113,6 +117,9 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
             rules').
         openings: also decide when a request opens while vehicles idle or travel empty
             (reassignment, ``fms.envs.fleet.OPENING``); False: only when a vehicle is free.
+        masked_actions: what an action the mask rules out does: ``"idle"`` (the default)
+            carries it out as 0 and says so in ``info["masked_action"]``; ``"raise"``
+            raises ``ValueError``.
         render_mode: None, ``"ansi"`` or ``"rgb_array"``.
         layout: the scenario's layout if already loaded.
         debug: check the plant's invariants after every simulation event (slow).
@@ -128,6 +135,7 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
         action_space: str = "request",
         rules: Sequence[RuleFactory] = (),
         openings: bool = True,
+        masked_actions: str = "idle",
         render_mode: str | None = None,
         layout: Layout | None = None,
         debug: bool = False,
@@ -150,6 +158,12 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
             raise ValueError("rules are the actions of action_space='rule' only")
         if not isinstance(openings, bool):
             raise ValueError(f"openings must be True or False (got {openings!r})")
+        if masked_actions not in MASKED_ACTIONS:
+            allowed = ", ".join(repr(a) for a in MASKED_ACTIONS)
+            raise ValueError(f"masked_actions must be one of {allowed} (got {masked_actions!r})")
+        self.masked_actions = masked_actions
+        self.masked_taken = 0
+        """Actions the mask ruled out, carried out as 0, since the environment was made."""
         self.rule_factories = tuple(rules)
         self.openings = openings
         self.render_mode = check_render_mode(render_mode)
@@ -217,11 +231,19 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
         if isinstance(action, bool) or not isinstance(action, int | np.integer):
             raise ValueError(f"an action is an int in 0..{self.n_actions - 1}, not {action!r}")
         a = int(action)
-        if not (0 <= a < self.n_actions and self._action_mask()[a]):
-            raise ValueError(
-                f"action {a} is not allowed at this decision (allowed: "
-                f"{[j for j, ok in enumerate(self._action_mask()) if ok]})"
-            )
+        if not 0 <= a < self.n_actions:
+            raise ValueError(f"action {a} is outside the action space 0..{self.n_actions - 1}")
+        masked = not self._action_mask()[a]
+        if masked:
+            if self.masked_actions == "raise":
+                raise ValueError(
+                    f"action {a} is not allowed at this decision (allowed: "
+                    f"{[j for j, ok in enumerate(self._action_mask()) if ok]})"
+                )
+            # Carried out as 0 (idle, or keep on), which is always allowed: an unmasked
+            # sampler (Gymnasium's env checker, a plain PPO) still runs the plant.
+            a = 0
+            self.masked_taken += 1
         if self.mode == "request":
             self._answer_request(stepper, decision, a)
         else:
@@ -230,6 +252,7 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
         assert self._score is not None
         reward = self._score.reward()
         info = self._info()
+        info["masked_action"] = masked
         if self.decision is None:
             # The episode's score, as summary.json would give it (the training curves).
             info["episode_score"] = summarize(stepper.plant, horizon_s=self.horizon_s)["score"]

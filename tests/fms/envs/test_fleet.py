@@ -47,7 +47,9 @@ def _episode(env: FleetDispatchEnv, policy, seed: int) -> tuple[int, float]:  # 
     "scenario", ["paper-fleet", "paper-breakdowns", "paper-rush", "plant8-zones", "paper"]
 )
 @pytest.mark.parametrize("rule", ["nsf-v0", "mod-sttf-v0"])
-def test_policies_over_the_observation_reproduce_the_rules_exactly(scenario: str, rule: str) -> None:
+def test_policies_over_the_observation_reproduce_the_rules_exactly(
+    scenario: str, rule: str
+) -> None:
     loaded = load_scenario(scenario)
     horizon = 4000.0
     reference = simulate(loaded, make(rule), seed=3, horizon_s=horizon).summary
@@ -161,7 +163,15 @@ def test_every_plant_scenario_and_a_users_layout_make_an_environment() -> None:
         env = FleetDispatchEnv(scenario=name, horizon_s=500.0)
         env.reset(seed=1)
         assert env.decision is not None
-    users = replace_in(load_scenario("paper"), layout=str(DATA / "three-cell-layout.toml"))
+    users = replace_in(
+        load_scenario("paper-fleet"),
+        **{
+            "layout": str(DATA / "three-cell-layout.toml"),
+            "arrivals.part_mix": (0.4, 0.3, 0.3),
+            "machines.assembly_mean_s": (20.0, 20.0, 20.0),
+            "agvs.count": 3,
+        },
+    )
     env = FleetDispatchEnv(scenario=users, horizon_s=2000.0)
     decisions, _ = _episode(env, nearest_station(env.view), seed=1)
     assert env.view.n_slots == 6 and decisions > 10
@@ -192,7 +202,7 @@ def test_gymnasium_make_and_its_async_vector_env() -> None:
         observations, _ = vector.reset(seed=[1, 2])
         masks = vector.call("action_masks")
         actions = np.array([int(np.flatnonzero(m)[-1]) for m in masks])
-        observations, rewards, _, _, _ = vector.step(actions)
+        observations, _, _, _, _ = vector.step(actions)
         assert observations.shape == (2, env.observation_space.shape[0])
     finally:
         vector.close()
@@ -224,8 +234,28 @@ def test_bad_arguments_and_actions_are_refused_in_one_line() -> None:
         FleetDispatchEnv(action_space="rule")
     with pytest.raises(ValueError, match="learner, not a rule"):
         mixed_rules(["coop-hrl"])
-    env = FleetDispatchEnv(scenario="paper-fleet", horizon_s=1000.0)
+    with pytest.raises(ValueError, match="masked_actions must be one of 'idle', 'raise'"):
+        FleetDispatchEnv(masked_actions="ignore")
+    env = FleetDispatchEnv(scenario="paper-fleet", horizon_s=1000.0, masked_actions="raise")
     env.reset(seed=1)
     ruled_out = int(np.flatnonzero(~env.action_masks())[0])
     with pytest.raises(ValueError, match=f"action {ruled_out} is not allowed at this decision"):
         env.step(ruled_out)
+    with pytest.raises(ValueError, match=r"action 9 is outside the action space 0\.\.8"):
+        env.step(9)
+
+
+def test_an_action_the_mask_rules_out_is_carried_out_as_idle_by_default() -> None:
+    def run(first: int) -> tuple[bool, float]:
+        env = FleetDispatchEnv(scenario="paper-fleet", horizon_s=1000.0)
+        env.reset(seed=1)
+        _, _, _, _, info = env.step(first)
+        time = env.plant.now
+        return info["masked_action"], time
+
+    ruled_out = 3  # nothing is open at the first decision of seed 1: only 0 is allowed
+    env = FleetDispatchEnv(scenario="paper-fleet", horizon_s=1000.0)
+    env.reset(seed=1)
+    assert not env.action_masks()[ruled_out]
+    assert run(ruled_out) == (True, run(0)[1])
+    assert run(0)[0] is False

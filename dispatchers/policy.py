@@ -99,13 +99,14 @@ class FleetPolicyDispatcher:
         view = self.view
         assert view is not None, "bind() first"
         decision = Decision(FREE, agv)
-        mask = view.mask(decision)
-        action = self._ask(decision, mask)
+        holders = view.holders(agv)
+        mask = view.mask(decision, holders)
+        action = self._ask(decision, mask, holders)
         if self.action_space == "rule":
             task = self._rules[action].decide(agv)
             assert isinstance(task, int)
             return task
-        holder = view.relieve(decision, action)
+        holder = view.relieve(decision, action, holders)
         if holder >= 0:
             assert self.plant is not None
             self.plant.divert(holder, None)
@@ -134,12 +135,14 @@ class FleetPolicyDispatcher:
             if action == request + 1:
                 return
 
-    def _ask(self, decision: Decision, mask: list[bool]) -> int:
+    def _ask(
+        self, decision: Decision, mask: list[bool], holders: list[int] | None = None
+    ) -> int:
         view = self.view
         assert view is not None, "bind() first"
         if self.policy is None:
             raise ValueError(f"{type(self).__name__} has no policy to decide with")
-        observation = view.observation(decision, mask)
+        observation = view.observation(decision, mask, holders)
         actions = [True] * len(self.rule_ids) if self.action_space == "rule" else mask
         answer = self.policy(observation, np.array(actions, dtype=bool))
         try:

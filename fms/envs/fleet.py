@@ -174,6 +174,15 @@ class FleetView:
         self._per_phase = 1.0 / (len(self._phases) - 1) if len(self._phases) > 1 else 0.0
         self._warmup_s = scenario.metrics.warmup_s
         self._others = [[(k + j) % m for j in range(1, m)] for k in range(m)]
+        self._static = [
+            (self._carry[r], float(r >= n), self._type[r]) for r in range(self.n_slots)
+        ]
+        self._no_holders = [-1] * self.n_slots
+        self._down = int(MachineState.DOWN)
+        self._per_other = 1.0 / (m - 1) if m > 1 else 0.0
+        self._levels_cache: list[tuple[float, float, float, float]] = []
+        self._levels_version = -1
+        self._levels_at: Plant | None = None
         self.feature_names: tuple[str, ...] = (
             *(f"slot{r}.{f}" for r in range(self.n_slots) for f in SLOT_FEATURES),
             *(f"own.{f}" for f in OWN_FEATURES),
@@ -253,23 +262,67 @@ class FleetView:
         if action != 0:
             plant.divert(decision.agv, action)
 
-    def relieve(self, decision: Decision, action: int) -> int:
-        """The vehicle a ``FREE`` decision's ``action`` takes a request over from (-1: none)."""
+    def relieve(
+        self, decision: Decision, action: int, holders: Sequence[int] | None = None
+    ) -> int:
+        """The vehicle a ``FREE`` decision's ``action`` takes a request over from (-1: none);
+        ``holders`` is ``holders(decision.agv)`` if already known."""
         plant = self.plant
         assert plant is not None, "bind() first"
         if action == 0 or plant.request_since[action - 1] >= 0.0:
             return -1
-        holder = self.holders(decision.agv)[action - 1]
+        if holders is None:
+            holders = self.holders(decision.agv)
+        holder = holders[action - 1]
         assert holder >= 0, "a take-over the mask rules out"
         return holder
 
     # ------------------------------------------------------------------ observation
 
-    def observation(self, decision: Decision, mask: Sequence[bool]) -> np.ndarray:
-        """The observation at ``decision`` as a fresh float32 vector (``feature_names``)."""
-        return np.array(self.values(decision, mask), dtype=np.float32)
+    def observation(
+        self, decision: Decision, mask: Sequence[bool], holders: Sequence[int] | None = None
+    ) -> np.ndarray:
+        """The observation at ``decision`` as a fresh float32 vector (``feature_names``);
+        ``holders`` is ``holders(decision.agv)`` if already known (a ``FREE`` decision)."""
+        return np.array(self.values(decision, mask, holders), dtype=np.float32)
 
-    def values(self, decision: Decision, mask: Sequence[bool]) -> list[float]:
+    def _levels(self) -> list[tuple[float, float, float, float]]:
+        """Per slot (pickup_level, pickup_room, drop_level, drop_room), kept until the plant's
+        ``levels_version`` moves (many decisions come between two level changes)."""
+        plant = self.plant
+        assert plant is not None
+        if plant.levels_version == self._levels_version and self._levels_at is plant:
+            return self._levels_cache
+        n = self.n_types
+        in_cap = self._input_capacity
+        out_cap = self._output_capacity
+        wh_cap = self._warehouse_capacity
+        levels = []
+        for i in range(n):
+            waiting = len(plant.warehouse[i]) - plant.warehouse_claimed[i]
+            room = (
+                1.0 if math.isinf(wh_cap) else max(0.0, wh_cap - len(plant.warehouse[i])) / wh_cap
+            )
+            filled = len(plant.input_buffer[i]) + plant.input_reserved[i]
+            levels.append(
+                (
+                    (waiting if waiting < STOCK_CAP else STOCK_CAP) / STOCK_CAP,
+                    room,
+                    filled / in_cap,
+                    (in_cap - filled) / in_cap if filled < in_cap else 0.0,
+                )
+            )
+        for i in range(n):
+            held = len(plant.output_buffer[i])
+            levels.append((held / out_cap, (out_cap - held) / out_cap, 0.0, 1.0))
+        self._levels_cache = levels
+        self._levels_version = plant.levels_version
+        self._levels_at = plant
+        return levels
+
+    def values(
+        self, decision: Decision, mask: Sequence[bool], holders: Sequence[int] | None = None
+    ) -> list[float]:
         """The observation at ``decision`` as a list (``observation`` as a list)."""
         plant = self.plant
         assert plant is not None, "bind() first"
@@ -286,62 +339,58 @@ class FleetView:
         broken = plant.agv_broken
         tasks = plant.agv_task
         opening = decision.kind == OPENING
-        holders = [-1] * self.n_slots if opening else self.holders(agv)
-        free_vehicles = [k for k in range(m) if k != agv and loads[k] == EMPTY and not broken[k]]
+        if opening:
+            holders = self._no_holders
+        elif holders is None:
+            holders = self.holders(agv)
+        free_rows = [
+            distance[nodes[k]] for k in range(m) if k != agv and loads[k] == EMPTY and not broken[k]
+        ]
         open_since = sorted(s for s in since if s >= 0.0)
         machine_state = plant.machine_state
-        down = int(MachineState.DOWN)
-        per_other = 1.0 / (m - 1) if m > 1 else 0.0
+        down = self._down
+        per_other = self._per_other
         per_slot = 1.0 / self.n_slots
-        in_cap = self._input_capacity
-        out_cap = self._output_capacity
-        wh_cap = self._warehouse_capacity
+        exp = math.exp
+        levels = self._levels()
+        pickups = self._pickup
+        static = self._static
+        new = decision.request if opening else -1
         values: list[float] = []
         for r in range(self.n_slots):
             s = since[r]
-            is_open = s >= 0.0
-            pickup = self._pickup[r]
+            pickup = pickups[r]
             moves = row[pickup]
             holder = holders[r]
-            i = r % n
-            if r < n:
-                waiting = len(plant.warehouse[i]) - plant.warehouse_claimed[i]
-                level = (waiting if waiting < STOCK_CAP else STOCK_CAP) / STOCK_CAP
-                room = (
-                    1.0
-                    if math.isinf(wh_cap)
-                    else max(0.0, wh_cap - len(plant.warehouse[i])) / wh_cap
-                )
-                filled = len(plant.input_buffer[i]) + plant.input_reserved[i]
-                drop_level = filled / in_cap
-                drop_room = (in_cap - filled) / in_cap if filled < in_cap else 0.0
-            else:
-                held = len(plant.output_buffer[i])
-                level = held / out_cap
-                room = (out_cap - held) / out_cap
-                drop_level, drop_room = 0.0, 1.0
             nearer = 0
-            for k in free_vehicles:
-                if distance[nodes[k]][pickup] < moves:
+            for other in free_rows:
+                if other[pickup] < moves:
                     nearer += 1
+            if s >= 0.0:
+                older = 0
+                for value in open_since:
+                    if value >= s:
+                        break
+                    older += 1
+                timed = (1.0, 0.0, 1.0 - exp((s - now) / AGE_SCALE_S), older * per_slot)
+            else:
+                timed = (0.0, float(holder >= 0), 0.0, 0.0)
+            carry, assembly, kind = static[r]
             values += (
                 float(mask[r + 1]),
-                float(is_open),
-                float(holder >= 0),
-                float(opening and r == decision.request),
+                timed[0],
+                timed[1],
+                float(r == new),
                 moves * scale,
-                self._carry[r],
-                1.0 - math.exp(-(now - s) / AGE_SCALE_S) if is_open else 0.0,
-                _older(open_since, s) * per_slot if is_open else 0.0,
-                level,
-                room,
-                drop_level,
-                drop_room,
-                float(r >= n),
-                self._type[r],
+                carry,
+                timed[2],
+                timed[3],
+                *levels[r],
+                assembly,
+                kind,
                 nearer * per_other,
                 distance[nodes[holder]][pickup] * scale if holder >= 0 else 0.0,
-                float(machine_state[i] == down),
+                float(machine_state[r % n] == down),
             )
         own_task = tasks[agv]
         en_route = opening and own_task != IDLE_TASK
@@ -349,11 +398,12 @@ class FleetView:
         values += (
             float(opening),
             float(en_route),
-            row[self._pickup[own_task - 1]] * scale if en_route else 0.0,
+            row[pickups[own_task - 1]] * scale if en_route else 0.0,
             self._to_load[here],
             self._to_unload[here],
             float(loads[agv] != EMPTY),
         )
+        to_load, to_unload = self._to_load, self._to_unload
         for k in self._others[agv]:
             load = loads[k]
             node = nodes[k]
@@ -364,12 +414,12 @@ class FleetView:
                 float(plant.divertible(k)),
                 float(broken[k]),
                 float(plant.agv_waiting(k)),
-                self._to_load[node],
-                self._to_unload[node],
+                to_load[node],
+                to_unload[node],
                 distance[node][here] * scale,
                 max(tasks[k], 0) * per_slot,
             )
-        stock = sum(len(q) for q in plant.warehouse)
+        stock = sum(map(len, plant.warehouse))
         phase = self._phase_at(now)
         values += (
             phase * self._per_phase,
@@ -386,13 +436,3 @@ class FleetView:
             if since <= now:
                 phase = j
         return phase
-
-
-def _older(sorted_since: list[float], s: float) -> int:
-    """How many of ``sorted_since`` are strictly below ``s``."""
-    count = 0
-    for value in sorted_since:
-        if value >= s:
-            break
-        count += 1
-    return count

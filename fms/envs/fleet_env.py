@@ -76,6 +76,8 @@ class ScoreProgress:
         self.throughput = scenario.metrics.score == "throughput"
         self.bound_s = flow_time_bound(scenario, plant.layout, window=(self.warmup_s, horizon_s))
         self.value = 0.0
+        self._key: tuple[int, ...] = ()
+        self._mix = 0.0
 
     def potential(self) -> float:
         """The score's progress now: demanded-mix deliveries, or minus the window's
@@ -84,7 +86,18 @@ class ScoreProgress:
         if self.warmup_s > 0.0 and plant.at_warmup is None:
             return 0.0
         if self.throughput:
-            return window_measures(plant, warmup_s=self.warmup_s).mix_count()
+            # The counts it is made of move only with a level change, a delivery or an
+            # arrival: most decisions reuse the last value.
+            key = (
+                plant.levels_version,
+                plant.assemblies_delivered,
+                plant.parts_arrived,
+                plant.parts_rejected,
+            )
+            if key != self._key:
+                self._key = key
+                self._mix = window_measures(plant, warmup_s=self.warmup_s).mix_count()
+            return self._mix
         start = plant.at_warmup.in_system_integral if plant.at_warmup is not None else 0.0
         if self.warmup_s == 0.0:
             start = 0.0
@@ -182,6 +195,7 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
         self._score: ScoreProgress | None = None
         self._rules: list[Controller] = []
         self._mask: list[bool] = []
+        self._holders: list[int] | None = None
         self._offer: list[int] = []
         self._offer_request = -1
 
@@ -323,7 +337,10 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
             self._offer_request = request
 
     def _decision_mask(self, decision: Decision) -> list[bool]:
-        return self.view.mask(decision)
+        # The take-overs a free vehicle may make, found once for its mask, observation and
+        # answer.
+        self._holders = None if decision.kind == OPENING else self.view.holders(decision.agv)
+        return self.view.mask(decision, self._holders)
 
     def _action_mask(self) -> list[bool]:
         if self.mode == "rule":
@@ -336,7 +353,7 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
             if action == decision.request + 1:
                 self._offer = []  # taken: the opening is answered
             return
-        holder = self.view.relieve(decision, action)
+        holder = self.view.relieve(decision, action, self._holders)
         plant = stepper.plant
         stepper.act(action, then=(lambda: plant.divert(holder, None)) if holder >= 0 else None)
 
@@ -373,7 +390,7 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
         decision = self.decision
         if decision is None:
             return np.zeros(self.view.size, dtype=np.float32)
-        return self.view.observation(decision, self._mask)
+        return self.view.observation(decision, self._mask, self._holders)
 
     def _info(self) -> dict[str, Any]:
         info: dict[str, Any] = dict(info_of(self.plant))

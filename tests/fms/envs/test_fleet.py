@@ -259,3 +259,21 @@ def test_an_action_the_mask_rules_out_is_carried_out_as_idle_by_default() -> Non
     assert not env.action_masks()[ruled_out]
     assert run(ruled_out) == (True, run(0)[1])
     assert run(0)[0] is False
+
+
+def test_the_cached_buffer_levels_are_those_a_fresh_view_reads() -> None:
+    """The observation's level columns are kept between level changes; a view bound afresh
+    at every decision, with nothing kept, reads the same observation."""
+    env = FleetDispatchEnv(scenario="paper-breakdowns", horizon_s=4000.0)
+    rng = np.random.default_rng(3)
+    observation, _ = env.reset(seed=5)
+    checked = 0
+    while env.decision is not None:
+        fresh = FleetDispatchEnv(scenario="paper-breakdowns").view
+        fresh.bind(env.plant)
+        mask = list(env.action_masks())
+        assert np.array_equal(observation, fresh.observation(env.decision, mask))
+        checked += 1
+        allowed = np.flatnonzero(env.action_masks())
+        observation, _, _, _, _ = env.step(int(rng.choice(allowed)))
+    assert checked > 1000

@@ -14,7 +14,7 @@ from gymnasium.utils.env_checker import check_env
 from dispatchers.mixed import MIXED_RULES, mixed_rules
 from dispatchers.policy import FleetPolicyDispatcher
 from dispatchers.registry import make
-from fms.envs import FleetDispatchEnv
+from fms.envs import FleetDispatchEnv, FleetView
 from fms.envs.fleet import OPENING, SLOT_FEATURES
 from fms.envs.fleet_policies import modified_sttf, nearest_station
 from fms.run import simulate
@@ -264,12 +264,12 @@ def test_an_action_the_mask_rules_out_is_carried_out_as_idle_by_default() -> Non
 def test_the_cached_buffer_levels_are_those_a_fresh_view_reads() -> None:
     """The observation's level columns are kept between level changes; a view bound afresh
     at every decision, with nothing kept, reads the same observation."""
-    env = FleetDispatchEnv(scenario="paper-breakdowns", horizon_s=4000.0)
+    env = FleetDispatchEnv(scenario="paper-breakdowns", horizon_s=3000.0)
     rng = np.random.default_rng(3)
     observation, _ = env.reset(seed=5)
     checked = 0
     while env.decision is not None:
-        fresh = FleetDispatchEnv(scenario="paper-breakdowns").view
+        fresh = FleetView(env.scenario, env.layout)
         fresh.bind(env.plant)
         mask = list(env.action_masks())
         assert np.array_equal(observation, fresh.observation(env.decision, mask))

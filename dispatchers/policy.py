@@ -13,6 +13,7 @@ a CleanRL, RLlib or SB3 user scores their own policy with ``fms-bench evaluate``
 from __future__ import annotations
 
 import importlib
+import importlib.util
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -168,23 +169,43 @@ class FleetPolicyDispatcher:
 
 
 def import_policy(name: str) -> Policy:
-    """The callable ``"package.module:attribute"`` names.
+    """The callable ``"package.module:attribute"`` or ``"path/to/file.py:attribute"`` names.
 
     Raises:
         ValueError: one line naming ``name`` and what is wrong with it.
     """
-    module_name, colon, attribute = name.partition(":")
+    module_name, colon, attribute = name.rpartition(":")
     if not colon or not module_name or not attribute:
-        raise ValueError(f"policy {name!r} is not of the form 'package.module:function'")
+        raise ValueError(
+            f"policy {name!r} is not of the form 'package.module:function' or "
+            "'file.py:function'"
+        )
     try:
-        target: Any = importlib.import_module(module_name)
+        if module_name.endswith(".py"):
+            target: Any = _module_from_file(Path(module_name))
+        else:
+            target = importlib.import_module(module_name)
         for part in attribute.split("."):
             target = getattr(target, part)
     except (ImportError, AttributeError) as error:
         raise ValueError(f"policy {name!r} cannot be loaded: {error}") from None
+    except Exception as error:  # the user's module raised while it was imported
+        raise ValueError(
+            f"policy {name!r}: importing it raised {type(error).__name__}: {error}"
+        ) from None
     if not callable(target):
         raise ValueError(f"policy {name!r} is not callable")
     return target
+
+
+def _module_from_file(path: Path) -> Any:
+    if not path.is_file():
+        raise ImportError(f"{path}: no such file")
+    spec = importlib.util.spec_from_file_location(f"fms_policy_{path.stem}", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def sb3_policy(path: str | Path, algorithm: str = "MaskablePPO") -> Policy:
@@ -239,7 +260,8 @@ def policy_dispatcher(
     """``policy-v0``: a policy named in settings, run as a dispatcher.
 
     Args:
-        policy: ``"package.module:function"``, a callable (observation, mask) -> action.
+        policy: ``"package.module:function"`` or ``"file.py:function"``, a callable
+            (observation, mask) -> action.
         model: or a Stable-Baselines3 model file (``sb3_policy``).
         algorithm: the SB3 class that saved ``model``.
         action_space: as ``FleetPolicyDispatcher``.

@@ -188,7 +188,8 @@ def plan(
         scenarios[evaluated.name] = evaluated
         overrides = kwargs_for(dispatcher, [], settings)
         recipe = DispatcherRecipe.resolve(dispatcher, merge(runs[0].kwargs, overrides))
-        validate(recipe, (), [evaluated])  # against the controller of its own testbed
+        # Against the controller of its own testbed, as a run that loads a policy frozen.
+        validate(recipe, ("load", "eval"), [evaluated])
         pairs = pair_policies(runs, held)
         pairing[f"{evaluated.name}/{recipe.id}"] = {str(s): run.seed for s, run in pairs.items()}
         for seed, run in pairs.items():

@@ -17,7 +17,7 @@ from __future__ import annotations
 import csv
 import math
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -46,7 +46,18 @@ def default_hyperparameters() -> dict[str, Any]:
 HYPERPARAMETERS: Mapping[str, Any] = default_hyperparameters()
 """The committed hyperparameters (``learners/data/ppo.toml``)."""
 
-_INTEGERS = ("steps", "n_envs", "n_steps", "batch_size", "n_epochs")
+_INTEGERS = (
+    "steps",
+    "n_envs",
+    "n_steps",
+    "batch_size",
+    "n_epochs",
+    "warm_start_decisions",
+    "warm_start_epochs",
+)
+
+WARM_STARTS = ("mod-sttf-v0", "nsf-v0", "")
+"""The rules a PPO policy may imitate before training (``warm_start``); "" for none."""
 _FLOATS = (
     "learning_rate",
     "gamma",
@@ -84,6 +95,9 @@ def check_hyperparameters(values: Mapping[str, Any]) -> dict[str, Any]:
         or not all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in arch)
     ):
         raise ValueError(f"net_arch must be a list of layer widths >= 1 (got {arch!r})")
+    if merged["warm_start"] not in WARM_STARTS:
+        allowed = ", ".join(repr(w) for w in WARM_STARTS)
+        raise ValueError(f"warm_start must be one of {allowed} (got {merged['warm_start']!r})")
     if merged["batch_size"] > merged["n_steps"] * merged["n_envs"]:
         raise ValueError(
             f"batch_size {merged['batch_size']} is larger than a rollout "
@@ -360,8 +374,104 @@ def train_maskable_ppo(
         device="cpu",
         verbose=0,
     )
+    if h["warm_start"]:
+        warm_start(
+            model,
+            make_env(),
+            teacher=h["warm_start"],
+            action_space=action_space,
+            rules=rules,
+            seed=seed,
+            decisions=h["warm_start_decisions"],
+            epochs=h["warm_start_epochs"],
+            batch_size=h["batch_size"],
+            gamma=h["gamma"],
+        )
     model.learn(total_timesteps=h["steps"], callback=Curve())
     return network_of(model), curve
+
+
+def warm_start(
+    model: Any,
+    env: Any,
+    *,
+    teacher: str,
+    action_space: str,
+    rules: Sequence[str],
+    seed: int,
+    decisions: int,
+    epochs: int,
+    batch_size: int,
+    gamma: float,
+) -> None:
+    """Fit ``model``'s actor to ``teacher``'s decisions and its critic to their returns.
+
+    The teacher plays episodes of ``env`` (seeded ``10_000 * seed + 9_000`` on, training
+    seeds only) for ``decisions`` decisions: in the request space through its policy over
+    the observation (``fms.envs.fleet_policies``, which chooses exactly what the rule
+    chooses), in the rule space by always choosing the rule. The actor then minimises the
+    teacher's actions' negative log-likelihood under the mask, and the critic the squared
+    error to the discounted return that followed each decision (the episode's tail cut off
+    at its horizon), for ``epochs`` passes in minibatches of ``batch_size``.
+    """
+    import torch
+
+    from fms.envs.fleet_policies import modified_sttf, nearest_station
+
+    if action_space == "rule":
+        index = list(rules).index(teacher) if teacher in rules else -1
+        if index < 0:
+            raise ValueError(f"warm_start {teacher!r} is not among the rules {list(rules)}")
+
+        def constant(_observation: np.ndarray, _mask: np.ndarray) -> int:
+            return index
+
+        act: Callable[[np.ndarray, np.ndarray], int] = constant
+    else:
+        view = env.view
+        act = modified_sttf(view) if teacher == "mod-sttf-v0" else nearest_station(view)
+    observations: list[np.ndarray] = []
+    masks: list[np.ndarray] = []
+    actions: list[int] = []
+    rewards: list[float] = []
+    ends: list[bool] = []
+    episode = 0
+    while len(actions) < decisions:
+        observation, _ = env.reset(seed=10_000 * seed + 9_000 + episode)
+        episode += 1
+        done = False
+        while not done and len(actions) < decisions:
+            mask = env.action_masks()
+            action = act(observation, mask)
+            observations.append(observation)
+            masks.append(mask)
+            actions.append(action)
+            observation, reward, _, done, _ = env.step(action)
+            rewards.append(float(reward))
+            ends.append(done or len(actions) == decisions)
+    returns = np.zeros(len(rewards), dtype=np.float32)
+    following = 0.0
+    for j in range(len(rewards) - 1, -1, -1):
+        following = rewards[j] + (0.0 if ends[j] else gamma * following)
+        returns[j] = following
+    policy = model.policy
+    obs_t = torch.as_tensor(np.array(observations), dtype=torch.float32)
+    mask_t = torch.as_tensor(np.array(masks), dtype=torch.bool)
+    act_t = torch.as_tensor(np.array(actions), dtype=torch.int64)
+    ret_t = torch.as_tensor(returns)
+    generator = torch.Generator().manual_seed(seed)
+    for _ in range(epochs):
+        order = torch.randperm(len(actions), generator=generator)
+        for start in range(0, len(actions), batch_size):
+            batch = order[start : start + batch_size]
+            values, log_prob, _ = policy.evaluate_actions(
+                obs_t[batch], act_t[batch], action_masks=mask_t[batch]
+            )
+            loss = -log_prob.mean() + 0.5 * torch.mean((values.flatten() - ret_t[batch]) ** 2)
+            policy.optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), 0.5)
+            policy.optimizer.step()
 
 
 def network_of(model: Any) -> MlpPolicy:

@@ -21,6 +21,7 @@ nav:
       - Train and evaluate: train-evaluate.md
       - Reports and the leaderboard: reports.md
       - RL environments: rl-environments.md
+      - Fleet dispatch and deep RL: fleet-dispatch.md
       - Reproducing the paper: paper.md
   - Testbeds:
       - How a testbed plugs in: testbeds.md
@@ -42,6 +43,7 @@ nav:
 not_in_nav: |
   example-report/
   leaderboard/
+  leaderboard-deep/
   reproduction/
   trash-report/
 

@@ -27,6 +27,8 @@ import numpy as np
 
 from dispatchers.mixed import MIXED_RULES, mixed_rules
 from dispatchers.policy import FleetPolicyDispatcher
+from fms.envs.fleet import FleetView
+from fms.envs.fleet_policies import modified_sttf, nearest_station
 from fms.scenario import Scenario
 from learners.policy import PolicyError, policy_meta, read_policy, write_policy
 
@@ -60,6 +62,7 @@ WARM_STARTS = ("mod-sttf-v0", "nsf-v0", "")
 """The rules a PPO policy may imitate before training (``warm_start``); "" for none."""
 _FLOATS = (
     "learning_rate",
+    "warm_start_learning_rate",
     "gamma",
     "gae_lambda",
     "clip_range",
@@ -95,6 +98,9 @@ def check_hyperparameters(values: Mapping[str, Any]) -> dict[str, Any]:
         or not all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in arch)
     ):
         raise ValueError(f"net_arch must be a list of layer widths >= 1 (got {arch!r})")
+    if merged["hint"] not in WARM_STARTS:
+        allowed = ", ".join(repr(w) for w in WARM_STARTS)
+        raise ValueError(f"hint must be one of {allowed} (got {merged['hint']!r})")
     if merged["warm_start"] not in WARM_STARTS:
         allowed = ", ".join(repr(w) for w in WARM_STARTS)
         raise ValueError(f"warm_start must be one of {allowed} (got {merged['warm_start']!r})")
@@ -180,6 +186,33 @@ class MlpPolicy:
         return int(self.output[0].shape[0])
 
 
+def teacher_policy(name: str, view: FleetView) -> Callable[[np.ndarray, np.ndarray], int]:
+    """The rule ``name`` of ``WARM_STARTS`` written over the observation (request space)."""
+    return modified_sttf(view) if name == "mod-sttf-v0" else nearest_station(view)
+
+
+class Hinted:
+    """The network's input: the observation, then the one-hot action ``hint`` would take.
+
+    With ``hint`` a rule (``"mod-sttf-v0"``), the policy sees that rule's choice (computed
+    from the observation alone, ``fms.envs.fleet_policies``) as ``n_actions`` more inputs,
+    so copying the rule is a linear map and learning is about when to deviate from it. With
+    ``hint = ""`` the observation goes in as it is.
+    """
+
+    def __init__(self, hint: str, view: FleetView) -> None:
+        self.hint = hint
+        self.size = view.size + (view.n_actions if hint else 0)
+        self._rule = teacher_policy(hint, view) if hint else None
+        self._eye = np.eye(view.n_actions, dtype=np.float32)
+
+    def __call__(self, observation: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        """The network's input at this decision."""
+        if self._rule is None:
+            return observation
+        return np.concatenate((observation, self._eye[self._rule(observation, mask)]))
+
+
 class PPODispatcher(FleetPolicyDispatcher):
     """``ppo-v0`` / ``ppo-rule-v0``: a MaskablePPO policy over ``FleetDispatch-v0``.
 
@@ -209,12 +242,13 @@ class PPODispatcher(FleetPolicyDispatcher):
         assert self.view is not None
         network = self.network
         if network is not None and (
-            network.n_inputs != self.view.size or network.n_outputs != self.n_actions
+            network.n_inputs != Hinted(self._hint(), self.view).size
+            or network.n_outputs != self.n_actions
         ):
             raise ValueError(
                 f"the PPO policy takes {network.n_inputs} observation entries and "
                 f"{network.n_outputs} actions; scenario {plant.scenario.name!r} has "
-                f"{self.view.size} and {self.n_actions}"
+                f"{Hinted(self._hint(), self.view).size} and {self.n_actions}"
             )
 
     def set_evaluation(self, evaluation: bool) -> None:
@@ -226,6 +260,7 @@ class PPODispatcher(FleetPolicyDispatcher):
             "action_space": self.action_space,
             "rules": list(self.rule_ids) if self.action_space == "rule" else [],
             "openings": self.openings,
+            "hint": self._hint(),
             "hyperparameters": self.hyperparameters,
         }
 
@@ -242,14 +277,14 @@ class PPODispatcher(FleetPolicyDispatcher):
         if meta.get("learner") != LEARNER:
             raise PolicyError(f"{path}: not a PPO policy (learner {meta.get('learner')!r})")
         mine = self._meta()
-        for key in ("action_space", "rules", "openings"):
+        for key in ("action_space", "rules", "openings", "hint"):
             if meta.get(key) != mine[key]:
                 raise PolicyError(
                     f"{path}: policy trained with {key} {meta.get(key)!r}, "
                     f"this run has {mine[key]!r}"
                 )
         self.network = MlpPolicy.from_arrays(arrays, Path(path))
-        self.set_policy(self.network)
+        self._decide_with(self.network)
 
     def train_offline(
         self, *, scenario: Scenario, seed: int, horizon_s: float, directory: Path
@@ -266,19 +301,35 @@ class PPODispatcher(FleetPolicyDispatcher):
             hyperparameters=self.hyperparameters,
         )
         self.network = network
-        self.set_policy(network)
+        self._decide_with(network)
         write_curve(directory / TRAINING_CURVE, curve)
+
+    def _hint(self) -> str:
+        return str(self.hyperparameters["hint"]) if self.action_space == "request" else ""
+
+    def _decide_with(self, network: MlpPolicy) -> None:
+        hinted: list[Hinted] = []
+
+        def policy(observation: np.ndarray, mask: np.ndarray) -> int:
+            # The hint's view is made on the first decision, once the plant is bound.
+            if not hinted:
+                assert self.view is not None
+                hinted.append(Hinted(self._hint(), self.view))
+            return network(hinted[0](observation, mask), mask)
+
+        self.set_policy(policy)
 
 
 def write_curve(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
-    """The training curve as CSV: decisions, episode, env, episode seed, score, return."""
+    """The training curve as CSV: decisions, episode, env, score, return; a first row
+    (episode 0) with the warm start's agreement with its teacher, if there was one."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    columns = ("decisions", "episode", "env", "score", "return")
+    columns = ("decisions", "episode", "env", "score", "return", "warm_start_agreement")
     with path.open("w", newline="", encoding="utf-8") as handle:
         writer = csv.DictWriter(handle, fieldnames=columns)
         writer.writeheader()
         for row in rows:
-            writer.writerow({key: row[key] for key in columns})
+            writer.writerow({key: row.get(key, "") for key in columns})
 
 
 def train_maskable_ppo(
@@ -314,20 +365,40 @@ def train_maskable_ppo(
             "training a PPO dispatcher needs the deep extra: pip install torch==2.13.0, then "
             "pip install 'fms-bench[deep]'"
         ) from None
+    import gymnasium
+
     from fms.envs import FleetDispatchEnv
+
+    class HintedEnv(gymnasium.ObservationWrapper[np.ndarray, np.int64, np.ndarray]):
+        """The environment as the network sees it (``Hinted``)."""
+
+        def __init__(self, env: FleetDispatchEnv, hint: str) -> None:
+            super().__init__(env)
+            self.fleet = env
+            self.hinted = Hinted(hint, env.view)
+            self.observation_space = gymnasium.spaces.Box(0.0, 1.0, (self.hinted.size,), np.float32)
+
+        def observation(self, observation: np.ndarray) -> np.ndarray:
+            return self.hinted(observation, self.fleet.action_masks())
+
+        def action_masks(self) -> np.ndarray:
+            return self.fleet.action_masks()
 
     h = dict(hyperparameters)
     torch.set_num_threads(1)
     factories = mixed_rules(rules) if action_space == "rule" else ()
 
-    def make_env() -> FleetDispatchEnv:
-        return FleetDispatchEnv(
+    hint = str(h["hint"]) if action_space == "request" else ""
+
+    def make_env() -> gymnasium.Env[np.ndarray, np.int64]:
+        env = FleetDispatchEnv(
             scenario=scenario,
             horizon_s=horizon_s,
             action_space=action_space,
             rules=factories,
             openings=openings,
         )
+        return HintedEnv(env, hint) if hint else env
 
     env = DummyVecEnv([make_env for _ in range(h["n_envs"])])
     env.seed(10_000 * seed)
@@ -374,8 +445,9 @@ def train_maskable_ppo(
         device="cpu",
         verbose=0,
     )
+    imitation: dict[str, float] = {}
     if h["warm_start"]:
-        warm_start(
+        imitation = warm_start(
             model,
             make_env(),
             teacher=h["warm_start"],
@@ -386,6 +458,17 @@ def train_maskable_ppo(
             epochs=h["warm_start_epochs"],
             batch_size=h["batch_size"],
             gamma=h["gamma"],
+            learning_rate=h["warm_start_learning_rate"],
+        )
+        curve.append(
+            {
+                "decisions": 0,
+                "episode": 0,
+                "env": -1,
+                "score": math.nan,
+                "return": math.nan,
+                "warm_start_agreement": imitation["agreement"],
+            }
         )
     model.learn(total_timesteps=h["steps"], callback=Curve())
     return network_of(model), curve
@@ -403,7 +486,8 @@ def warm_start(
     epochs: int,
     batch_size: int,
     gamma: float,
-) -> None:
+    learning_rate: float,
+) -> dict[str, float]:
     """Fit ``model``'s actor to ``teacher``'s decisions and its critic to their returns.
 
     The teacher plays episodes of ``env`` (seeded ``10_000 * seed + 9_000`` on, training
@@ -412,11 +496,14 @@ def warm_start(
     chooses), in the rule space by always choosing the rule. The actor then minimises the
     teacher's actions' negative log-likelihood under the mask, and the critic the squared
     error to the discounted return that followed each decision (the episode's tail cut off
-    at its horizon), for ``epochs`` passes in minibatches of ``batch_size``.
+    at its horizon), for ``epochs`` passes in minibatches of ``batch_size`` at
+    ``learning_rate``.
+
+    Returns:
+        the decisions imitated, their episodes, and the share of them on which the fitted
+        actor's most probable action is the teacher's (``agreement``).
     """
     import torch
-
-    from fms.envs.fleet_policies import modified_sttf, nearest_station
 
     if action_space == "rule":
         index = list(rules).index(teacher) if teacher in rules else -1
@@ -428,8 +515,14 @@ def warm_start(
 
         act: Callable[[np.ndarray, np.ndarray], int] = constant
     else:
-        view = env.view
-        act = modified_sttf(view) if teacher == "mod-sttf-v0" else nearest_station(view)
+        view = env.unwrapped.view
+        rule = teacher_policy(teacher, view)
+
+        def on_raw(observation: np.ndarray, mask: np.ndarray) -> int:
+            # A hinted environment's observation starts with the plain one.
+            return rule(observation[: view.size], mask)
+
+        act = on_raw
     observations: list[np.ndarray] = []
     masks: list[np.ndarray] = []
     actions: list[int] = []
@@ -460,6 +553,8 @@ def warm_start(
     act_t = torch.as_tensor(np.array(actions), dtype=torch.int64)
     ret_t = torch.as_tensor(returns)
     generator = torch.Generator().manual_seed(seed)
+    for group in policy.optimizer.param_groups:
+        group["lr"] = learning_rate  # PPO sets its own rate again when it starts
     for _ in range(epochs):
         order = torch.randperm(len(actions), generator=generator)
         for start in range(0, len(actions), batch_size):
@@ -472,6 +567,14 @@ def warm_start(
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), 0.5)
             policy.optimizer.step()
+    with torch.no_grad():
+        chosen = [
+            policy.get_distribution(obs_t[j : j + 4096], action_masks=mask_t[j : j + 4096])
+            .distribution.probs.argmax(dim=1)
+            for j in range(0, len(actions), 4096)
+        ]
+    agreement = float((torch.cat(chosen) == act_t).float().mean())
+    return {"decisions": len(actions), "episodes": episode, "agreement": agreement}
 
 
 def network_of(model: Any) -> MlpPolicy:

@@ -45,7 +45,7 @@ def test_a_tiny_training_writes_a_policy_its_curve_and_a_frozen_run(trained: Pat
     assert summary["dispatcher"] == "ppo-v0" and summary["seed"] == 1
     assert summary["dispatcher_stats"]["decisions"] > 100
     curve = (run / "training.csv").read_text(encoding="utf-8").splitlines()
-    assert curve[0] == "decisions,episode,env,score,return"
+    assert curve[0] == "decisions,episode,env,score,return,warm_start_agreement"
     with np.load(run / "policy.npz", allow_pickle=False) as archive:
         meta = json.loads(str(archive["__meta__"]))
         assert archive["output/weight"].shape == (9, 64)
@@ -154,7 +154,7 @@ def test_your_own_callable_runs_as_a_dispatcher_and_scores_as_in_the_environment
         observation, _, _, done, _ = env.step(policy(observation, env.action_masks()))
     assert ran["score"] == env.result().summary["score"]
     assert ran["assemblies_delivered"] == env.result().summary["assemblies_delivered"]
-    with pytest.raises(ValueError, match="not of the form 'package.module:function'"):
+    with pytest.raises(ValueError, match=r"not of the form 'package\.module:function'"):
         import_policy("nowhere")
     with pytest.raises(ValueError, match="cannot be loaded"):
         import_policy("examples/missing.py:policy")

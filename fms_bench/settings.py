@@ -142,7 +142,11 @@ def _accepted(factory: Any) -> list[str] | None:
 
 
 def validate(
-    recipe: DispatcherRecipe, hooks: Iterable[str] = (), scenarios: Iterable[Any] = ()
+    recipe: DispatcherRecipe,
+    hooks: Iterable[str] = (),
+    scenarios: Iterable[Any] = (),
+    *,
+    trains: bool = False,
 ) -> None:
     """Build the dispatcher once, before a sweep, so a bad setting fails before any run.
 
@@ -152,6 +156,8 @@ def validate(
             ``"eval"``); each must be a method of the dispatcher.
         scenarios: the sweep's scenarios: the dispatcher is checked on each of their
             testbeds (the controller an id names differs by testbed); none: the plant.
+        trains: the sweep trains its learners before it runs them (the suite), so one that
+            runs only a trained policy (``needs_policy``) is not refused for want of one.
 
     Raises:
         SettingsError: a kwarg the dispatcher does not take or rejects, or a hook it lacks.
@@ -164,7 +170,7 @@ def validate(
             factory, defaults = recipe.entry(testbed)
         except testbeds.TestbedError as error:
             raise SettingsError(str(error)) from None
-        _validate_factory(recipe, hooks, factory, {**recipe.defaults, **defaults})
+        _validate_factory(recipe, hooks, factory, {**recipe.defaults, **defaults}, trains)
 
 
 def _validate_factory(
@@ -172,6 +178,7 @@ def _validate_factory(
     hooks: Iterable[str],
     factory: Any,
     defaults: dict[str, Any],
+    trains: bool,
 ) -> None:
     accepted = _accepted(factory)
     if accepted is not None:
@@ -197,7 +204,7 @@ def _validate_factory(
             raise SettingsError(
                 f"dispatcher {recipe.id} has no policy {what} (it has no {method}() method)"
             )
-    if getattr(target, "needs_policy", False) and not {"save", "load"} & set(hooks):
+    if getattr(target, "needs_policy", False) and not trains and not {"save", "load"} & set(hooks):
         raise SettingsError(
             f"dispatcher {recipe.id} runs a trained policy: train one (fms-bench train "
             f"--dispatcher {recipe.id}) or load one (--load-policy FILE)"

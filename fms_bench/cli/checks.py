@@ -97,7 +97,7 @@ def seeds_of(args: argparse.Namespace) -> list[int]:
 
 
 def dispatcher_recipes(
-    args: argparse.Namespace, scenarios: Sequence[Any] = ()
+    args: argparse.Namespace, scenarios: Sequence[Any] = (), *, trains: bool = False
 ) -> list[DispatcherRecipe]:
     """The sweep's dispatchers (default: the industrial rules) with their ``--config`` and
     ``--set`` settings, each checked against the policy options asked for and ``scenarios``."""
@@ -121,7 +121,7 @@ def dispatcher_recipes(
         if wanted
     ]
     for recipe in recipes:
-        validate(recipe, hooks, scenarios)
+        validate(recipe, hooks, scenarios, trains=trains)
     return recipes
 
 

@@ -76,7 +76,7 @@ def _suite_recipes(args: argparse.Namespace) -> tuple[list[DispatcherRecipe], di
     args.dispatcher = list(dict.fromkeys(names))
     args.save_policy = args.load_policy = None
     args.evaluation = False
-    recipes = dispatcher_recipes(args)
+    recipes = dispatcher_recipes(args, trains=True)
     return recipes, {recipe.id: resolve(recipe.id).family for recipe in recipes}
 
 

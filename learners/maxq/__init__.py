@@ -17,9 +17,10 @@ one concept per module:
   COM-Cooperative communication level, planning on a recorded model when training ends, and
   execution with a stack (section 2.4), which ``ReferenceAgent`` brings together as the
   general path.
-* ``fast``, ``fast_steps`` and ``fast_updates``: ``HierarchicalAgent``, the agent the
-  learners run: the same updates, draws and choices as ``ReferenceAgent``, with values kept
-  and the common steps and the updates written out; the tests run the two side by side.
+* ``fast``, ``fast_steps``, ``fast_updates`` and ``fast_planning``: ``HierarchicalAgent``,
+  the agent the learners run: the same updates, draws, choices and planning sweeps as
+  ``ReferenceAgent``, with values kept and the common steps, the updates and the sweeps
+  written out; the tests run the two side by side.
 
 Under tau_continue each agent decides at its own epochs; a ``Team`` lets agents see each
 other's current subtasks (the Cooperative HRL broadcast). The core knows nothing about any

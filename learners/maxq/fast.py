@@ -3,7 +3,8 @@
 ``HierarchicalAgent`` makes exactly the updates, draws and choices of ``ReferenceAgent``
 (``learners.maxq.agent``), faster: its ``step`` hands the steps agents spend most of their
 time in to ``learners.maxq.fast_steps``, its completions are written out
-(``learners.maxq.fast_updates``), and it keeps values it has read until the tables or the
+(``learners.maxq.fast_updates``), so is its planning (``learners.maxq.fast_planning``), and
+it keeps values it has read until the tables or the
 teammates change (``value``, ``_qs``) and its own view of the teammates across its own
 choices (``_bump_own``). ``tests/learners/test_fast_paths.py`` runs the two agents side
 by side and requires the same actions and tables, bit for bit.
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from learners.maxq.agent import ReferenceAgent
+from learners.maxq.fast_planning import consolidate as planned
 from learners.maxq.fast_steps import leaf_best, leaf_step, plain_leaf_step, root_step
 from learners.maxq.fast_updates import complete, share_transition
 from learners.maxq.graph import State, TaskGraph
@@ -215,9 +217,11 @@ class HierarchicalAgent(ReferenceAgent):
             return leaf_step(self, state, now)
         return self._end_frames(state, now, ended)
 
-    # The general path's updates, written out (``learners.maxq.fast_updates``).
+    # The general path's updates, written out (``learners.maxq.fast_updates``), and its
+    # planning (``learners.maxq.fast_planning``).
     _complete = complete
     _share_transition = share_transition
+    consolidate = planned
 
     def _bump_own(self, depth: int) -> None:
         """Tell the teammates that this agent's subtask at ``depth`` changed.

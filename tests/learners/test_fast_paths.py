@@ -37,6 +37,7 @@ from learners.maxq import (
     TaskGraph,
     Team,
 )
+from learners.maxq.planning import Planning
 from learners.schedules import Constant
 from learners.team import TeamLearner
 from testbeds import load_scenario as load_testbed_scenario
@@ -48,8 +49,6 @@ from testbeds.trash import TESTBED as TRASH
 
 DRAWS = 60_000
 """Uniforms pre-drawn per agent: more than any run below uses."""
-
-
 
 
 @contextlib.contextmanager
@@ -169,6 +168,33 @@ def test_agv_fast_paths_choose_and_update_as_the_general_path() -> None:
         assert learner.agents[0].tables.model  # the learner records its planning model
     assert tables[0] == tables[1]
     assert sum(len(table) for table in tables[0]) > 1000
+
+
+@pytest.mark.parametrize("mode", ["coop", "selfish"])
+def test_agv_planning_sweeps_as_the_general_path(mode: str) -> None:
+    # ``fast_planning.consolidate`` against ``Planning.consolidate``: two learners that
+    # learned the same (seeded) run plan their tables, one each way, loosely then to the
+    # fixed point, and must end with the same tables, bit for bit, after as many sweeps.
+    results = []
+    for general in (False, True):
+        learner = HierarchicalLearner(mode=mode, planning="end")
+        simulate(load_scenario("paper-slow"), learner, seed=2, horizon_s=6000.0)
+        sweeps = []
+        for tolerance in (1e-3, 1e-6):
+            for agent in learner.agents:
+                assert isinstance(agent, HierarchicalAgent)
+                if general:
+                    sweeps.append(Planning.consolidate(agent, tolerance=tolerance))
+                else:
+                    sweeps.append(agent.consolidate(tolerance=tolerance))
+        tables = [
+            {key: value.hex() for key, value in table.items()}
+            for agent in learner.agents
+            for table in (*agent.tables.v, *agent.tables.c)
+        ]
+        results.append((sweeps, tables, [agent.tables.version for agent in learner.agents]))
+    assert results[0] == results[1]
+    assert max(results[0][0]) > 5  # planning moved the tables for several sweeps
 
 
 @pytest.mark.parametrize("name", ["coop-hrl-v0", "com-coop-hrl-v0"])

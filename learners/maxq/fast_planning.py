@@ -1,0 +1,278 @@
+"""Planning, written out: ``Planning.consolidate`` with what a sweep cannot change read once.
+
+``HierarchicalAgent`` (``learners.maxq.fast``) takes ``consolidate`` here for the reference's
+(``learners.maxq.planning``): the same sweeps, entries and order, the same targets bit for
+bit, and the same number of sweeps. What makes it cheaper is what a sweep cannot change:
+
+* the recorded successors, their discounts, and so whether each ends its subtask and at
+  what pseudo-reward, the keys its Q values read and the positions that may be chosen in it
+  (the model is only written by steps, never by planning);
+* the primitives' values (planning writes completion values only);
+* the values of a subtask's children in a successor, as long as no table below the subtask
+  has moved since they were read (a child's value reads its descendants' tables alone, and
+  the task graph has no cycles).
+
+So a navigation entry's target is a loop over at most three stored numbers, and a DMi or
+DAi entry's reads its children's values again only after a sweep moved a table below it.
+The tests (``tests/learners/test_fast_paths.py``) plan the same tables both ways and require
+the same tables and sweep counts.
+
+Only a learning agent's planning is written out (the reference says to plan while learning;
+unseen values then read 0); a frozen agent's, and any subtask with joint values, take the
+reference's path.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+from learners.maxq.graph import State
+from learners.maxq.planning import Planning
+
+if TYPE_CHECKING:
+    from learners.maxq.fast import HierarchicalAgent
+
+
+def consolidate(agent: HierarchicalAgent, *, sweeps: int = 200, tolerance: float = 1e-6) -> int:
+    """``Planning.consolidate`` (its docstring says what planning does), written out."""
+    model = agent.tables.model
+    if model is None or not agent.settings.learning:
+        return Planning.consolidate(agent, sweeps=sweeps, tolerance=tolerance)
+    tasks = agent.tasks
+    if any(
+        entries and (tasks[t].cooperative or t in agent._com_tasks)
+        for t, entries in enumerate(model)
+    ):
+        return Planning.consolidate(agent, sweeps=sweeps, tolerance=tolerance)
+    height: dict[int, int] = {}
+
+    def height_of(task_id: int) -> int:
+        if task_id not in height:
+            children = tasks[task_id].children
+            height[task_id] = 1 + max(map(height_of, children)) if children else 0
+        return height[task_id]
+
+    # Leaves first, so that a parent's targets read its children's new values (as the
+    # reference orders them: ``sorted`` is stable).
+    order = sorted((task_id for task_id, entries in enumerate(model) if entries), key=height_of)
+    planned = set(order)
+    below = {task_id: _descendants(agent, task_id) & planned for task_id in order}
+    plans = [_plan(agent, task_id) for task_id in order]
+    # ``clock`` counts the task loops that moved a table; ``moved_at[t]`` is the last one
+    # that moved t's, ``read_at[t]`` the clock when t's children's values were read.
+    clock = 0
+    moved_at = dict.fromkeys(order, 0)
+    read_at = dict.fromkeys(order, -1)
+    tables = agent.tables
+    done = 0
+    while done < sweeps:
+        done += 1
+        moved = 0.0
+        for task_id, (kind, table, entries, extra) in zip(order, plans, strict=True):
+            get = table.get
+            changed = False
+            if kind == "leaf":
+                values: list[float] = extra
+                for key, discount, fixed, base, options in entries:
+                    if fixed is not None:
+                        target = fixed
+                    elif options:
+                        # max(qs.values()) of ``_qs``'s plain-leaf values, in its order.
+                        target = -math.inf
+                        first = True
+                        for pos in options:
+                            q = values[pos] + get(base + pos, 0.0)
+                            if first or q > target:
+                                target, first = q, False
+                    else:
+                        target = 0.0
+                    new = discount * target
+                    old = get(key)
+                    change = abs(new - (new if old is None else old))
+                    if change > moved:
+                        moved = change
+                    if not changed and not _same(new, old):
+                        changed = True
+                    table[key] = new
+            else:
+                slots, slot_values = extra
+                stale = read_at[task_id] < max((moved_at[d] for d in below[task_id]), default=0)
+                if stale or read_at[task_id] < 0:
+                    # A table below has moved since the children's values were read: read
+                    # them afresh, the tables as they are now.
+                    slot_values[:] = [_slot_value(agent, slot) for slot in slots]
+                    read_at[task_id] = clock
+                for key, discount, fixed, terms in entries:
+                    if fixed is not None:
+                        target = fixed
+                    elif terms:
+                        target = -math.inf
+                        first = True
+                        for slot, v, c_key in terms:
+                            q = (v if slot < 0 else slot_values[slot]) + get(c_key, 0.0)
+                            if first or q > target:
+                                target, first = q, False
+                    else:
+                        target = 0.0
+                    new = discount * target
+                    old = get(key)
+                    change = abs(new - (new if old is None else old))
+                    if change > moved:
+                        moved = change
+                    if not changed and not _same(new, old):
+                        changed = True
+                    table[key] = new
+            # The reference moves the version once per entry; nothing here reads it between.
+            tables.version += len(entries)
+            if changed:
+                clock += 1
+                moved_at[task_id] = clock
+        if moved <= tolerance:
+            break
+    return done
+
+
+def _same(new: float, old: float | None) -> bool:
+    """Whether ``new`` is ``old`` bit for bit (0.0 and -0.0 differ; neither is ever NaN)."""
+    if old is None or new != old:
+        return False
+    return new != 0.0 or math.copysign(1.0, new) == math.copysign(1.0, old)
+
+
+def _descendants(agent: HierarchicalAgent, task_id: int) -> set[int]:
+    """Every subtask below ``task_id``."""
+    found: set[int] = set()
+    stack = list(agent.tasks[task_id].children)
+    while stack:
+        child = stack.pop()
+        if child not in found:
+            found.add(child)
+            stack.extend(agent.tasks[child].children)
+    return found
+
+
+def _plan(agent: HierarchicalAgent, task_id: int) -> tuple[str, dict[int, float], list[Any], Any]:
+    """What a sweep reads of ``task_id``'s recorded entries, in the model's order.
+
+    A plain leaf (``HierarchicalAgent._plain_leaf``): ``("leaf", table, entries, values)``,
+    each entry ``(key, discount, fixed, base, options)`` and ``values`` its children's V
+    (the one key 0 each). Any other subtask: ``("task", table, entries, [])``, each entry
+    ``(key, discount, fixed, successor)``, the list to hold the children's values read.
+    ``fixed`` is the target where the successor ends the subtask (its pseudo-reward, else
+    0), None elsewhere.
+    """
+    task = agent.tasks[task_id]
+    table = agent.tables.c[task_id]
+    terminated = task.terminated
+    pseudo = task.pseudo_reward
+    model = agent.tables.model
+    assert model is not None
+    plain = agent._plain_leaf[task_id]
+
+    def fixed_of(successor: State) -> float | None:
+        if terminated is not None and terminated(successor):
+            return pseudo(successor) if pseudo is not None else 0.0
+        return None
+
+    if plain is not None:
+        n_children, child_values, options_of, key_of = plain[:4]
+        leaf_entries = []
+        for key, (successor, discount) in model[task_id].items():
+            fixed = fixed_of(successor)
+            if fixed is None:
+                base = key_of(successor, 0) * n_children
+                options: Sequence[int] = options_of(successor)
+            else:
+                base, options = 0, ()
+            leaf_entries.append((key, discount, fixed, base, options))
+        values = [v.get(0, 0.0) for v in child_values]
+        return "leaf", table, leaf_entries, values
+    slots: list[tuple[Any, ...]] = []
+    slot_at: dict[tuple[Any, ...], int] = {}
+    entries = []
+    for key, (successor, discount) in model[task_id].items():
+        fixed = fixed_of(successor)
+        terms = None if fixed is not None else _child_terms(agent, task_id, successor)
+        if terms is not None:
+            for n, (slot, v, c_key) in enumerate(terms):
+                if slot is not None:
+                    index = slot_at.setdefault(slot, len(slots))
+                    if index == len(slots):
+                        slots.append(slot)
+                    terms[n] = (index, v, c_key)
+                else:
+                    terms[n] = (-1, v, c_key)
+        entries.append((key, discount, fixed, terms))
+    return "task", table, entries, (slots, [])
+
+
+def _child_terms(agent: HierarchicalAgent, task_id: int, state: State) -> list[Any]:
+    """Per child that may be chosen in ``state``, in ``_qs``'s order, what its Q value reads,
+    as ``HierarchicalAgent._qs`` reads it while learning for a subtask with no joint values
+    (the Q value is V(a, s) + C(i, s, a), unseen entries reading 0): ``(slot, v, c_key)``,
+    ``c_key`` the key of C(i, s, a), ``v`` a primitive's V (which planning leaves as it is)
+    with ``slot`` None, else ``slot`` what ``_slot_value`` reads for a composite child's V."""
+    (
+        children,
+        n_children,
+        _,
+        key,
+        per_child,
+        _,
+        options,
+        available,
+        primitive,
+        child_key,
+        v_tables,
+    ) = agent._qs_info[task_id]
+    if options is not None:
+        positions: Sequence[int] = options(state)
+    elif available is not None:
+        positions = [pos for pos in range(n_children) if available(state, pos)]
+    else:
+        positions = range(n_children)
+    own = 0 if per_child else key(state, 0)
+    terms: list[Any] = []
+    for pos in positions:
+        slot: tuple[Any, ...] | None = None
+        v = 0.0
+        if primitive[pos]:
+            v = v_tables[pos].get(child_key[pos](state, 0), 0.0)  # untried: 0 while learning
+        else:
+            child = children[pos]
+            blocked = agent._start_blocked[child]
+            if blocked is not None and blocked(state):
+                continue
+            plain = agent._plain_leaf[child]
+            terminated = agent._terminated[child]
+            if plain is not None and terminated is not None and terminated(state):
+                v = 0.0  # ``value`` of a subtask that has ended
+            elif plain is not None:
+                # ``value`` of a plain leaf while learning (``fast_steps.leaf_best``).
+                n_plain, _, options_of, key_of = plain[:4]
+                slot = ("leaf", child, key_of(state, 0) * n_plain, tuple(options_of(state)))
+            else:
+                slot = ("value", child, state)
+        k = key(state, pos) if per_child else own
+        terms.append((slot, v, k * n_children + pos))
+    return terms
+
+
+def _slot_value(agent: HierarchicalAgent, slot: tuple[Any, ...]) -> float:
+    """A composite child's value V(a, s) as ``HierarchicalAgent.value`` reads it while
+    learning, the tables as they are now (``_child_terms`` made ``slot``)."""
+    if slot[0] == "value":
+        return agent.value(slot[1], slot[2], {})
+    _, child, base, options = slot
+    plain = agent._plain_leaf[child]
+    assert plain is not None
+    child_values, table = plain[1], plain[4]
+    get = table.get
+    best = -math.inf  # ``fast_steps.leaf_best``: 0 where no child may be chosen
+    for pos in options:
+        q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
+        if q > best:
+            best = q
+    return 0.0 if best == -math.inf else best

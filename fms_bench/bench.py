@@ -2,11 +2,13 @@
 
 ``bench`` times the model and a bare SimPy loop in the same process, alternately, best of
 ``repeat``: the ratio of the two costs is what to read on a noisy machine; the absolute rates
-move with the machine. ``bench --trace`` times the same run untraced and traced the same way
-and reports the ratio and the trace's size per simulated hour. ``bench-sweep`` times one
-sweep end to end (executor start-up and shut-down included) with each executor
-configuration, so the speed-up from more workers is what a user gets, not what the runs
-alone would give.
+move with the machine. ``bench --workload protocol`` times the runs the protocol trains with
+(``paper-slow``, 200,000 s, periodic planning and the final consolidation): long tables and
+planning weigh more there than in the short default run. ``bench --trace`` times the same
+run untraced and traced the same way and reports the ratio and the trace's size per
+simulated hour. ``bench-sweep`` times one sweep end to end (executor start-up and shut-down
+included) with each executor configuration, so the speed-up from more workers is what a
+user gets, not what the runs alone would give.
 """
 
 from __future__ import annotations
@@ -80,10 +82,34 @@ def _bare_loop(events: int) -> float:
     return time.perf_counter() - start
 
 
+WORKLOADS = ("run", "protocol")
+"""What ``fms-bench bench`` times: a run as ``fms-bench run`` makes it (``"run"``), or a
+training run of the protocol (``"protocol"``: ``fms-bench train``'s, its periodic planning
+and the consolidation that ends it timed too)."""
+
+PROTOCOL_SCENARIO = "paper-slow"
+"""The protocol's training scenario (docs/learners.md: ``fms-bench train --scenario
+paper-slow ... --horizon 200000``)."""
+
+PROTOCOL_HORIZON_S = 200_000.0
+"""The protocol's training horizon, simulated seconds."""
+
+
 def run_bench(
-    scenario: Scenario, *, dispatcher: str, seed: int, horizon_s: float, repeat: int
+    scenario: Scenario,
+    *,
+    dispatcher: str,
+    seed: int,
+    horizon_s: float,
+    repeat: int,
+    train: bool = False,
 ) -> BenchResult:
-    """Time the model and the bare loop ``repeat`` times each, alternately; keep the best."""
+    """Time the model and the bare loop ``repeat`` times each, alternately; keep the best.
+
+    With ``train`` the model's time also covers what ends a training run before its policy
+    is saved (a learner's ``end_training``: the final planning sweeps), as in
+    ``fms-bench train``.
+    """
     dispatcher_id = resolve(dispatcher).id
     model_times = []
     bare_times = []
@@ -94,6 +120,9 @@ def run_bench(
         controller = make(dispatcher_id)
         start = time.perf_counter()
         result = simulate(scenario, controller, seed=seed, horizon_s=horizon_s)
+        end_training = getattr(controller, "end_training", None)
+        if train and callable(end_training):
+            end_training()
         model_times.append(time.perf_counter() - start)
         actions = int(result.summary["primitive_actions"])  # type: ignore[call-overload]
         throughput = float(result.summary["throughput_per_min"])  # type: ignore[arg-type]

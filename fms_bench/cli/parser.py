@@ -11,6 +11,7 @@ import argparse
 from pathlib import Path
 from typing import Any, NoReturn
 
+from fms_bench.bench import WORKLOADS
 from fms_bench.cli.arguments import (
     count,
     overwrite_argument,
@@ -141,11 +142,30 @@ def build_parser() -> argparse.ArgumentParser:
     overwrite_argument(animate)
 
     bench = commands.add_parser("bench", help="measure the model's speed against bare SimPy")
-    bench.add_argument("--scenario", default="paper", metavar="NAME|FILE")
+    bench.add_argument(
+        "--workload",
+        choices=WORKLOADS,
+        default="run",
+        help="run: one run as fms-bench run makes it (default: paper, 20,000 s, best of 3, "
+        "then the suite scenarios); protocol: a training run of the protocol as fms-bench "
+        "train makes it, its planning timed (default: paper-slow, 200,000 s, one repeat, no "
+        "suite scenarios)",
+    )
+    bench.add_argument(
+        "--scenario", default=None, metavar="NAME|FILE", help="default: the workload's"
+    )
     bench.add_argument("--dispatcher", default="nsf", metavar="ID")
     bench.add_argument("--seed", type=seed, default=1, metavar="N")
-    bench.add_argument("--horizon", type=positive_float, default=20_000.0, metavar="SECONDS")
-    bench.add_argument("--repeat", type=int, default=3, metavar="N", help="best of N (default 3)")
+    bench.add_argument(
+        "--horizon",
+        type=positive_float,
+        default=None,
+        metavar="SECONDS",
+        help="default: the workload's",
+    )
+    bench.add_argument(
+        "--repeat", type=int, default=None, metavar="N", help="best of N (default: the workload's)"
+    )
     bench.add_argument("--no-suite", action="store_true", help="skip the suite scenarios' speeds")
     bench.add_argument(
         "--trace",

@@ -159,6 +159,29 @@ def test_bench_prints_its_figures(capsys: pytest.CaptureFixture[str]) -> None:
     assert "primitive actions per s" in printed and "cost per action / bare event" in printed
 
 
+def test_bench_times_the_protocols_training_run(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # --workload protocol: paper-slow, and the learner's final planning inside the timing.
+    from learners.agv_dispatchers import HierarchicalLearner
+
+    ended: list[int] = []
+    end_training = HierarchicalLearner.end_training
+
+    def counted(self: HierarchicalLearner) -> None:
+        ended.append(1)
+        end_training(self)
+
+    monkeypatch.setattr(HierarchicalLearner, "end_training", counted)
+    argv = ["bench", "--workload", "protocol", "--dispatcher", "coop-hrl", "--horizon", "300"]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith("scenario paper-slow, dispatcher coop-hrl-v0, seed 1, 300 simulated")
+    assert "best of 1" in printed and "workload: the protocol's training run" in printed
+    assert "cost per action / bare event" in printed and "suite scenarios" not in printed
+    assert ended == [1]
+
+
 def test_bench_sweep_prints_wall_times_and_speedups(capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["bench-sweep", "--dispatcher", "nsf", "--seeds", "2", "--horizon", "200"]
     assert main([*argv, "--executor", "local", "--workers", "1", "--workers", "2"]) == 0

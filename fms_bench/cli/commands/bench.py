@@ -19,7 +19,13 @@ from dispatchers import resolve
 from fms.layout import load_layout
 from fms.metrics import ceiling
 from fms.scenario import load_scenario, suite_scenarios
-from fms_bench.bench import run_bench, run_trace_bench, time_sweep
+from fms_bench.bench import (
+    PROTOCOL_HORIZON_S,
+    PROTOCOL_SCENARIO,
+    run_bench,
+    run_trace_bench,
+    time_sweep,
+)
 from fms_bench.cli.checks import load_scenarios
 from fms_bench.cli.errors import UsageError
 from fms_bench.executors import DASK_MISSING, dask_available
@@ -47,6 +53,17 @@ def _plant_only(command: str, scenario: Any, dispatchers: Sequence[str]) -> None
 
 def command_bench(args: argparse.Namespace) -> int:
     """Print the speeds of one run (best of ``--repeat``) and of the suite scenarios."""
+    protocol = args.workload == "protocol"
+    # The protocol's workload: its training scenario and horizon unless others are given,
+    # one repeat (a run is long), and no suite table (the suite is timed at the run's length).
+    if args.scenario is None:
+        args.scenario = PROTOCOL_SCENARIO if protocol else "paper"
+    if args.horizon is None:
+        args.horizon = PROTOCOL_HORIZON_S if protocol else 20_000.0
+    if args.repeat is None:
+        args.repeat = 1 if protocol else 3
+    if protocol:
+        args.no_suite = True
     scenario = load_scenarios([args.scenario])[0]
     if args.repeat < 1:
         raise UsageError(f"--repeat must be >= 1 (got {args.repeat})")
@@ -58,11 +75,14 @@ def command_bench(args: argparse.Namespace) -> int:
         seed=args.seed,
         horizon_s=args.horizon,
         repeat=args.repeat,
+        train=protocol,
     )
     print(
         f"scenario {scenario.name}, dispatcher {resolve(args.dispatcher).id}, seed {args.seed}, "
         f"{args.horizon:g} simulated s (ceiling {bound.per_min:.3f}/min), best of {args.repeat}"
     )
+    if protocol:
+        print("workload: the protocol's training run (periodic planning and the final one timed)")
     print(f"primitive actions:           {result.primitive_actions}")
     print(f"model wall time:             {result.model_s:.3f} s")
     print(f"primitive actions per s:     {result.actions_per_s:,.0f}")

@@ -129,6 +129,9 @@ class HierarchicalAgent(ReferenceAgent):
         self._plain_leaf: list[tuple[Any, ...] | None] = [
             self._plain_leaf_entry(task_id) for task_id in range(n_tasks)
         ]
+        # What planning keeps of each subtask's recorded entries between its calls
+        # (``fast_planning.Kept``).
+        self._planned: dict[int, Any] = {}
 
     def _cooperative_below(self, task_id: int) -> bool:
         """Whether ``task_id`` or any subtask below it is cooperative."""

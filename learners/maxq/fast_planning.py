@@ -110,8 +110,8 @@ def consolidate(agent: HierarchicalAgent, *, sweeps: int = 200, tolerance: float
                     elif terms:
                         target = -math.inf
                         first = True
-                        for slot, v, c_key in terms:
-                            q = (v if slot < 0 else slot_values[slot]) + get(c_key, 0.0)
+                        for slot, c_key in terms:
+                            q = slot_values[slot] + get(c_key, 0.0)
                             if first or q > target:
                                 target, first = q, False
                     else:
@@ -153,13 +153,36 @@ def _descendants(agent: HierarchicalAgent, task_id: int) -> set[int]:
     return found
 
 
+class Kept:
+    """What planning keeps of one subtask's recorded entries from one call to the next.
+
+    An entry's reading depends on its record alone (the successor and its discount), so it
+    is kept while the model holds the very same record object (a step that records again
+    makes a new one). What its Q values read that may move between calls (the children's
+    values, primitives' included) is never kept: entries name slots of ``slots``, which
+    every call reads afresh.
+    """
+
+    __slots__ = ("entries", "general", "slot_at", "slots")
+
+    def __init__(self) -> None:
+        self.entries: dict[int, tuple[tuple[State, float], tuple[Any, ...]]] = {}
+        self.slots: list[tuple[Any, ...]] = []
+        self.slot_at: dict[tuple[Any, ...], int] = {}
+        # A subtask with a child valued by state (not a plain leaf): its slots would grow
+        # with the states seen, so it keeps nothing from one call to the next.
+        self.general = False
+
+
 def _plan(agent: HierarchicalAgent, task_id: int) -> tuple[str, dict[int, float], list[Any], Any]:
     """What a sweep reads of ``task_id``'s recorded entries, in the model's order.
 
     A plain leaf (``HierarchicalAgent._plain_leaf``): ``("leaf", table, entries, values)``,
     each entry ``(key, discount, fixed, base, options)`` and ``values`` its children's V
-    (the one key 0 each). Any other subtask: ``("task", table, entries, [])``, each entry
-    ``(key, discount, fixed, successor)``, the list to hold the children's values read.
+    (the one key 0 each). Any other subtask: ``("task", table, entries, (slots, values))``,
+    each entry ``(key, discount, fixed, terms)``, each term ``(slot, c_key)`` of a child
+    that may be chosen: the index in ``slots`` of what its V reads (``_slot_value``; the
+    values are read into ``values`` by the sweeps) and the key of its completion value.
     ``fixed`` is the target where the successor ends the subtask (its pseudo-reward, else
     0), None elsewhere.
     """
@@ -170,50 +193,68 @@ def _plan(agent: HierarchicalAgent, task_id: int) -> tuple[str, dict[int, float]
     model = agent.tables.model
     assert model is not None
     plain = agent._plain_leaf[task_id]
+    kept = agent._planned.get(task_id)
+    if kept is None or kept.general:
+        kept = agent._planned[task_id] = Kept()
+    known = kept.entries
 
     def fixed_of(successor: State) -> float | None:
         if terminated is not None and terminated(successor):
             return pseudo(successor) if pseudo is not None else 0.0
         return None
 
+    entries: list[Any] = []
     if plain is not None:
         n_children, child_values, options_of, key_of = plain[:4]
-        leaf_entries = []
-        for key, (successor, discount) in model[task_id].items():
+        for key, record in model[task_id].items():
+            last = known.get(key)
+            if last is not None and last[0] is record:
+                entries.append(last[1])
+                continue
+            successor, discount = record
             fixed = fixed_of(successor)
             if fixed is None:
                 base = key_of(successor, 0) * n_children
                 options: Sequence[int] = options_of(successor)
             else:
                 base, options = 0, ()
-            leaf_entries.append((key, discount, fixed, base, options))
+            entry: tuple[Any, ...] = (key, discount, fixed, base, options)
+            known[key] = (record, entry)
+            entries.append(entry)
         values = [v.get(0, 0.0) for v in child_values]
-        return "leaf", table, leaf_entries, values
-    slots: list[tuple[Any, ...]] = []
-    slot_at: dict[tuple[Any, ...], int] = {}
-    entries = []
-    for key, (successor, discount) in model[task_id].items():
+        return "leaf", table, entries, values
+    slots, slot_at = kept.slots, kept.slot_at
+    for key, record in model[task_id].items():
+        last = known.get(key)
+        if last is not None and last[0] is record:
+            entries.append(last[1])
+            continue
+        successor, discount = record
         fixed = fixed_of(successor)
-        terms = None if fixed is not None else _child_terms(agent, task_id, successor)
-        if terms is not None:
-            for n, (slot, v, c_key) in enumerate(terms):
-                if slot is not None:
-                    index = slot_at.setdefault(slot, len(slots))
-                    if index == len(slots):
-                        slots.append(slot)
-                    terms[n] = (index, v, c_key)
-                else:
-                    terms[n] = (-1, v, c_key)
-        entries.append((key, discount, fixed, terms))
+        terms = None
+        if fixed is None:
+            terms = []
+            for slot, c_key in _child_terms(agent, task_id, successor):
+                index = slot_at.get(slot)
+                if index is None:
+                    index = slot_at[slot] = len(slots)
+                    slots.append(slot)
+                    kept.general = kept.general or slot[0] == "value"
+                terms.append((index, c_key))
+        entry = (key, discount, fixed, terms)
+        known[key] = (record, entry)
+        entries.append(entry)
     return "task", table, entries, (slots, [])
 
 
-def _child_terms(agent: HierarchicalAgent, task_id: int, state: State) -> list[Any]:
+def _child_terms(
+    agent: HierarchicalAgent, task_id: int, state: State
+) -> list[tuple[tuple[Any, ...], int]]:
     """Per child that may be chosen in ``state``, in ``_qs``'s order, what its Q value reads,
     as ``HierarchicalAgent._qs`` reads it while learning for a subtask with no joint values
-    (the Q value is V(a, s) + C(i, s, a), unseen entries reading 0): ``(slot, v, c_key)``,
-    ``c_key`` the key of C(i, s, a), ``v`` a primitive's V (which planning leaves as it is)
-    with ``slot`` None, else ``slot`` what ``_slot_value`` reads for a composite child's V."""
+    (the Q value is V(a, s) + C(i, s, a), unseen entries reading 0): ``(slot, c_key)``,
+    ``slot`` what ``_slot_value`` reads for the child's V and ``c_key`` the key of
+    C(i, s, a)."""
     (
         children,
         n_children,
@@ -225,7 +266,7 @@ def _child_terms(agent: HierarchicalAgent, task_id: int, state: State) -> list[A
         available,
         primitive,
         child_key,
-        v_tables,
+        _,
     ) = agent._qs_info[task_id]
     if options is not None:
         positions: Sequence[int] = options(state)
@@ -234,21 +275,20 @@ def _child_terms(agent: HierarchicalAgent, task_id: int, state: State) -> list[A
     else:
         positions = range(n_children)
     own = 0 if per_child else key(state, 0)
-    terms: list[Any] = []
+    terms: list[tuple[tuple[Any, ...], int]] = []
     for pos in positions:
-        slot: tuple[Any, ...] | None = None
-        v = 0.0
+        child = children[pos]
+        slot: tuple[Any, ...]
         if primitive[pos]:
-            v = v_tables[pos].get(child_key[pos](state, 0), 0.0)  # untried: 0 while learning
+            slot = ("primitive", child, child_key[pos](state, 0))
         else:
-            child = children[pos]
             blocked = agent._start_blocked[child]
             if blocked is not None and blocked(state):
                 continue
             plain = agent._plain_leaf[child]
             terminated = agent._terminated[child]
             if plain is not None and terminated is not None and terminated(state):
-                v = 0.0  # ``value`` of a subtask that has ended
+                slot = ("ended",)  # ``value`` of a subtask that has ended: 0
             elif plain is not None:
                 # ``value`` of a plain leaf while learning (``fast_steps.leaf_best``).
                 n_plain, _, options_of, key_of = plain[:4]
@@ -256,14 +296,19 @@ def _child_terms(agent: HierarchicalAgent, task_id: int, state: State) -> list[A
             else:
                 slot = ("value", child, state)
         k = key(state, pos) if per_child else own
-        terms.append((slot, v, k * n_children + pos))
+        terms.append((slot, k * n_children + pos))
     return terms
 
 
 def _slot_value(agent: HierarchicalAgent, slot: tuple[Any, ...]) -> float:
     """A composite child's value V(a, s) as ``HierarchicalAgent.value`` reads it while
     learning, the tables as they are now (``_child_terms`` made ``slot``)."""
-    if slot[0] == "value":
+    kind = slot[0]
+    if kind == "primitive":
+        return agent.tables.v[slot[1]].get(slot[2], 0.0)  # untried: 0 while learning
+    if kind == "ended":
+        return 0.0
+    if kind == "value":
         return agent.value(slot[1], slot[2], {})
     _, child, base, options = slot
     plain = agent._plain_leaf[child]

@@ -223,26 +223,32 @@ def plain_leaf_step(
         discount = settings.gamma
     replace = agent._replace_first
     # ``_share_transition``, written out: equation 9 in every subtask this one shares
-    # its transitions with, before its own.
+    # its transitions with, before its own. What every one of them reads the same is read
+    # once: each option's V and the key of its completion value in s', the first update's
+    # factor, and the model's record (one tuple for all: it is never changed in place).
     model = agent.tables.model
+    record = (state, discount)
+    first = 1.0 if replace and alpha > 0.0 else alpha
+    lowest = LOWEST
+    terms = [(values[pos], base + pos) for pos in options]
     for terminated, pseudo, other, other_get, other_id in shared:
         if terminated is not None and terminated(state):
             target = pseudo(state) if pseudo is not None else 0.0
-        elif options:
-            target = LOWEST
-            for pos in options:
-                q = values[pos] + other_get(base + pos, 0.0)
+        elif terms:
+            target = lowest
+            for v, entry in terms:
+                q = v + other_get(entry, 0.0)
                 if q > target:
                     target = q
         else:
             target = 0.0  # no option: as max(..., default=0.0)
         old = other_get(key)  # ``learn``, written out (the module's docstring)
         if old is None:
-            other[key] = (1.0 if replace and alpha > 0.0 else alpha) * discount * target
+            other[key] = first * discount * target
         else:
             other[key] = old + alpha * (discount * target - old)
         if model is not None:
-            model[other_id][key] = (state, discount)
+            model[other_id][key] = record
     if not options:
         name = agent.tasks[task_id].name
         raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")

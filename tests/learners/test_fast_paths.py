@@ -197,6 +197,28 @@ def test_agv_planning_sweeps_as_the_general_path(mode: str) -> None:
     assert max(results[0][0]) > 5  # planning moved the tables for several sweeps
 
 
+def test_agv_periodic_planning_as_the_general_path() -> None:
+    # Planning every 2,000 s while learning, then at the end: what the fast planning keeps
+    # from one call to the next (``fast_planning.Kept``) must follow every new record.
+    results = []
+    for general in (False, True):
+        with pytest.MonkeyPatch.context() as patch:
+            if general:
+                patch.setattr(HierarchicalAgent, "consolidate", Planning.consolidate)
+            learner = HierarchicalLearner(mode="coop", planning_every_s=2000.0)
+            run = simulate(load_scenario("paper-slow"), learner, seed=3, horizon_s=8000.0)
+            learner.end_training()
+        tables = [
+            {key: value.hex() for key, value in table.items()}
+            for agent in learner.agents
+            for table in (*agent.tables.v, *agent.tables.c)
+        ]
+        sweeps = (learner._periodic_sweeps, learner._planning_sweeps)
+        results.append((run.summary, sweeps, tables))
+    assert results[0] == results[1]
+    assert results[0][1][0] > 3 * len(learner.agents)  # every periodic call swept
+
+
 @pytest.mark.parametrize("name", ["coop-hrl-v0", "com-coop-hrl-v0"])
 def test_trash_fast_paths_choose_and_update_as_the_general_path(name: str) -> None:
     summaries = []

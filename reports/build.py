@@ -46,6 +46,8 @@ from reports.figures import (
     plant_heat,
     save,
     smoothing_windows,
+    training_curves,
+    training_curves_of,
     welch_plot,
 )
 from reports.measures import (
@@ -408,6 +410,20 @@ def scenario_section(
                 "Warm-up check (Welch's method): the across-seed mean throughput per window, "
                 "smoothed; the warm-up is long enough if the curves have levelled off by the "
                 "dashed line.",
+            )
+        )
+    trained = training_curves_of([Path(d) for d in frame["directory"]])
+    if not trained.empty:
+        path = figures / f"{stem}-training-curves.png"
+        label = "flow time (s)" if frame["score_name"].iloc[0] == "flow_time" else "score /min"
+        save(training_curves(trained, scenario=scenario, palette=palette, score_label=label), path)
+        section.figures.append(
+            Figure(
+                path,
+                "Training curves of the dispatchers trained outside the run (the deep-RL "
+                "baselines): the score of each finished training episode, with sampled "
+                "actions on training seeds, against the decisions trained so far. The table "
+                "above scores each trained policy frozen.",
             )
         )
     layout, problem = _layout_for(runs, scenario)

@@ -305,3 +305,51 @@ def save(fig: Figure, path: Path) -> None:
     with style():
         fig.savefig(path, format="png")
     plt.close(fig)
+
+
+TRAINING_CURVE = "training.csv"
+"""The file a run that trained outside the simulation (the deep-RL baselines) leaves beside
+its summary: one row per finished training episode (``learners.ppo.write_curve``)."""
+
+
+def training_curves_of(directories: Sequence[Path]) -> pd.DataFrame:
+    """Every ``TRAINING_CURVE`` row of the run ``directories``, with the run's dispatcher and
+    seed read from its ``summary.json``; episodes without a score (the warm start's row) are
+    left out."""
+    frames = []
+    for directory in directories:
+        path = Path(directory) / TRAINING_CURVE
+        if not path.is_file():
+            continue
+        try:
+            frame = pd.read_csv(path)
+            summary = pd.read_json(Path(directory) / "summary.json", typ="series")
+        except (OSError, ValueError):
+            continue  # a damaged file: the report goes on without this curve
+        frame = frame.dropna(subset=["score"])
+        frame = frame[frame["episode"] > 0]
+        if frame.empty:
+            continue
+        frames.append(frame.assign(dispatcher=summary["dispatcher"], seed=int(summary["seed"])))
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def training_curves(
+    curves: pd.DataFrame, *, scenario: str, palette: Palette, score_label: str
+) -> Figure:
+    """The score of each training episode against the decisions trained so far, one line per
+    dispatcher and training seed (the deep-RL baselines, which train outside the run)."""
+    with style():
+        fig, ax = plt.subplots(figsize=(7.5, 4.2))
+        for (dispatcher, seed), frame in curves.groupby(["dispatcher", "seed"], sort=True):
+            ordered = frame.sort_values("decisions")
+            kwargs = {**palette(str(dispatcher)), "marker": "."}
+            ax.plot(
+                ordered["decisions"], ordered["score"], label=f"{dispatcher} seed {seed}", **kwargs
+            )
+        ax.set_xlabel("decisions trained")
+        ax.set_ylabel(score_label)
+        ax.set_title(f"{scenario}: training episodes (sampled actions, training seeds)")
+        ax.legend(fontsize=7, ncol=2)
+        fig.tight_layout()
+    return fig

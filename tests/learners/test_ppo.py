@@ -195,3 +195,20 @@ def test_nearest_station_over_the_observation_is_a_valid_policy_for_policy_v0() 
     ran = simulate(load_scenario("paper-fleet"), dispatcher, seed=2, horizon_s=3000.0)
     reference = simulate(load_scenario("paper-fleet"), make("nsf"), seed=2, horizon_s=3000.0)
     assert ran.summary["score"] == reference.summary["score"]
+
+
+def test_the_report_draws_the_training_curves_of_runs_that_have_them(tmp_path: Path) -> None:
+    from reports.figures import training_curves_of
+
+    run = tmp_path / "paper-fleet" / "ppo-v0" / "seed-2"
+    run.mkdir(parents=True)
+    (run / "summary.json").write_text('{"dispatcher": "ppo-v0", "seed": 2}', encoding="utf-8")
+    (run / "training.csv").write_text(
+        "decisions,episode,env,score,return,warm_start_agreement\n"
+        "0,0,-1,,,1.0\n4000,1,0,0.41,120.5,\n8000,2,1,0.45,130.0,\n",
+        encoding="utf-8",
+    )
+    curves = training_curves_of([run, tmp_path / "elsewhere"])
+    assert list(curves["decisions"]) == [4000, 8000]
+    assert list(curves["score"]) == [0.41, 0.45]
+    assert set(curves["dispatcher"]) == {"ppo-v0"} and set(curves["seed"]) == {2}

@@ -57,6 +57,7 @@ from reports.measures import (
     testbed_of,
 )
 from reports.mix import SCORE_HEADERS, UNSERVED_NOTE, mix_cell, unserved_mark
+from reports.plateau import plateau_table
 from reports.routes import routes_figure
 from reports.runs import RunSet, load_runs
 from reports.stats import CONFIDENCE, paired_difference, t_interval
@@ -392,6 +393,21 @@ def scenario_section(
             )
         else:
             section.figures.append(raw)
+        learners = [
+            str(record["dispatcher"])
+            for record in runs.records
+            if record.get("scenario") == scenario
+            and record.get("dispatcher_family") == "learner"
+            and not record.get("evaluation", False)
+        ]
+        plateau = plateau_table(
+            series,
+            list(dict.fromkeys(learners)),
+            warmup_s=warmup or 0.0,
+            horizon_s=max(horizons),
+        )
+        if plateau is not None:
+            section.tables.append(("Plateau check", plateau))
         path = figures / f"{stem}-welch.png"
         save(
             welch_plot(

@@ -215,30 +215,43 @@ def sb3_policy(path: str | Path, algorithm: str = "MaskablePPO") -> Policy:
     ``stable_baselines3`` (``"PPO"``, ``"DQN"``, ...) without it, and an answer the mask
     rules out is refused by the dispatcher. SB3 files are pickles: load only files you trust.
 
+    The model is loaded at the first decision (so a sweep's parent process never starts
+    torch before it forks its workers).
+
     Raises:
-        ValueError: the file is missing, or the library or algorithm is not installed.
+        ValueError: the file is missing; at the first decision, the library or the
+            algorithm is not installed.
     """
     file = Path(path)
     if not file.is_file():
         raise ValueError(f"model {str(path)!r}: no such file")
-    try:
-        if algorithm == "MaskablePPO":
-            from sb3_contrib import MaskablePPO
-
-            model: Any = MaskablePPO.load(file, device="cpu")
-        else:
-            module = importlib.import_module("stable_baselines3")
-            model = getattr(module, algorithm).load(file, device="cpu")
-    except ImportError:
-        raise ValueError(
-            f"model {str(path)!r}: Stable-Baselines3 is not installed "
-            "(pip install torch==2.13.0, then pip install 'fms-bench[deep]')"
-        ) from None
-    except AttributeError:
-        raise ValueError(f"algorithm {algorithm!r} is not one of stable_baselines3's") from None
     masked = algorithm == "MaskablePPO"
+    loaded: list[Any] = []
+
+    def load() -> Any:
+        try:
+            if masked:
+                from sb3_contrib import MaskablePPO
+
+                return MaskablePPO.load(file, device="cpu")
+            module = importlib.import_module("stable_baselines3")
+            return getattr(module, algorithm).load(file, device="cpu")
+        except ImportError:
+            raise ValueError(
+                f"model {str(path)!r}: Stable-Baselines3 is not installed "
+                "(pip install torch==2.13.0, then pip install 'fms-bench[deep]')"
+            ) from None
+        except AttributeError:
+            raise ValueError(
+                f"algorithm {algorithm!r} is not one of stable_baselines3's"
+            ) from None
 
     def policy(observation: np.ndarray, mask: np.ndarray) -> int:
+        # Loaded at the first decision, in the process that runs it: torch started in a
+        # parent process does not survive the fork of a sweep's worker processes.
+        if not loaded:
+            loaded.append(load())
+        model = loaded[0]
         if masked:
             action, _ = model.predict(observation, action_masks=mask, deterministic=True)
         else:

@@ -212,3 +212,21 @@ def test_the_report_draws_the_training_curves_of_runs_that_have_them(tmp_path: P
     assert list(curves["decisions"]) == [4000, 8000]
     assert list(curves["score"]) == [0.41, 0.45]
     assert set(curves["dispatcher"]) == {"ppo-v0"} and set(curves["seed"]) == {2}
+
+
+def test_an_sb3_model_file_is_scored_by_the_suite_as_policy_v0(tmp_path: Path) -> None:
+    """The README's three lines: make the env, train MaskablePPO, score the model."""
+    import gymnasium
+    from sb3_contrib import MaskablePPO
+
+    env = gymnasium.make("fms.envs:FleetDispatch-v0", scenario="paper-fleet", horizon_s=2000.0)
+    model_file = tmp_path / "ppo-fleet.zip"
+    MaskablePPO("MlpPolicy", env, n_steps=128, batch_size=64, seed=1).learn(256).save(model_file)
+    out = tmp_path / "suite"
+    argv = ["suite", "--quick", "--scenario", "paper-fleet", "--dispatcher", "policy"]
+    argv += ["--set", f'policy:model="{model_file}"', "--out", str(out), "--quiet", "--no-report"]
+    # In this process: torch, started here by the training above, does not survive a fork.
+    argv += ["--workers", "1"]
+    assert main(argv) == 0
+    rows = (out / "leaderboard-runs.csv").read_text(encoding="utf-8").splitlines()
+    assert sum(",policy-v0," in row and ",ok," in row for row in rows) == 2, rows

@@ -15,6 +15,7 @@ frozen policy takes the most probable action the mask allows.
 from __future__ import annotations
 
 import csv
+import json
 import math
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
@@ -29,6 +30,7 @@ from dispatchers.mixed import MIXED_RULES, mixed_rules
 from dispatchers.policy import FleetPolicyDispatcher
 from fms.envs.fleet import FleetView
 from fms.envs.fleet_policies import modified_sttf, nearest_station
+from fms.metrics import HIGHER_IS_BETTER
 from fms.scenario import Scenario
 from learners.policy import PolicyError, policy_meta, read_policy, write_policy
 
@@ -56,10 +58,17 @@ _INTEGERS = (
     "n_epochs",
     "warm_start_decisions",
     "warm_start_epochs",
+    "validation_seeds",
 )
 
-WARM_STARTS = ("mod-sttf-v0", "nsf-v0", "")
-"""The rules a PPO policy may imitate before training (``warm_start``); "" for none."""
+TEACHERS = ("mod-sttf-v0", "nsf-v0")
+"""The rules written over the observation (``fms.envs.fleet_policies``): the request
+space's teachers and hints."""
+
+WARM_STARTS = ("best", *TEACHERS, "")
+"""What a PPO policy imitates before training (``warm_start``): ``"best"``, the candidate
+rule that scores best on the validation seeds (``validation_seeds``: training seeds only);
+one rule; or "" for none."""
 _FLOATS = (
     "learning_rate",
     "warm_start_learning_rate",
@@ -98,8 +107,8 @@ def check_hyperparameters(values: Mapping[str, Any]) -> dict[str, Any]:
         or not all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in arch)
     ):
         raise ValueError(f"net_arch must be a list of layer widths >= 1 (got {arch!r})")
-    if merged["hint"] not in WARM_STARTS:
-        allowed = ", ".join(repr(w) for w in WARM_STARTS)
+    if merged["hint"] not in (*TEACHERS, ""):
+        allowed = ", ".join(repr(w) for w in (*TEACHERS, ""))
         raise ValueError(f"hint must be one of {allowed} (got {merged['hint']!r})")
     if merged["warm_start"] not in WARM_STARTS:
         allowed = ", ".join(repr(w) for w in WARM_STARTS)
@@ -322,9 +331,18 @@ class PPODispatcher(FleetPolicyDispatcher):
 
 def write_curve(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
     """The training curve as CSV: decisions, episode, env, score, return; a first row
-    (episode 0) with the warm start's agreement with its teacher, if there was one."""
+    (episode 0) with the warm start's agreement with its teacher, if there was one, and a
+    last (episode -1) with the model selection on the validation seeds (JSON)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    columns = ("decisions", "episode", "env", "score", "return", "warm_start_agreement")
+    columns = (
+        "decisions",
+        "episode",
+        "env",
+        "score",
+        "return",
+        "warm_start_agreement",
+        "selection",
+    )
     with path.open("w", newline="", encoding="utf-8") as handle:
         writer = csv.DictWriter(handle, fieldnames=columns)
         writer.writeheader()
@@ -445,12 +463,21 @@ def train_maskable_ppo(
         device="cpu",
         verbose=0,
     )
+    validation = [10_000 * seed + 8_000 + j for j in range(h["validation_seeds"])]
+    chosen = h["warm_start"]
+    candidates: dict[str, float] = {}
+    if chosen == "best":
+        pool = list(rules) if action_space == "rule" else list(TEACHERS)
+        candidates = {
+            rule: validate_rule(scenario, rule, validation, horizon_s) for rule in pool
+        }
+        chosen = best_of(candidates, scenario)
     imitation: dict[str, float] = {}
-    if h["warm_start"]:
+    if chosen:
         imitation = warm_start(
             model,
             make_env(),
-            teacher=h["warm_start"],
+            teacher=chosen,
             action_space=action_space,
             rules=rules,
             seed=seed,
@@ -470,8 +497,92 @@ def train_maskable_ppo(
                 "warm_start_agreement": imitation["agreement"],
             }
         )
+    started = network_of(model)
     model.learn(total_timesteps=h["steps"], callback=Curve())
-    return network_of(model), curve
+    trained = network_of(model)
+    # Model selection on the validation seeds: PPO's result, unless the warm start it began
+    # from scores better there (PPO can drift from a good start).
+    scored = {
+        "warm start": validate_network(
+            started, scenario, validation, horizon_s, action_space, rules, openings, hint
+        ),
+        "ppo": validate_network(
+            trained, scenario, validation, horizon_s, action_space, rules, openings, hint
+        ),
+    }
+    kept = "ppo" if best_of(scored, scenario) == "ppo" else "warm start"
+    curve.append(
+        {
+            "decisions": h["steps"],
+            "episode": -1,
+            "env": -1,
+            "score": math.nan,
+            "return": math.nan,
+            "selection": json.dumps(
+                {
+                    "validation_seeds": validation,
+                    "teachers": candidates,
+                    "teacher": chosen,
+                    "scores": scored,
+                    "kept": kept,
+                },
+                sort_keys=True,
+            ),
+        }
+    )
+    return (trained if kept == "ppo" else started), curve
+
+
+def best_of(scores: Mapping[str, float], scenario: Scenario) -> str:
+    """The key of the best of ``scores`` by the scenario's score (the first on a tie)."""
+    higher = HIGHER_IS_BETTER[scenario.metrics.score]
+    keys = list(scores)
+    return max(keys, key=lambda k: (scores[k] if higher else -scores[k], -keys.index(k)))
+
+
+def validate_rule(scenario: Scenario, rule: str, seeds: Sequence[int], horizon_s: float) -> float:
+    """The rule's mean score over ``seeds`` (in process)."""
+    from dispatchers.registry import make
+    from fms.run import simulate
+
+    scores = [
+        _score(simulate(scenario, make(rule), seed=s, horizon_s=horizon_s).summary) for s in seeds
+    ]
+    return float(np.mean(scores))
+
+
+def _score(summary: Mapping[str, object]) -> float:
+    score = summary["score"]
+    assert isinstance(score, int | float)
+    return float(score)
+
+
+def validate_network(
+    network: MlpPolicy,
+    scenario: Scenario,
+    seeds: Sequence[int],
+    horizon_s: float,
+    action_space: str,
+    rules: Sequence[str],
+    openings: bool,
+    hint: str,
+) -> float:
+    """The frozen network's mean score over ``seeds`` (in process, as a run scores it)."""
+    from fms.layout import load_layout
+    from fms.run import simulate
+
+    hinted = Hinted(hint, FleetView(scenario, load_layout(scenario.layout)))
+
+    def policy(observation: np.ndarray, mask: np.ndarray) -> int:
+        return network(hinted(observation, mask), mask)
+
+    scores = []
+    for s in seeds:
+        dispatcher = FleetPolicyDispatcher(
+            policy, action_space=action_space, rules=rules, openings=openings
+        )
+        scores.append(_score(simulate(scenario, dispatcher, seed=s, horizon_s=horizon_s).summary))
+    return float(np.mean(scores))
 
 
 def warm_start(

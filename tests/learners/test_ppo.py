@@ -4,6 +4,7 @@ policy."""
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import subprocess
@@ -45,7 +46,14 @@ def test_a_tiny_training_writes_a_policy_its_curve_and_a_frozen_run(trained: Pat
     assert summary["dispatcher"] == "ppo-v0" and summary["seed"] == 1
     assert summary["dispatcher_stats"]["decisions"] > 100
     curve = (run / "training.csv").read_text(encoding="utf-8").splitlines()
-    assert curve[0] == "decisions,episode,env,score,return,warm_start_agreement"
+    assert curve[0] == "decisions,episode,env,score,return,warm_start_agreement,selection"
+    rows = list(csv.DictReader(curve))
+    assert rows[0]["episode"] == "0" and float(rows[0]["warm_start_agreement"]) > 0.9
+    selection = json.loads(rows[-1]["selection"])
+    # The teacher is chosen on validation seeds from the training seed, never held-out ones.
+    assert selection["validation_seeds"] == [18_000, 18_001]
+    assert set(selection["teachers"]) == {"mod-sttf-v0", "nsf-v0"}
+    assert selection["kept"] in ("ppo", "warm start")
     with np.load(run / "policy.npz", allow_pickle=False) as archive:
         meta = json.loads(str(archive["__meta__"]))
         assert archive["output/weight"].shape == (9, 64)

@@ -7,7 +7,7 @@ the same here as in the environment, at the in-process run's speed. ``policy-v0`
 dispatcher for a policy named in settings: a Python callable (``policy =
 "package.module:function"``) or a Stable-Baselines3 model file (``model = "ppo.zip"``), so
 a CleanRL, RLlib or SB3 user scores their own policy with ``fms-bench evaluate`` and
-``fms-bench suite`` (docs/rl-environments.md, "Bring your own policy").
+``fms-bench suite`` (docs/fleet-dispatch.md, "Bring your own policy").
 """
 
 from __future__ import annotations

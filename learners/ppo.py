@@ -4,7 +4,7 @@
 (``dispatchers.mixed``). ``fms-bench train --dispatcher ppo --steps N`` trains one per
 scenario and seed with sb3-contrib's MaskablePPO (``pip install torch==2.13.0``, then
 ``pip install '.[deep]'``), ``steps`` decisions in all; the hyperparameters are the settings
-``learners/data/ppo.toml`` gives (docs/rl-environments.md, "Deep-RL baselines").
+``learners/data/ppo.toml`` gives (docs/fleet-dispatch.md, "Deep-RL baselines").
 
 The trained policy network is saved as a learners' policy file (``learners.policy``: numpy
 arrays and JSON, never pickle), beside the provenance every policy file carries, and runs

@@ -9,7 +9,7 @@ One central dispatcher decides for the whole fleet at the plant's own events
   dispatching rules, ``dispatchers.mixed.mixed_rules()``) decides this decision, the "mixed
   rule" formulation; a policy that always picks one rule is that rule.
 
-The reward is the progress of the scenario's score (docs/rl-environments.md): with the
+The reward is the progress of the scenario's score (docs/fleet-dispatch.md): with the
 served-mix throughput score, the demanded-mix deliveries of the measured window made since
 the last decision (``fms.metrics.WindowMeasures.mix_count``), so an episode's rewards add up
 to the score times the measured minutes; with the flow-time score, minus the part-seconds

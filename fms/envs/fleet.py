@@ -1,7 +1,7 @@
 """The fleet-dispatch formulation: one central dispatcher, deciding at the plant's events.
 
-Most deep-RL work on AGV dispatching poses the problem this way (docs/fleet-dispatch.md,
-"Fleet dispatch"): a dispatcher decides for the whole fleet at the plant's own decision
+Most deep-RL work on AGV dispatching poses the problem this way (docs/fleet-dispatch.md): a
+dispatcher decides for the whole fleet at the plant's own decision
 points, choosing a request (or a rule) for one vehicle at a time, invalid choices masked.
 This module holds what the Gymnasium environment (``fms.envs.fleet_env``) and the
 in-process policy dispatcher (``dispatchers.policy``) share, so that a policy scores the same

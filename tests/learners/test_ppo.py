@@ -6,14 +6,11 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from testkit import one_line_exit_2
+from testkit import one_line_exit_2, run_example
 
 from dispatchers import make
 from dispatchers.policy import FleetPolicyDispatcher, import_policy
@@ -176,24 +173,12 @@ def test_policy_v0_scores_your_callable_in_a_suite(tmp_path: Path) -> None:
     assert main(argv) == 0
     board = (out / "leaderboard.md").read_text(encoding="utf-8")
     assert "`policy-v0`" in board and "`nsf-v0`" in board
-    # The example's policy is nearest-pick-up-first: NSF's choice whenever ages do not tie.
-    nsf = simulate(load_scenario("paper-fleet"), make("nsf"), seed=1001, horizon_s=5000.0)
-    assert nsf.summary["score"] >= 0
+    rows = (out / "leaderboard-runs.csv").read_text(encoding="utf-8").splitlines()
+    assert sum(",policy-v0," in row and ",ok," in row for row in rows) == 2, rows
 
 
 def test_the_example_runs_end_to_end() -> None:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH", "")]))
-    done = subprocess.run(
-        [sys.executable, str(ROOT / "examples" / "bring_your_own_policy.py"), "--quick"],
-        capture_output=True,
-        text=True,
-        env=env,
-        cwd=ROOT,
-        timeout=120,
-        check=False,
-    )
-    assert done.returncode == 0, done.stderr
+    done = run_example("bring_your_own_policy.py", "--quick")
     assert "your policy: score" in done.stdout and "NSF, same seed: score" in done.stdout
 
 

@@ -6,6 +6,11 @@ that tests call live here, once.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -61,3 +66,25 @@ def one_line_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
     assert "Traceback" not in err and len(err.splitlines()) == 1, err
     assert err.startswith("fms-bench: error: "), err
     return err.strip().removeprefix("fms-bench: error: ")
+
+
+ROOT = Path(__file__).resolve().parents[2]
+"""The repository root."""
+
+
+def run_example(name: str, *args: str) -> subprocess.CompletedProcess[str]:
+    """Run ``examples/<name>`` as a user does from the repository root (with it on the
+    import path); assert it exits 0 and return what it printed."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH", "")]))
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / name), *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    return done

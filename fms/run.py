@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import simpy
 from simpy.core import URGENT
+from simpy.events import PENDING
 
 from fms.control import Level
 from fms.layout import Layout, load_layout
@@ -113,12 +114,24 @@ class _Deferred:
     pending: deque[tuple[int, _Answer]] = field(default_factory=deque)
     env: simpy.Environment | None = None
 
+    answers: list[_Answer] = field(default_factory=list)
+
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         self.env = plant.env
+        self.answers = [_Answer(plant.env) for _ in range(plant.n_agvs)]
 
     def decide(self, agv: int) -> simpy.Event:
-        assert self.env is not None
-        event = _Answer(self.env)
+        event = self.answers[agv]
+        if event.callbacks is None:
+            # Its last answer has been processed (Stepper.act sees to that before the AGV
+            # can decide again) and nothing refers to it any more: the AGV waits on it
+            # again, untriggered, rather than on a new event (a good part of a step's cost).
+            event.callbacks = []
+            event._value = PENDING
+        elif event.triggered or event.callbacks:
+            # Never the case (one decision per AGV at a time), but a fresh event is safe.
+            assert self.env is not None
+            event = self.answers[agv] = _Answer(self.env)
         self.pending.append((agv, event))
         return event
 
@@ -198,6 +211,9 @@ class Stepper:
         pending = self._controller.pending
         opened = self.openings
         debug = self.plant.debug
+        horizon = self.horizon_s
+        queue = env._queue  # read as env.peek() does, without its call at every event
+        step = env.step
         while True:
             # An opening first: if one was delivered while an answer was being taken up, it
             # happened before any decision still pending was asked.
@@ -205,12 +221,12 @@ class Stepper:
                 return -1
             if pending:
                 return pending[0][0]
-            if env.peek() > self.horizon_s:
+            if not queue or queue[0][0] > horizon:
                 # Events at exactly the horizon are part of the run, as in Plant.run.
-                if env.now < self.horizon_s:
-                    env.run(until=self.horizon_s)
+                if env.now < horizon:
+                    env.run(until=horizon)
                 return None
-            env.step()
+            step()
             if debug:
                 self.plant.check_invariants()
 
@@ -221,16 +237,32 @@ class Stepper:
         it up: a diversion made there (``Plant.divert``) comes after the answer, as it does
         when an in-process controller diverts another AGV inside ``decide`` and returns.
         """
-        if not self._controller.pending:
+        pending = self._controller.pending
+        if not pending:
             raise RuntimeError("no AGV is awaiting a decision; call next_agent() first")
-        _, event = self._controller.pending.popleft()
+        _, event = pending.popleft()
+        env = self.plant.env
+        queue = env._queue
+        if then is None and (not queue or queue[0][0] > env._now or queue[0][1] != URGENT):
+            # Nothing is due now ahead of an urgent event scheduled now, so scheduling the
+            # answer would make it the very next event processed: process it here, as
+            # ``Environment.step`` would, without the round trip through the event queue
+            # (a good part of a stepped primitive's cost). The AGV resumes with the same
+            # state and the same event order as by the queue.
+            event._ok = True
+            event._value = action
+            callbacks, event.callbacks = event.callbacks, None  # type: ignore[assignment]
+            for callback in callbacks:
+                callback(event)
+            if self.plant.debug:
+                self.plant.check_invariants()
+            return
         event.answer(action)
         if then is not None:
             then()
         # Rule: the AGV takes its action up (declaring its task, claiming what it serves)
         # before the next decision is handed out, as it does when a controller answers at
         # once; otherwise two AGVs deciding at the same instant could claim the same request.
-        env = self.plant.env
         debug = self.plant.debug
         while not event.processed:
             env.step()

@@ -217,7 +217,8 @@ class Vehicles(Machines):
                 if task.__class__ is not int:
                     if isinstance(task, simpy.Event):
                         task = yield task  # a deferred decision
-                    task = plain_int(task)
+                    if task.__class__ is not int:
+                        task = plain_int(task)
                 if not (task.__class__ is int and 0 <= task < limit):
                     raise self._bad_answer(k, task, limit)
                 self.decisions[k] += 1
@@ -362,7 +363,8 @@ class Vehicles(Machines):
             if a.__class__ is not int:
                 if isinstance(a, simpy.Event):
                     a = yield a  # a deferred decision
-                a = plain_int(a)
+                if a.__class__ is not int:
+                    a = plain_int(a)
             if not (a.__class__ is int and 0 <= a < limit):
                 raise self._bad_answer(k, a, limit)
             decisions[k] += 1

@@ -33,6 +33,7 @@ DEFAULT_HORIZON_S = 20_000.0
 
 
 _UNLOAD = int(Primitive.UNLOAD)
+_FIRST_LOAD = int(Primitive.LOAD)
 
 
 def resolve_level(level: Level | str) -> Level:
@@ -228,6 +229,9 @@ class Observer:
             for heading, moves in enumerate(per_heading):
                 self._move_rows[node, heading, :3] = moves
                 self._move_rows[node, heading, Primitive.IDLE] = 1
+        # The same rows as separate arrays: copying one costs less than indexing the 3-D array.
+        self._move_masks = [[row for row in per_node] for per_node in self._move_rows]
+        self._task_level = level == Level.TASK
         self._at_station = [False] * len(layout.node_ids)
         for node in stations.values():
             self._at_station[node] = True
@@ -236,6 +240,18 @@ class Observer:
         self._input_capacity = in_cap
         self.plant: Plant | None = None
         self._queues: list[deque[Any]] = []
+        self._shared: list[int] = []
+        self._shared_version = -1
+        # An observation vector with the shared entries of the current levels (the AGV's own
+        # entries and the others' are overwritten at each observation): copying it and
+        # writing the few per-AGV entries costs less than converting a whole list.
+        self._template = np.zeros(len(fields), np.int64)
+        self._others_at = 3 + 6 * n
+        # Per AGV, (entry of the other's task, entry of its action, the other AGV).
+        self._other_entries = [
+            [(3 + 6 * n + i, 3 + 6 * n + m - 1 + i, j) for i, j in enumerate(others)]
+            for others in self._others
+        ]
 
     def bind(self, plant: Plant) -> None:
         """Observe ``plant`` from now on (one per episode)."""
@@ -243,28 +259,102 @@ class Observer:
         # Rule: the plant never replaces its queue objects, only appends and pops, so one
         # list of them read with map(len, ...) gives every buffer and stock level at once.
         self._queues = [*plant.input_buffer, *plant.output_buffer]
+        # A new plant counts its levels_version from 0 again: nothing cached holds for it.
+        self._shared_version = -1
+
+    def _shared_values(self) -> list[int]:
+        """The entries every AGV's observation shares (buffers, warehouse, requests).
+
+        Kept until the plant's ``levels_version`` moves. Rule: every change of a warehouse,
+        Di or Pi level or of a request's state moves it (the plant refreshes the requests,
+        which moves it, after each such change), and many decisions come between two
+        level changes, so most observations reuse the list.
+        """
+        plant = self.plant
+        assert plant is not None, "bind() first"
+        version = plant.levels_version
+        if version == self._shared_version:
+            return self._shared
+        cap = self.count_cap
+        stock = [len(queue) for queue in plant.warehouse]
+        # One list display: measurably cheaper than extending a list piece by piece.
+        shared = self._shared = [
+            *map(len, self._queues),
+            *[c > 0 for c in stock],
+            *[c if c < cap else cap for c in stock],
+            *[since >= 0.0 for since in plant.request_since],
+        ]
+        self._shared_version = version
+        self._template[3 : self._others_at] = shared
+        return shared
 
     # ------------------------------------------------------------------ observation
 
     def observation(self, k: int) -> dict[str, np.ndarray]:
         """AGV ``k``'s observation and action mask now, as fresh arrays."""
-        # Building the arrays from lists costs less than filling buffers and copying them
-        # (measured: one conversion against a conversion plus a copy), and the arrays
-        # handed out must be fresh, since learners keep observations.
-        return {
-            "observation": np.array(self.observation_values(k), dtype=np.int64),
-            "action_mask": self.mask_array(k),
-        }
+        # The arrays handed out must be fresh, since learners keep observations. The shared
+        # entries (buffers, warehouse, requests) change at level changes only, so they come
+        # with the copy of the template; only the AGV's own and the others' entries are
+        # written (measured: a copy and nine writes against converting 33 Python ints).
+        plant = self.plant
+        assert plant is not None, "bind() first"
+        if plant.levels_version != self._shared_version:
+            self._shared_values()
+        vector = self._template.copy()
+        vector[0] = plant.agv_location[k]
+        vector[1] = plant.agv_heading[k]
+        vector[2] = plant.agv_load[k]
+        task = plant.agv_task
+        action = plant.agv_action
+        # Item by item: a slice written from a list converts the list to an array first.
+        for task_at, action_at, j in self._other_entries[k]:
+            vector[task_at] = task[j] + 1
+            vector[action_at] = action[j] + 1
+        if not self._task_level:
+            loc = plant.agv_location[k]
+            if not self._at_station[loc]:
+                # mask_array's common case, inline: moves and idle only.
+                return {
+                    "observation": vector,
+                    "action_mask": self._move_masks[loc][plant.agv_heading[k]].copy(),
+                }
+        return {"observation": vector, "action_mask": self.mask_array(k)}
 
     def mask_array(self, k: int) -> np.ndarray:
         """AGV ``k``'s action mask as a fresh int8 array (``mask_values`` as an array)."""
         plant = self.plant
         assert plant is not None, "bind() first"
-        loc = plant.agv_location[k]
-        if self.level == Level.TASK or self._at_station[loc]:
+        if self._task_level:
             return np.array(self.mask_values(k), dtype=np.int8)
-        # Away from every station only moves and idle can succeed: a precomputed row.
-        return self._move_rows[loc, plant.agv_heading[k]].copy()
+        loc = plant.agv_location[k]
+        # Moves and idle as the layout allows them: a precomputed row. Away from every
+        # station nothing else can succeed; at one, the loads and the unload that would
+        # succeed are marked as mask_values marks them.
+        mask = self._move_masks[loc][plant.agv_heading[k]].copy()
+        if not self._at_station[loc]:
+            return mask
+        load = plant.agv_load[k]
+        if load == EMPTY:
+            if loc == self._load_node:
+                claimed = plant.warehouse_claimed
+                for i, queue in enumerate(plant.warehouse):
+                    if len(queue) > claimed[i]:
+                        mask[_FIRST_LOAD + i] = 1
+            else:
+                i = self._pick_at[loc]
+                if i >= 0 and len(plant.output_buffer[i]) > plant.output_claimed[i]:
+                    mask[_FIRST_LOAD + i] = 1
+        elif load > self.n_types:
+            if loc == self._unload_node:
+                mask[_UNLOAD] = 1
+        else:
+            i = load - 1
+            if (
+                self._drop_at[loc] == i
+                and len(plant.input_buffer[i]) + plant.input_reserved[i] < self._input_capacity
+            ):
+                mask[_UNLOAD] = 1
+        return mask
 
     def fill_observation(self, k: int, out: np.ndarray) -> np.ndarray:
         """Write AGV ``k``'s observation vector into ``out`` (e.g. a row of a batch); return it."""
@@ -280,8 +370,11 @@ class Observer:
         """AGV ``k``'s observation vector as a list (``observation_fields`` names the entries)."""
         plant = self.plant
         assert plant is not None, "bind() first"
-        cap = self.count_cap
-        stock = [len(queue) for queue in plant.warehouse]
+        shared = (
+            self._shared
+            if plant.levels_version == self._shared_version
+            else self._shared_values()
+        )
         others = self._others[k]
         task = plant.agv_task
         action = plant.agv_action
@@ -290,10 +383,7 @@ class Observer:
             plant.agv_location[k],
             plant.agv_heading[k],
             plant.agv_load[k],
-            *map(len, self._queues),
-            *[c > 0 for c in stock],
-            *[c if c < cap else cap for c in stock],
-            *[since >= 0.0 for since in plant.request_since],
+            *shared,
             *[task[j] + 1 for j in others],
             *[action[j] + 1 for j in others],
         ]

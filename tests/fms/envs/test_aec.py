@@ -366,3 +366,36 @@ def test_mask_array_and_mask_values_agree(level: str, layout: Layout) -> None:
         for k in range(4):
             assert observer.mask_array(k).tolist() == [int(x) for x in observer.mask_values(k)]
         env.step(choose(env.agent_selection, env.observe(env.agent_selection)))
+
+
+@pytest.mark.parametrize("level", LEVELS)
+@pytest.mark.parametrize("scenario", ["paper", "paper-slow-6agv", "plant8-zones", "paper-cap1"])
+def test_observation_arrays_agree_with_observation_values(level: str, scenario: str) -> None:
+    # The arrays are copied from a template refreshed when plant.levels_version moves;
+    # observation_values rebuilds every entry from the plant: they must agree at every
+    # decision, for every agent (the mask likewise, with claims made by a controller).
+    env = raw_env(scenario=scenario, level=level, horizon_s=1500)
+    env.reset(seed=5)
+    observer = env.observer
+    choose = random_legal(9)
+    nearest = NearestByPrimitives()
+    nearest.bind(env.plant, np.random.default_rng(0))
+    steps = 0
+    while not env.truncations[env.agent_selection] and steps < 2500:
+        for agent in env.agents:
+            k = env.possible_agents.index(agent)
+            observation = env.observe(agent)
+            assert observation["observation"].tolist() == [
+                int(x) for x in observer.observation_values(k)
+            ]
+            assert observation["action_mask"].tolist() == [
+                int(x) for x in observer.mask_values(k)
+            ]
+        agent = env.agent_selection
+        if level == "primitive" and steps % 2:
+            action = nearest.decide(env.possible_agents.index(agent))  # declares tasks
+        else:
+            action = choose(agent, env.observe(agent))
+        env.step(action)
+        steps += 1
+    assert steps > 100

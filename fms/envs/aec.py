@@ -209,11 +209,12 @@ class FmsAecEnv(AECEnv[str, Observation, int]):
             self._was_dead_step(action)
             return
         agent = self.agent_selection
-        if action.__class__ is not int and (
-            action is None or isinstance(action, bool) or not isinstance(action, np.integer)
-        ):
+        if action.__class__ is int:
+            a = action
+        elif action is None or isinstance(action, bool) or not isinstance(action, np.integer):
             raise ValueError(f"{agent} is not truncated: its action must be an int, not {action!r}")
-        a = int(action)
+        else:
+            a = int(action)
         if not 0 <= a < self._n_actions:
             raise ValueError(
                 f"action {action!r} for {agent} is outside its action space: allowed "
@@ -237,7 +238,33 @@ class FmsAecEnv(AECEnv[str, Observation, int]):
             if reward:
                 cumulative[name] += reward
         seen[:] = totals
-        self._advance(plant, k)
+        if k is None:
+            self._advance(plant, k)
+        else:
+            # _advance's common case, inline (it runs once a step).
+            agent = self.agent_selection = self.possible_agents[k]
+            self.infos[agent] = info_of(plant)
+
+    def last(
+        self, observe: bool = True
+    ) -> tuple[Observation | None, float, bool, bool, dict[str, Any]]:
+        """Observation, reward since its last step, termination, truncation, info of the agent
+        to act now (``AECEnv.last``, without its detour through ``observe``'s checks)."""
+        agent = self.agent_selection
+        assert agent is not None
+        if not observe:
+            observation = None
+        elif (k := self._index.get(agent)) is not None:
+            observation = self.observer.observation(k)
+        else:
+            observation = self.observe(agent)  # raises, naming the agents
+        return (
+            observation,
+            self._cumulative_rewards[agent],
+            self.terminations[agent],
+            self.truncations[agent],
+            self.infos[agent],
+        )
 
     def observe(self, agent: str) -> Observation:
         """``agent``'s observation now: its view of the plant and its action mask."""
@@ -345,7 +372,9 @@ class OrderEnforcing(wrappers.OrderEnforcingWrapper[str, Observation, int]):
     ) -> tuple[Observation | None, float, bool, bool, dict[str, Any]]:
         """Observation, reward since its last step, termination, truncation, info of the agent
         to act now."""
-        return self._live("agent_selection").last(observe)
+        if not self._has_reset:
+            raise AttributeError("agent_selection cannot be accessed before reset")
+        return self._raw.last(observe)
 
     def step(self, action: int | np.integer | None) -> None:
         """Answer the selected agent's decision (``FmsAecEnv.step``)."""

@@ -78,9 +78,10 @@ def runs_on(scenario: Any, spec: Any) -> bool:
         return False
     if isinstance(scenario, Scenario):
         # A plant dispatcher that cannot drive a plant says so in bind (fms-bench run's
-        # check before a sweep).
-        dispatcher = factory(**{**spec.kwargs, **defaults})
+        # check before a sweep); one that needs arguments no registration gives it (such
+        # as policy-v0's policy or model) says so when it is built, and cannot run bare.
         try:
+            dispatcher = factory(**{**spec.kwargs, **defaults})
             Plant(scenario, load_layout(scenario.layout), dispatcher, seed=0)
         except ValueError:
             return False

@@ -79,9 +79,12 @@ def runs_on(scenario: Any, spec: Any) -> bool:
     if isinstance(scenario, Scenario):
         # A plant dispatcher that cannot drive a plant says so in bind (fms-bench run's
         # check before a sweep); one that needs arguments no registration gives it (such
-        # as policy-v0's policy or model) says so when it is built, and cannot run bare.
+        # as policy-v0's policy or model) says so when it is built, and one that runs a
+        # trained policy (needs_policy) is refused bare too.
         try:
             dispatcher = factory(**{**spec.kwargs, **defaults})
+            if getattr(dispatcher, "needs_policy", False):
+                return False  # a trained policy first: fms-bench run refuses it bare
             Plant(scenario, load_layout(scenario.layout), dispatcher, seed=0)
         except ValueError:
             return False

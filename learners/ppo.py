@@ -78,6 +78,7 @@ _FLOATS = (
     "ent_coef",
     "vf_coef",
     "max_grad_norm",
+    "anchor",
 )
 
 
@@ -113,6 +114,8 @@ def check_hyperparameters(values: Mapping[str, Any]) -> dict[str, Any]:
     if merged["warm_start"] not in WARM_STARTS:
         allowed = ", ".join(repr(w) for w in WARM_STARTS)
         raise ValueError(f"warm_start must be one of {allowed} (got {merged['warm_start']!r})")
+    if merged["anchor"] and not merged["warm_start"]:
+        raise ValueError("anchor needs a warm start (a teacher to anchor on); warm_start is ''")
     if merged["batch_size"] > merged["n_steps"] * merged["n_envs"]:
         raise ValueError(
             f"batch_size {merged['batch_size']} is larger than a rollout "
@@ -243,6 +246,11 @@ class PPODispatcher(FleetPolicyDispatcher):
     ) -> None:
         super().__init__(None, action_space=action_space, rules=rules, openings=openings)
         self.hyperparameters = check_hyperparameters(hyperparameters)
+        if action_space == "request" and self.hyperparameters["anchor"] and not self._hint():
+            raise ValueError(
+                "anchor in the request space copies the hint, and hint is '': "
+                "set hint='mod-sttf-v0' or anchor=0"
+            )
         self.network: MlpPolicy | None = None
 
     def bind(self, plant: Any, rng: np.random.Generator) -> None:
@@ -468,6 +476,8 @@ def train_maskable_ppo(
     candidates: dict[str, float] = {}
     if chosen == "best":
         pool = list(rules) if action_space == "rule" else list(TEACHERS)
+        if h["anchor"] and hint:
+            pool = [hint]  # the anchor copies the hint: it is the only teacher it can keep
         candidates = {
             rule: validate_rule(scenario, rule, validation, horizon_s) for rule in pool
         }
@@ -486,6 +496,8 @@ def train_maskable_ppo(
             batch_size=h["batch_size"],
             gamma=h["gamma"],
             learning_rate=h["warm_start_learning_rate"],
+            anchor=h["anchor"],
+            hint=hint,
         )
         curve.append(
             {
@@ -598,6 +610,8 @@ def warm_start(
     batch_size: int,
     gamma: float,
     learning_rate: float,
+    anchor: float = 0.0,
+    hint: str = "",
 ) -> dict[str, float]:
     """Fit ``model``'s actor to ``teacher``'s decisions and its critic to their returns.
 
@@ -610,12 +624,18 @@ def warm_start(
     at its horizon), for ``epochs`` passes in minibatches of ``batch_size`` at
     ``learning_rate``.
 
+    With ``anchor`` > 0 the actor is then set to choose the teacher's action exactly, by
+    ``anchor`` logits over every other (``anchor_actor``); in the request space the teacher
+    must then be the ``hint``.
+
     Returns:
         the decisions imitated, their episodes, and the share of them on which the fitted
         actor's most probable action is the teacher's (``agreement``).
     """
     import torch
 
+    if anchor and action_space == "request" and teacher != hint:
+        raise ValueError(f"an anchored warm start copies the hint {hint!r}, not {teacher!r}")
     if action_space == "rule":
         index = list(rules).index(teacher) if teacher in rules else -1
         if index < 0:
@@ -678,6 +698,8 @@ def warm_start(
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), 0.5)
             policy.optimizer.step()
+    if anchor:
+        anchor_actor(policy, anchor, rule=index if action_space == "rule" else None)
     with torch.no_grad():
         chosen = [
             policy.get_distribution(obs_t[j : j + 4096], action_masks=mask_t[j : j + 4096])
@@ -688,9 +710,60 @@ def warm_start(
     return {"decisions": len(actions), "episodes": episode, "agreement": agreement}
 
 
+def anchor_actor(policy: Any, margin: float, *, rule: int | None) -> None:
+    """Set a MaskablePPO ``policy``'s actor to choose the teacher exactly, by ``margin``.
+
+    Imitation alone is not exact, and a few wrong choices can jam a zone-controlled plant
+    (docs/fleet-dispatch.md). Anchored, the actor starts as the teacher itself: the most
+    probable action is the teacher's by ``margin`` logits at every decision, so a frozen
+    policy is the rule until PPO has learnt to leave it, and a sampled one explores around
+    it. The rest of the actor starts with zero output weights, the way a residual
+    correction starts at zero.
+
+    Args:
+        policy: the model's ``MaskableActorCriticPolicy`` (an MLP actor, tanh).
+        margin: the teacher's logit over every other action.
+        rule: in the rule space, the teacher's index (the logits are then a constant);
+            None in the request space, where the teacher is the hint, the network's last
+            ``n_actions`` inputs (``Hinted``): hidden units 0..n_actions-1 of each layer
+            carry the hint through to the logits.
+    """
+    import torch
+
+    with torch.no_grad():
+        head = policy.action_net
+        n_actions = int(head.out_features)
+        head.weight.zero_()
+        head.bias.zero_()
+        if rule is not None:
+            head.bias[rule] = margin
+            return
+        layers = [m for m in policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+        if not layers or min(int(m.out_features) for m in layers) < n_actions:
+            raise ValueError(
+                f"an anchored request-space actor needs hidden layers of at least {n_actions} "
+                f"units (the actions); net_arch has {[int(m.out_features) for m in layers]}"
+            )
+        eye = torch.eye(n_actions)
+        level = math.tanh(2.0)  # a carried unit is +level for the hint's action, else -level
+        first = layers[0]
+        first.weight[:n_actions] = 0.0
+        first.weight[:n_actions, int(first.in_features) - n_actions :] = 4.0 * eye
+        first.bias[:n_actions] = -2.0
+        for layer in layers[1:]:
+            layer.weight[:n_actions] = 0.0
+            layer.weight[:n_actions, :n_actions] = (2.0 / level) * eye
+            layer.bias[:n_actions] = 0.0
+        head.weight[:, :n_actions] = (margin / (2.0 * level)) * eye
+
+
 def network_of(model: Any) -> MlpPolicy:
     """The actor of a MaskablePPO ``MlpPolicy`` as an ``MlpPolicy`` in NumPy."""
-    state = {key: value.detach().cpu().numpy() for key, value in model.policy.state_dict().items()}
+    # A copy: .numpy() shares the tensor's memory, and PPO goes on updating it in place.
+    state = {
+        key: value.detach().cpu().numpy().copy()
+        for key, value in model.policy.state_dict().items()
+    }
     hidden = []
     j = 0
     while f"mlp_extractor.policy_net.{j}.weight" in state:

@@ -26,6 +26,7 @@ pytest.importorskip("sb3_contrib")
 ROOT = Path(__file__).resolve().parents[2]
 TINY = ["--steps", "1024", "--set", "n_steps=256", "--set", "batch_size=128"]
 TINY += ["--set", "warm_start_decisions=1500", "--set", "warm_start_epochs=2"]
+TINY += ["--set", "validation_seeds=2"]
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +50,9 @@ def test_a_tiny_training_writes_a_policy_its_curve_and_a_frozen_run(trained: Pat
     selection = json.loads(rows[-1]["selection"])
     # The teacher is chosen on validation seeds from the training seed, never held-out ones.
     assert selection["validation_seeds"] == [18_000, 18_001]
-    assert set(selection["teachers"]) == {"mod-sttf-v0", "nsf-v0"}
+    # Anchored (the default), the request space's teacher is its hint, MOD STTF.
+    assert set(selection["teachers"]) == {"mod-sttf-v0"}
+    assert float(rows[0]["warm_start_agreement"]) == 1.0
     assert selection["kept"] in ("ppo", "warm start")
     with np.load(run / "policy.npz", allow_pickle=False) as archive:
         meta = json.loads(str(archive["__meta__"]))
@@ -91,6 +94,8 @@ def test_a_ppo_dispatcher_without_a_policy_is_refused_before_any_run(
     )
     argv = ["train", "--dispatcher", "ppo", "--set", "gamma=2", "--out", str(tmp_path / "t")]
     assert "gamma must be in (0, 1]" in one_line_exit_2(argv, capsys)
+    argv = ["train", "--dispatcher", "ppo", "--set", "hint=''", "--out", str(tmp_path / "t")]
+    assert "anchor in the request space copies the hint" in one_line_exit_2(argv, capsys)
 
 
 def test_the_numpy_network_chooses_what_sb3s_deterministic_predict_chooses() -> None:
@@ -111,6 +116,68 @@ def test_the_numpy_network_chooses_what_sb3s_deterministic_predict_chooses() -> 
         compared += 1
         observation, _, _, _, _ = env.step(int(rng.choice(np.flatnonzero(mask))))
     assert compared == 300
+
+
+def test_the_network_taken_from_a_model_is_a_copy_that_training_does_not_change() -> None:
+    """The model selection compares the warm start with PPO's result: it needs the warm
+    start as it was, not a view of the parameters PPO goes on updating."""
+    import torch
+    from sb3_contrib import MaskablePPO
+
+    from learners.ppo import network_of
+
+    env = FleetDispatchEnv(scenario="paper-fleet", horizon_s=2000.0)
+    model = MaskablePPO("MlpPolicy", env, n_steps=64, batch_size=64, seed=3)
+    before = network_of(model)
+    kept = {k: v.copy() for k, v in before.arrays().items()}
+    with torch.no_grad():
+        for parameter in model.policy.parameters():
+            parameter.add_(1.0)
+    assert all(np.array_equal(kept[k], v) for k, v in before.arrays().items())
+    assert not np.array_equal(network_of(model).output[1], before.output[1])
+
+
+@pytest.mark.parametrize(
+    ("action_space", "teacher"), [("request", "mod-sttf-v0"), ("rule", "nsf-v0")]
+)
+def test_an_anchored_warm_start_is_its_teacher_exactly_on_a_zone_plant(
+    action_space: str, teacher: str
+) -> None:
+    """Imitation alone is not exact, and under zone control a few wrong choices jam the
+    plant; anchored, the warm-started network is the rule itself. At learning rate 0 PPO
+    leaves it as it is, so the network returned is the warm start."""
+    from dispatchers.mixed import MIXED_RULES
+    from learners.ppo import Hinted, train_maskable_ppo
+
+    scenario = load_scenario("plant8-zones")
+    settings = {"steps": 256, "n_steps": 64, "batch_size": 64, "learning_rate": 0.0}
+    settings |= {"warm_start": teacher, "warm_start_decisions": 600, "warm_start_epochs": 1}
+    settings |= {"validation_seeds": 1, "anchor": 3.0}
+    network, curve = train_maskable_ppo(
+        scenario,
+        seed=1,
+        horizon_s=1500.0,
+        action_space=action_space,
+        rules=MIXED_RULES,
+        openings=True,
+        hyperparameters=check_hyperparameters(settings),
+    )
+    assert curve[0]["warm_start_agreement"] == 1.0
+    hint = "mod-sttf-v0" if action_space == "request" else ""
+    hinted = Hinted(hint, FleetDispatchEnv(scenario=scenario).view)
+    margins = []
+
+    def policy(observation: np.ndarray, mask: np.ndarray) -> int:
+        logits = np.sort(network.logits(hinted(observation, mask))[mask])
+        margins.append(logits[-1] - logits[-2] if len(logits) > 1 else 3.0)
+        return network(hinted(observation, mask), mask)
+
+    dispatcher = FleetPolicyDispatcher(policy, action_space=action_space, rules=MIXED_RULES)
+    ran = simulate(scenario, dispatcher, seed=5, horizon_s=5000.0).summary
+    reference = simulate(scenario, make(teacher), seed=5, horizon_s=5000.0).summary
+    assert ran["score"] == reference["score"]
+    assert ran["assemblies_delivered"] == reference["assemblies_delivered"]
+    assert min(margins) == pytest.approx(3.0, abs=1e-5) and len(margins) > 500
 
 
 def test_training_is_deterministic_for_a_seed(tmp_path: Path) -> None:
@@ -134,6 +201,8 @@ def test_hyperparameters_are_checked_by_name() -> None:
         check_hyperparameters({"batch_size": 4096})
     with pytest.raises(ValueError, match="net_arch must be a list"):
         check_hyperparameters({"net_arch": 64})
+    with pytest.raises(ValueError, match="anchor needs a warm start"):
+        check_hyperparameters({"anchor": 2.0, "warm_start": ""})
 
 
 def test_an_mlp_policy_never_picks_a_masked_action() -> None:

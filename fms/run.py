@@ -114,22 +114,24 @@ class _Deferred:
     pending: deque[tuple[int, _Answer]] = field(default_factory=deque)
     env: simpy.Environment | None = None
 
-    answers: list[_Answer] = field(default_factory=list)
+    answers: list[_Answer | None] = field(default_factory=list)
 
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         self.env = plant.env
-        self.answers = [_Answer(plant.env) for _ in range(plant.n_agvs)]
+        self.answers = [None] * plant.n_agvs
 
     def decide(self, agv: int) -> simpy.Event:
         event = self.answers[agv]
-        if event.callbacks is None:
+        if event is not None and event.callbacks is None:
             # Its last answer has been processed (Stepper.act sees to that before the AGV
             # can decide again) and nothing refers to it any more: the AGV waits on it
             # again, untriggered, rather than on a new event (a good part of a step's cost).
             event.callbacks = []
             event._value = PENDING
-        elif event.triggered or event.callbacks:
-            # Never the case (one decision per AGV at a time), but a fresh event is safe.
+        else:
+            # The AGV's first decision, or its last answer not processed yet (never the case:
+            # one decision per AGV at a time, answered before it can decide again): a fresh
+            # event, as before.
             assert self.env is not None
             event = self.answers[agv] = _Answer(self.env)
         self.pending.append((agv, event))

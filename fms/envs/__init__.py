@@ -7,7 +7,9 @@
   slot (or a rule) per decision, masked (``fms.envs.fleet_env.FleetDispatchEnv``).
 * ``AGV-v0``: the one-AGV plant as a Gymnasium environment, registered when this package is
   imported, so ``gymnasium.make("fms.envs:AGV-v0", scenario="paper")`` works with nothing
-  imported first.
+  imported first; ``gymnasium.make_vec("fms.envs:AGV-v0", num_envs=..., workers=...)`` (the
+  ``vector_entry_point`` mode, make_vec's default when an id has one) gives ``AgvVectorEnv``,
+  batches of plants stepped by worker processes (``fms.envs.gym_vector``).
 
 Both run the very plant ``fms.run.simulate`` runs (through ``fms.run.Stepper``), with the
 same random streams for the same seed. This package is an interface layer: ``fms`` itself
@@ -21,14 +23,30 @@ from fms.envs.core import Observer
 from fms.envs.fleet import FleetView
 from fms.envs.fleet_env import FleetDispatchEnv
 from fms.envs.gym_env import AgvEnv
+from fms.envs.gym_vector import AgvVectorEnv
 
-__all__ = ["AgvEnv", "FleetDispatchEnv", "FleetView", "FmsAecEnv", "Observer", "aec_env", "raw_env"]
+__all__ = [
+    "AgvEnv",
+    "AgvVectorEnv",
+    "FleetDispatchEnv",
+    "FleetView",
+    "FmsAecEnv",
+    "Observer",
+    "aec_env",
+    "raw_env",
+]
 
 GYM_ID = "AGV-v0"
 """The Gymnasium id of ``AgvEnv``; make it as ``"fms.envs:AGV-v0"``."""
 
 if GYM_ID not in gymnasium.registry:
-    gymnasium.register(id=GYM_ID, entry_point="fms.envs.gym_env:AgvEnv")
+    gymnasium.register(
+        id=GYM_ID,
+        entry_point="fms.envs.gym_env:AgvEnv",
+        # make_vec(..., vectorization_mode="vector_entry_point", workers=w): batches of
+        # plants per worker process (fms.envs.gym_vector), not one process per plant.
+        vector_entry_point="fms.envs.gym_vector:AgvVectorEnv",
+    )
 
 FLEET_ID = "FleetDispatch-v0"
 """The Gymnasium id of ``FleetDispatchEnv``; make it as ``"fms.envs:FleetDispatch-v0"``."""

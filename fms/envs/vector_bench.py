@@ -3,7 +3,7 @@
 ``AGV-v0`` is stepped ``steps`` times three ways, with the same policy (a uniformly random
 action among those each observation's mask allows):
 
-* one environment (``gymnasium.make``), in this process;
+* one environment (``gymnasium.make``, unwrapped: ``AgvEnv`` itself), in this process;
 * ``gymnasium.make_vec(..., vectorization_mode="async")`` with one environment per worker
   process (Gymnasium's ``AsyncVectorEnv``, ``workers`` of them);
 * ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point", workers=...)``:
@@ -137,7 +137,9 @@ class VectorTiming:
 
 
 def _one_env(scenario: Scenario, level: Level, steps: int, seed: int) -> float:
-    env = gymnasium.make("fms.envs:AGV-v0", scenario=scenario, level=level)
+    # Unwrapped (make's order and passive checkers cost a little per step): the very
+    # environment AgvVectorEnv steps, so its ratio is not flattered by the wrappers.
+    env = gymnasium.make("fms.envs:AGV-v0", scenario=scenario, level=level).unwrapped
     rng = np.random.default_rng(seed)
     observation, _ = env.reset(seed=seed)
     clock = time.perf_counter

@@ -10,7 +10,8 @@ action among those each observation's mask allows):
   ``fms.envs.gym_vector.AgvVectorEnv``, ``num_envs`` environments shared among the same
   number of worker processes.
 
-The figures are environment steps (a vector step of n environments counts n) per wall-clock
+Every path steps the same ``num_envs`` plants from their resets, the same number of steps
+each. The figures are environment steps (a vector step of n environments counts n) per wall-clock
 second spent inside ``step`` and ``reset`` (the vectors' work is done in other processes, so
 CPU time of this process would not measure it; the policy's own time is left out of every
 path), and each vector's ratio to one environment. The paths alternate and the best of
@@ -136,37 +137,41 @@ class VectorTiming:
         return self.one_s / self.floor_s
 
 
-def _one_env(scenario: Scenario, level: Level, steps: int, seed: int) -> float:
+def _one_env(scenario: Scenario, level: Level, plants: int, per_plant: int, seed: int) -> float:
     # Unwrapped (make's order and passive checkers cost a little per step): the very
     # environment AgvVectorEnv steps, so its ratio is not flattered by the wrappers.
     env = gymnasium.make("fms.envs:AGV-v0", scenario=scenario, level=level).unwrapped
     rng = np.random.default_rng(seed)
-    observation, _ = env.reset(seed=seed)
     clock = time.perf_counter
     inside = 0.0
-    for _ in range(steps):
-        action = int(random_legal(rng, observation["action_mask"]))
-        start = clock()
-        observation, _, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
-            observation, _ = env.reset()
-        inside += clock() - start
+    for plant in range(plants):
+        observation, _ = env.reset(seed=seed + plant)
+        for _ in range(per_plant):
+            action = int(random_legal(rng, observation["action_mask"]))
+            start = clock()
+            observation, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                observation, _ = env.reset()
+            inside += clock() - start
     env.close()
     return inside
 
 
-def _vector(env: gymnasium.vector.VectorEnv, steps: int, seed: int) -> float:
+def _vector(env: gymnasium.vector.VectorEnv, plants: int, per_plant: int, seed: int) -> float:
     rng = np.random.default_rng(seed)
+    n = env.num_envs
+    clock = time.perf_counter
+    inside = 0.0
     try:
-        observation, _ = env.reset(seed=seed)
-        clock = time.perf_counter
-        inside = 0.0
-        for _ in range(steps // env.num_envs):
-            actions = random_legal(rng, observation["action_mask"])
-            start = clock()
-            # Autoreset (next step, as Gymnasium's vectors do) restarts an ended episode.
-            observation, *_ = env.step(actions)
-            inside += clock() - start
+        # The same plants as one environment steps, n at a time.
+        for first in range(0, plants, n):
+            observation, _ = env.reset(seed=[seed + first + j for j in range(n)])  # type: ignore[arg-type]
+            for _ in range(per_plant):
+                actions = random_legal(rng, observation["action_mask"])
+                start = clock()
+                # Autoreset (next step, as Gymnasium's vectors do) restarts an ended episode.
+                observation, *_ = env.step(actions)
+                inside += clock() - start
     finally:
         env.close()
     return inside
@@ -213,11 +218,18 @@ def run_vector_bench(
     levels: Sequence[Level] = (Level.TASK, Level.PRIMITIVE),
 ) -> list[VectorTiming]:
     """Every level: one environment, the async vector, ``AgvVectorEnv``, the floor,
-    alternately, ``repeat`` times; ``steps`` is rounded down to a multiple of both vectors'
-    sizes."""
-    steps -= steps % np.lcm(workers, num_envs)
-    if steps <= 0:
-        raise ValueError(f"steps must be at least {np.lcm(workers, num_envs)}")
+    alternately, ``repeat`` times.
+
+    Every path does the same work: ``num_envs`` plants (seeds ``seed`` onwards) stepped
+    ``steps // num_envs`` times each from their reset (a step early in an episode costs more
+    than one late in it), one after another in one environment, ``workers`` at a time in the
+    async vector, all at once in ``AgvVectorEnv``.
+    """
+    if num_envs % workers:
+        raise ValueError(f"num_envs ({num_envs}) must be a multiple of workers ({workers})")
+    per_plant = steps // num_envs
+    if per_plant < 1:
+        raise ValueError(f"steps must be at least num_envs ({num_envs})")
     timings = []
     for level in levels:
         one: list[float] = []
@@ -225,14 +237,18 @@ def run_vector_bench(
         batched: list[float] = []
         floor: list[float] = []
         for _ in range(repeat):
-            one.append(_one_env(scenario, level, steps, seed))
-            asynchronous.append(_vector(_async_agv(scenario, level, workers), steps, seed))
-            batched.append(_vector(_batched_agv(scenario, level, workers, num_envs), steps, seed))
-            floor.append(_vector(_async_null(scenario, level, workers), steps, seed))
+            one.append(_one_env(scenario, level, num_envs, per_plant, seed))
+            asynchronous.append(
+                _vector(_async_agv(scenario, level, workers), num_envs, per_plant, seed)
+            )
+            batched.append(
+                _vector(_batched_agv(scenario, level, workers, num_envs), num_envs, per_plant, seed)
+            )
+            floor.append(_vector(_async_null(scenario, level, workers), num_envs, per_plant, seed))
         timings.append(
             VectorTiming(
                 level=level.value,
-                steps=int(steps),
+                steps=num_envs * per_plant,
                 num_envs=num_envs,
                 one_s=min(one),
                 async_s=min(asynchronous),

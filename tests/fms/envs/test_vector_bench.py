@@ -69,7 +69,7 @@ def test_the_command_prints_every_path_and_the_target(capsys: pytest.CaptureFixt
     out = capsys.readouterr().out
     assert "AgvVectorEnv/s" in out and "async/s" in out and "one env/s" in out
     row = next(line for line in out.splitlines() if line.startswith("task"))
-    assert row.split()[1] == "40"  # a multiple of both vectors' sizes
+    assert row.split()[1] == "40"  # 4 plants, 10 steps each
     assert "(target 1.7x:" in out
 
 
@@ -80,4 +80,7 @@ def test_the_command_refuses_bad_arguments(capsys: pytest.CaptureFixture[str]) -
         vector_bench.main(["--workers", "0"])
     with pytest.raises(SystemExit):
         vector_bench.main(["--steps", "3", "--num-envs", "4"])
-    assert "steps must be at least 4" in capsys.readouterr().err
+    assert "steps must be at least num_envs (4)" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        vector_bench.main(["--num-envs", "5"])
+    assert "num_envs (5) must be a multiple of workers (2)" in capsys.readouterr().err

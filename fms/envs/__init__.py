@@ -7,9 +7,9 @@
   slot (or a rule) per decision, masked (``fms.envs.fleet_env.FleetDispatchEnv``).
 * ``AGV-v0``: the one-AGV plant as a Gymnasium environment, registered when this package is
   imported, so ``gymnasium.make("fms.envs:AGV-v0", scenario="paper")`` works with nothing
-  imported first; ``gymnasium.make_vec("fms.envs:AGV-v0", num_envs=..., workers=...)`` (the
-  ``vector_entry_point`` mode, make_vec's default when an id has one) gives ``AgvVectorEnv``,
-  batches of plants stepped by worker processes (``fms.envs.gym_vector``).
+  imported first. ``gymnasium.make_vec("fms.envs:AGV-batched-v0", num_envs=..., workers=...)``
+  gives ``AgvVectorEnv``: the same environments in batches stepped by worker processes
+  (``fms.envs.gym_vector``).
 
 Both run the very plant ``fms.run.simulate`` runs (through ``fms.run.Stepper``), with the
 same random streams for the same seed. This package is an interface layer: ``fms`` itself
@@ -40,11 +40,20 @@ GYM_ID = "AGV-v0"
 """The Gymnasium id of ``AgvEnv``; make it as ``"fms.envs:AGV-v0"``."""
 
 if GYM_ID not in gymnasium.registry:
+    gymnasium.register(id=GYM_ID, entry_point="fms.envs.gym_env:AgvEnv")
+
+BATCHED_ID = "AGV-batched-v0"
+"""``AGV-v0`` with ``AgvVectorEnv`` as its vector entry point (make_vec's default for it).
+
+A separate id, so that ``make_vec("fms.envs:AGV-v0", ...)`` keeps Gymnasium's own default
+(``SyncVectorEnv``, which takes ``wrappers`` and has ``call``); ``make("...AGV-batched-v0")``
+is ``AGV-v0``."""
+
+if BATCHED_ID not in gymnasium.registry:
     gymnasium.register(
-        id=GYM_ID,
+        id=BATCHED_ID,
         entry_point="fms.envs.gym_env:AgvEnv",
-        # make_vec(..., vectorization_mode="vector_entry_point", workers=w): batches of
-        # plants per worker process (fms.envs.gym_vector), not one process per plant.
+        # Batches of plants per worker process (fms.envs.gym_vector), not one process per plant.
         vector_entry_point="fms.envs.gym_vector:AgvVectorEnv",
     )
 

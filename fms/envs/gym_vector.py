@@ -1,11 +1,11 @@
 """``AGV-v0`` vectorised by batches: ``num_envs`` plants shared among ``workers`` processes.
 
-``gymnasium.make_vec("fms.envs:AGV-v0", num_envs=32, vectorization_mode="vector_entry_point",
-workers=2, scenario="paper")`` builds an ``AgvVectorEnv``. It returns what Gymnasium's
-``SyncVectorEnv`` over the same ``AgvEnv``s returns (same seeds, same observations, rewards,
-flags and infos, the same next-step autoreset), but each worker exchanges one message per
-step, whatever ``num_envs``: it steps its share of the environments and writes the results
-into arrays shared with the main process.
+``gymnasium.make_vec("fms.envs:AGV-batched-v0", num_envs=32, workers=2, scenario="paper")``
+(the id's vector entry point, make_vec's default for it) builds an ``AgvVectorEnv``. It returns
+what Gymnasium's ``SyncVectorEnv`` over the same ``AgvEnv``s returns (same seeds, same
+observations, rewards, flags and infos, the same next-step autoreset), but each worker
+exchanges one message per step, whatever ``num_envs``: it steps its share of the environments
+and writes the results into arrays shared with the main process.
 
 Why: Gymnasium's ``AsyncVectorEnv`` runs one environment per process and pays a pipe round
 trip, pickling and a process wake-up per environment per step, which costs more than a plant

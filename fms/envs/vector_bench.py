@@ -6,7 +6,7 @@ action among those each observation's mask allows):
 * one environment (``gymnasium.make``, unwrapped: ``AgvEnv`` itself), in this process;
 * ``gymnasium.make_vec(..., vectorization_mode="async")`` with one environment per worker
   process (Gymnasium's ``AsyncVectorEnv``, ``workers`` of them);
-* ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point", workers=...)``:
+* ``gymnasium.make_vec("fms.envs:AGV-batched-v0", ..., workers=...)``:
   ``fms.envs.gym_vector.AgvVectorEnv``, ``num_envs`` environments shared among the same
   number of worker processes.
 
@@ -191,7 +191,7 @@ def _batched_agv(
     scenario: Scenario, level: Level, workers: int, num_envs: int
 ) -> gymnasium.vector.VectorEnv:
     return gymnasium.make_vec(
-        "fms.envs:AGV-v0",
+        "fms.envs:AGV-batched-v0",
         num_envs=num_envs,
         vectorization_mode="vector_entry_point",
         workers=workers,
@@ -276,7 +276,7 @@ def format_vector_table(timings: Sequence[VectorTiming], *, workers: int = WORKE
         )
     lines.append(
         "async = make_vec(vectorization_mode='async'), one environment per worker; "
-        "AgvVectorEnv = make_vec(vectorization_mode='vector_entry_point', workers=...); "
+        "AgvVectorEnv = make_vec('fms.envs:AGV-batched-v0', workers=...); "
         "ratio = its steps/s over one env's; floor = the async vector over an environment "
         "that does nothing; bound = floor / one env"
     )

@@ -120,7 +120,7 @@ def test_make_vec_builds_it_with_the_vector_entry_point() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # make_vec warns of missing autoreset metadata
         vector = gymnasium.make_vec(
-            "fms.envs:AGV-v0",
+            "fms.envs:AGV-batched-v0",
             num_envs=4,
             vectorization_mode="vector_entry_point",
             workers=2,
@@ -219,7 +219,7 @@ def test_bad_arguments_are_refused_before_any_process_starts(
 def test_an_unknown_environment_argument_is_named_as_agv_env_names_it() -> None:
     with pytest.raises(TypeError, match="unknown argument 'levl'; did you mean 'level'"):
         gymnasium.make_vec(
-            "fms.envs:AGV-v0", num_envs=2, vectorization_mode="vector_entry_point", levl="task"
+            "fms.envs:AGV-batched-v0", num_envs=2, levl="task"
         )
 
 
@@ -269,12 +269,21 @@ def test_workers_started_by_spawn_return_the_same() -> None:
         reference.close()
 
 
-def test_make_vec_without_a_mode_builds_it_in_process() -> None:
-    # Gymnasium's make_vec takes an id's vector_entry_point when no mode is given; with no
-    # workers that is the same environments stepped in this process, as SyncVectorEnv does.
-    vector = gymnasium.make_vec("fms.envs:AGV-v0", num_envs=2, horizon_s=HORIZON_S)
+def test_make_vec_without_a_mode_builds_it_in_process_for_the_batched_id_only() -> None:
+    # make_vec takes an id's vector_entry_point when no mode is given: AGV-batched-v0 has one
+    # (with no workers, the same environments stepped in this process); AGV-v0 has none, so
+    # it keeps Gymnasium's SyncVectorEnv, wrappers and all.
+    vector = gymnasium.make_vec("fms.envs:AGV-batched-v0", num_envs=2, horizon_s=HORIZON_S)
     assert isinstance(vector, AgvVectorEnv) and vector.workers == 0
     reference = sync_vector(2, horizon_s=HORIZON_S)
     assert_same(reference.reset(seed=9), vector.reset(seed=9))
     vector.close()
     reference.close()
+    plain = gymnasium.make_vec(
+        "fms.envs:AGV-v0",
+        num_envs=2,
+        horizon_s=HORIZON_S,
+        wrappers=[gymnasium.wrappers.RecordEpisodeStatistics],
+    )
+    assert isinstance(plain, SyncVectorEnv)
+    plain.close()

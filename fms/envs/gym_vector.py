@@ -5,7 +5,9 @@
 what Gymnasium's ``SyncVectorEnv`` over the same ``AgvEnv``s returns (same seeds, same
 observations, rewards, flags and infos, the same next-step autoreset), but each worker
 exchanges one message per step, whatever ``num_envs``: it steps its share of the environments
-and writes the results into arrays shared with the main process.
+and writes the results into arrays shared with the main process. The main process steps the
+first share itself meanwhile (``main_share``), and each side polls its pipe for a moment
+before it sleeps on it (``_Waiter``).
 
 Why: Gymnasium's ``AsyncVectorEnv`` runs one environment per process and pays a pipe round
 trip, pickling and a process wake-up per environment per step, which costs more than a plant
@@ -18,8 +20,11 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import pickle
+import select
+import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from itertools import pairwise
 from multiprocessing.connection import Connection
 from typing import Any
@@ -81,6 +86,13 @@ class _Batch:
             name: np.frombuffer(buffer, dtype=dtype).reshape(dims)
             for (name, dims, dtype), buffer in zip(layout, buffers, strict=True)
         }
+        # What ``write`` fills, looked up once (it runs once per environment per step).
+        arrays = self.arrays
+        self._observation_rows = [(key, arrays[f"obs:{key}"]) for key in self.observation_keys]
+        self._info_rows = [(key, arrays[key]) for key in INFO_KEYS]
+        self._rewards = arrays["rewards"]
+        self._terminations = arrays["terminations"]
+        self._truncations = arrays["truncations"]
 
     @staticmethod
     def allocate(context: Any, shape: Shape) -> list[Any]:
@@ -91,14 +103,13 @@ class _Batch:
     def write(self, i: int, result: StepResult) -> None:
         """Row ``i`` := one environment's step result."""
         observation, reward, terminated, truncated, info = result
-        arrays = self.arrays
-        for key in self.observation_keys:
-            arrays[f"obs:{key}"][i] = observation[key]
-        arrays["rewards"][i] = reward
-        arrays["terminations"][i] = terminated
-        arrays["truncations"][i] = truncated
-        for key in INFO_KEYS:
-            arrays[key][i] = info[key]
+        for key, array in self._observation_rows:
+            array[i] = observation[key]
+        self._rewards[i] = reward
+        self._terminations[i] = terminated
+        self._truncations[i] = truncated
+        for key, array in self._info_rows:
+            array[i] = info[key]
 
 
 def _nbytes(shape: tuple[int, ...], dtype: Any) -> int:
@@ -152,6 +163,44 @@ class _Share:
             batch.write(i, result)
 
 
+SPIN_S = 0.002
+"""How long a process polls its pipe before it sleeps on it (``_await``)."""
+
+
+_STEP = pickle.dumps(("step", None))
+_DONE = pickle.dumps(None)
+"""The two messages of every step, pickled once (what ``Connection.send`` would send)."""
+
+
+class _Waiter:
+    """Waits for a message on one pipe: polls it for up to ``SPIN_S``, then sleeps in ``recv``.
+
+    Why: a process asleep on a pipe takes tens to hundreds of microseconds to wake on a
+    virtual machine, as long as several plant steps; polling for the short waits between
+    steps (the policy's time, the other share's) skips that wake-up. Past ``SPIN_S`` the
+    caller blocks and leaves the core to others. A ``select.poll`` object registered once
+    polls in about a microsecond (``Connection.poll`` builds a selector per call).
+    """
+
+    def __init__(self, connection: Connection) -> None:
+        self.connection = connection
+        self._poll: Any = None
+        if hasattr(select, "poll"):  # not on Windows: recv sleeps at once there
+            self._poll = select.poll()
+            self._poll.register(connection.fileno(), select.POLLIN)
+
+    def recv(self) -> Any:
+        """The next message (``EOFError`` if the other end has closed)."""
+        if self._poll is None:
+            return self.connection.recv()
+        poll = self._poll.poll
+        clock = time.perf_counter
+        deadline = clock() + SPIN_S
+        while not poll(0) and clock() < deadline:
+            pass
+        return self.connection.recv()
+
+
 def _worker(
     connection: Connection,
     env_kwargs: dict[str, Any],
@@ -168,9 +217,10 @@ def _worker(
         connection.send(traceback.format_exc())
         return
     connection.send(None)
+    waiter = _Waiter(connection)
     while True:
         try:
-            command, data = connection.recv()
+            command, data = waiter.recv()
         except EOFError:  # the main process is gone
             return
         if command == "close":
@@ -183,7 +233,7 @@ def _worker(
         except Exception:
             connection.send(traceback.format_exc())
         else:
-            connection.send(None)
+            connection.send_bytes(_DONE)
 
 
 class AgvVectorEnv(gymnasium.vector.VectorEnv[Any, Any, Any]):
@@ -197,8 +247,12 @@ class AgvVectorEnv(gymnasium.vector.VectorEnv[Any, Any, Any]):
 
     Args:
         num_envs: environments in the vector.
-        workers: worker processes (at most ``num_envs`` are started); 0: none, the
-            environments live in this process.
+        workers: processes stepping the environments, one share each (at most
+            ``num_envs``); 0: every environment lives in this process.
+        main_share: this process steps the first share itself while ``workers - 1`` worker
+            processes step the others (so ``workers=1`` is ``workers=0``); False: ``workers``
+            worker processes, this one only waits for them. True is faster on a machine
+            with as many cores as workers (``python -m fms.envs.vector_bench``).
         context: the ``multiprocessing`` start method (``"fork"``, ``"spawn"``,
             ``"forkserver"``; None: the platform's default).
         **env_kwargs: ``AgvEnv``'s arguments (``scenario``, ``level``, ``horizon_s``, ...),
@@ -216,6 +270,7 @@ class AgvVectorEnv(gymnasium.vector.VectorEnv[Any, Any, Any]):
         *,
         num_envs: int = 1,
         workers: int = 0,
+        main_share: bool = True,
         context: str | None = None,
         **env_kwargs: Any,
     ) -> None:
@@ -233,6 +288,7 @@ class AgvVectorEnv(gymnasium.vector.VectorEnv[Any, Any, Any]):
         self.num_envs = num_envs
         self.workers = min(workers, num_envs)
         self._connections: list[Connection] = []
+        self._waiters: list[_Waiter] = []
         self._processes: list[Any] = []
         self._share: _Share | None = None
         self._reset_done = False
@@ -244,15 +300,23 @@ class AgvVectorEnv(gymnasium.vector.VectorEnv[Any, Any, Any]):
         self.render_mode = None
         self._n_actions = probe.observer.n_actions
         shape = batch_shape(num_envs, probe.observer.observation_space)
-        if self.workers == 0:
+        # The shares: (first row, stop) of each worker process's, after this process's own.
+        self._worker_rows: list[tuple[int, int]] = []
+        if self.workers == 0 or (self.workers == 1 and main_share):
             self._batch = _Batch(shape)
             self._share = _Share([probe, *(AgvEnv(**env_kwargs) for _ in range(num_envs - 1))], 0)
             return
         ctx: Any = multiprocessing.get_context(context)
         buffers = _Batch.allocate(ctx, shape)
         self._batch = _Batch(shape, buffers=buffers)
-        self._bounds = share_bounds(num_envs, self.workers)
-        for start, stop in pairwise(self._bounds):
+        shares = list(pairwise(share_bounds(num_envs, self.workers)))
+        if main_share:
+            # This process steps the first share while the worker processes step theirs:
+            # it would only wait otherwise, and one process fewer contends for the cores.
+            stop = shares.pop(0)[1]
+            self._share = _Share([probe, *(AgvEnv(**env_kwargs) for _ in range(stop - 1))], 0)
+        self._worker_rows = shares
+        for start, stop in shares:
             parent, child = ctx.Pipe()
             process = ctx.Process(
                 target=_worker,
@@ -262,25 +326,32 @@ class AgvVectorEnv(gymnasium.vector.VectorEnv[Any, Any, Any]):
             process.start()
             child.close()
             self._connections.append(parent)
+            self._waiters.append(_Waiter(parent))
             self._processes.append(process)
         self._collect()
 
-    def _command(self, messages: Sequence[tuple[str, Any]]) -> None:
-        """Send each worker its message, then wait for every answer (``_collect``)."""
+    def _command(self, messages: Sequence[bytes], own: Callable[[_Share], None]) -> None:
+        """Send each worker its message (pickled), do ``own`` on this process's share (if it
+        has one) while they work, then wait for every answer (``_collect``)."""
         for connection, message in zip(self._connections, messages, strict=True):
             try:
-                connection.send(message)
+                connection.send_bytes(message)
             except (BrokenPipeError, OSError):
                 self.close()
                 raise RuntimeError("an AgvVectorEnv worker process has ended") from None
-        self._collect()
+        try:
+            if self._share is not None:
+                own(self._share)
+        finally:
+            # Every answer is read even when this share failed: the pipes stay in step.
+            self._collect()
 
     def _collect(self) -> None:
         """Wait for every worker's answer; close and raise if any reported an error."""
         errors = []
-        for connection in self._connections:
+        for waiter in self._waiters:
             try:
-                error = connection.recv()
+                error = waiter.recv()
             except EOFError:
                 error = "the worker process ended without answering"
             if error is not None:
@@ -319,13 +390,13 @@ class AgvVectorEnv(gymnasium.vector.VectorEnv[Any, Any, Any]):
             seeds = list(seed)  # type: ignore[arg-type]
             if len(seeds) != self.num_envs:
                 raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
-        if self._share is not None:
-            self._share.reset(self._batch, seeds, options)
-        else:
-            bounds = self._bounds
-            self._command(
-                [("reset", (seeds[start:stop], options)) for start, stop in pairwise(bounds)]
-            )
+        self._command(
+            [
+                pickle.dumps(("reset", (seeds[start:stop], options)))
+                for start, stop in self._worker_rows
+            ],
+            lambda share: share.reset(self._batch, seeds[: len(share.envs)], options),
+        )
         self._reset_done = True
         return self._results()
 
@@ -342,9 +413,8 @@ class AgvVectorEnv(gymnasium.vector.VectorEnv[Any, Any, Any]):
         if not self._reset_done:
             raise RuntimeError("reset() the vector environment before step()")
         batch_actions = np.asarray(actions)
-        if batch_actions.shape != (self.num_envs,) or not np.issubdtype(
-            batch_actions.dtype, np.integer
-        ):
+        # dtype.kind "iu": signed or unsigned integers (np.issubdtype costs more, per step).
+        if batch_actions.shape != (self.num_envs,) or batch_actions.dtype.kind not in "iu":
             raise ValueError(
                 f"actions must be {self.num_envs} ints, one per environment "
                 f"(got {batch_actions.dtype} of shape {batch_actions.shape})"
@@ -354,10 +424,7 @@ class AgvVectorEnv(gymnasium.vector.VectorEnv[Any, Any, Any]):
                 f"actions must be in 0..{self._n_actions - 1} (got {batch_actions.tolist()})"
             )
         self._batch.arrays["actions"][:] = batch_actions
-        if self._share is not None:
-            self._share.step(self._batch)
-        else:
-            self._command([("step", None)] * len(self._connections))
+        self._command([_STEP] * len(self._connections), lambda share: share.step(self._batch))
         arrays = self._batch.arrays
         observation, infos = self._results()
         return (
@@ -381,6 +448,7 @@ class AgvVectorEnv(gymnasium.vector.VectorEnv[Any, Any, Any]):
         for connection in self._connections:
             connection.close()
         self._connections = []
+        self._waiters = []
         self._processes = []
         if self._share is not None:
             for env in self._share.envs:

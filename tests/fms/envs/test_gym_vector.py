@@ -51,10 +51,10 @@ def assert_same(expected: Any, got: Any) -> None:
 def vectors(
     request: pytest.FixtureRequest,
 ) -> Iterator[tuple[str, SyncVectorEnv, AgvVectorEnv]]:
-    level, workers = request.param
+    level, workers, main_share = request.param
     kwargs = {"scenario": "paper", "level": level, "horizon_s": HORIZON_S}
     reference = sync_vector(5, **kwargs)
-    vector = AgvVectorEnv(num_envs=5, workers=workers, **kwargs)
+    vector = AgvVectorEnv(num_envs=5, workers=workers, main_share=main_share, **kwargs)
     yield level, reference, vector
     reference.close()
     vector.close()
@@ -62,9 +62,23 @@ def vectors(
 
 @pytest.mark.parametrize(
     "vectors",
-    [("primitive", 0), ("task", 0), ("primitive", 2), ("task", 2)],
+    [
+        ("primitive", 0, True),
+        ("task", 0, True),
+        ("primitive", 2, True),
+        ("task", 2, True),
+        ("primitive", 3, False),
+        ("task", 3, False),
+    ],
     indirect=True,
-    ids=["primitive-in-process", "task-in-process", "primitive-2-workers", "task-2-workers"],
+    ids=[
+        "primitive-in-process",
+        "task-in-process",
+        "primitive-2-workers-main-sharing",
+        "task-2-workers-main-sharing",
+        "primitive-3-worker-processes",
+        "task-3-worker-processes",
+    ],
 )
 def test_it_returns_what_sync_vector_env_returns_across_episode_ends(
     vectors: tuple[str, SyncVectorEnv, AgvVectorEnv],
@@ -104,6 +118,24 @@ def test_shares_are_contiguous_and_as_even_as_the_counts_allow() -> None:
     assert share_bounds(32, 2) == [0, 16, 32]
     assert share_bounds(5, 2) == [0, 2, 5]
     assert share_bounds(3, 3) == [0, 1, 2, 3]
+
+
+def test_this_process_steps_one_share_unless_told_not_to() -> None:
+    sharing = AgvVectorEnv(num_envs=4, workers=2, horizon_s=HORIZON_S)
+    waiting = AgvVectorEnv(num_envs=4, workers=2, main_share=False, horizon_s=HORIZON_S)
+    alone = AgvVectorEnv(num_envs=4, workers=1, horizon_s=HORIZON_S)
+    try:
+        assert len(sharing._processes) == 1 and sharing._share is not None
+        assert len(sharing._share.envs) == 2
+        assert len(waiting._processes) == 2 and waiting._share is None
+        assert alone._processes == [] and alone._share is not None
+        assert len(alone._share.envs) == 4
+        actions = np.array([1, 2, 0, 3])
+        assert_same(sharing.reset(seed=5), waiting.reset(seed=5))
+        assert_same(sharing.step(actions), waiting.step(actions))
+    finally:
+        for vector in (sharing, waiting, alone):
+            vector.close()
 
 
 def test_more_workers_than_environments_start_one_per_environment() -> None:

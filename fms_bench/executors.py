@@ -40,8 +40,9 @@ from user_errors import UserError
 ProgressSink = Callable[[int, float], None]
 """Called in the parent with (run index, simulated seconds reached)."""
 
-Job = tuple[int, RunSpec]
-"""A run to do: its index in the sweep and its spec."""
+Job = tuple[int, RunSpec, Path]
+"""A run to do: its index in the sweep, its spec and the sweep folder it writes into (one
+executor may run the jobs of several sweeps, as ``fms_bench.sweep.run_sweeps`` does)."""
 
 DASK_MISSING = (
     "the dask executor needs Dask distributed: install 'fms-bench[distributed]' "
@@ -78,7 +79,7 @@ class Executor:
         self.close(interrupted=kind is not None)
 
     def run(
-        self, jobs: Sequence[Job], out: Path, progress: ProgressSink
+        self, jobs: Sequence[Job], progress: ProgressSink
     ) -> Iterator[tuple[int, dict[str, Any]]]:
         """Execute ``jobs``; yield ``(index, row)`` as each finishes."""
         raise NotImplementedError
@@ -91,10 +92,10 @@ class InProcess(Executor):
     """Runs one after another in this process."""
 
     def run(
-        self, jobs: Sequence[Job], out: Path, progress: ProgressSink
+        self, jobs: Sequence[Job], progress: ProgressSink
     ) -> Iterator[tuple[int, dict[str, Any]]]:
         """Execute ``jobs`` in order; yield ``(index, row)`` after each."""
-        for index, spec in jobs:
+        for index, spec, out in jobs:
             yield index, execute(spec, out, functools.partial(progress, index))
 
 
@@ -146,7 +147,7 @@ class LocalPool(Executor):
         self._stop = threading.Event()
 
     def run(
-        self, jobs: Sequence[Job], out: Path, progress: ProgressSink
+        self, jobs: Sequence[Job], progress: ProgressSink
     ) -> Iterator[tuple[int, dict[str, Any]]]:
         """Submit every job, then yield ``(index, row)`` as runs finish.
 
@@ -163,7 +164,7 @@ class LocalPool(Executor):
             initargs=(self._queue,),
         )
         futures: dict[Future[tuple[int, dict[str, Any]]], Job] = {
-            self._pool.submit(_pool_task, index, spec, out): (index, spec) for index, spec in jobs
+            self._pool.submit(_pool_task, *job): job for job in jobs
         }
         self._listener = threading.Thread(
             target=self._listen, args=(progress,), name="fms-bench-progress", daemon=True
@@ -173,7 +174,7 @@ class LocalPool(Executor):
         while pending:
             done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
             for future in done:
-                index, spec = futures[future]
+                index, spec, out = futures[future]
                 try:
                     yield future.result()
                 except BrokenProcessPool:
@@ -280,19 +281,22 @@ class DaskExecutor(Executor):
         self._futures: list[Any] = []
 
     def run(
-        self, jobs: Sequence[Job], out: Path, progress: ProgressSink
+        self, jobs: Sequence[Job], progress: ProgressSink
     ) -> Iterator[tuple[int, dict[str, Any]]]:
         """Submit every job; yield ``(index, row)`` as runs finish (no per-chunk progress)."""
         from distributed import as_completed
 
-        root = str(out.resolve())
         submitted = {
-            self._client.submit(_dask_task, index, spec, root, pure=False): (index, spec)
-            for index, spec in jobs
+            self._client.submit(_dask_task, index, spec, str(out.resolve()), pure=False): (
+                index,
+                spec,
+                out,
+            )
+            for index, spec, out in jobs
         }
         self._futures = list(submitted)
         for future in as_completed(self._futures):
-            index, spec = submitted[future]
+            index, spec, out = submitted[future]
             try:
                 result: tuple[int, dict[str, Any]] = future.result()
             except Exception as error:  # the task never returned: its workers died

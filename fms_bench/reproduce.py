@@ -352,7 +352,7 @@ def reproduce(
             (nothing is replaced).
     """
     from fms_bench.executors import make_executor
-    from fms_bench.sweep import is_complete, run_sweep
+    from fms_bench.sweep import is_complete, run_sweeps
     from fms_bench.workspace import to_json, write_atomic
 
     by_root = unique_specs(planned)
@@ -361,20 +361,27 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / PLAN_FILE, to_json(plan_record(planned, quick=quick, command=command)))
     result = Reproduction(planned)
+    todo = sum(
+        1
+        for root, specs in by_root.items()
+        for spec in specs
+        if not (resume and is_complete(spec, out / root))
+    )
+    # One executor for every run folder, the costliest runs first: a sweep per folder in
+    # turn left cores idle while each folder's last runs finished.
+    executor = make_executor(
+        executor_kind, workers=workers, n_jobs=max(1, todo), scheduler=scheduler
+    )
+    sweeps = []
     for root, specs in by_root.items():
-        todo = [s for s in specs if not (resume and is_complete(s, out / root))]
-        result.skipped += len(specs) - len(todo)
-        executor = make_executor(
-            executor_kind, workers=workers, n_jobs=max(1, len(todo)), scheduler=scheduler
-        )
         context = dataclasses.replace(
             specs[0].context, executor=executor.kind, workers=executor.workers
         )
-        specs = [dataclasses.replace(s, context=context) for s in specs]
-        swept = run_sweep(specs, out / root, executor, resume=resume, bar=bar, quiet=quiet)
-        result.ran += len(swept.ran)
-        result.failed += swept.failed
-        if swept.interrupted:
-            result.interrupted = True
-            break
+        sweeps.append(([dataclasses.replace(s, context=context) for s in specs], out / root))
+    swept = run_sweeps(sweeps, executor, resume=resume, bar=bar, quiet=quiet, longest_first=True)
+    for one in swept:
+        result.skipped += len(one.skipped)
+        result.ran += len(one.ran)
+        result.failed += one.failed
+        result.interrupted = result.interrupted or one.interrupted
     return result

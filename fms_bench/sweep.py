@@ -18,7 +18,7 @@ from typing import Any, TextIO
 
 import testbeds
 from fms.trace import TRACE_FILE
-from fms_bench.executors import Executor
+from fms_bench.executors import Executor, Job
 from fms_bench.runner import RunSpec, row_from_error, row_from_summary
 from fms_bench.workspace import RESULT_COLUMNS, normalise_json, to_csv, write_atomic
 
@@ -283,30 +283,71 @@ def run_sweep(
     With ``resume``, runs already complete are skipped. Ctrl-C stops the executor, loses only
     the runs in flight, and returns with ``interrupted`` set.
     """
-    result = SweepResult()
-    todo = []
-    for index, spec in enumerate(specs):
-        if resume and is_complete(spec, out):
-            result.skipped.append(spec)
-        else:
-            todo.append((index, spec))
-    out.mkdir(parents=True, exist_ok=True)
-    progress = SweepProgress(specs, len(todo), bar=bar, quiet=quiet)
+    return run_sweeps([(specs, out)], executor, resume=resume, bar=bar, quiet=quiet)[0]
+
+
+def run_sweeps(
+    sweeps: Sequence[tuple[Sequence[RunSpec], Path]],
+    executor: Executor,
+    *,
+    resume: bool,
+    bar: bool,
+    quiet: bool,
+    longest_first: bool = False,
+) -> list[SweepResult]:
+    """Run several sweeps (their specs, each into its own folder) on one executor, as one.
+
+    Every run of every sweep is handed to the executor at once, so no worker idles while
+    the last runs of one sweep finish before the next sweep starts; one progress bar counts
+    them all. With ``longest_first`` the runs start in order of ``expected_cost``, the
+    costliest first (the longest-processing-time rule: the sweep's end is not held up by a
+    long run started last); otherwise in order. The results are the same either way: each
+    run depends only on its spec. Each folder's ``results.csv`` is rebuilt whatever happens.
+    """
+    results = [SweepResult() for _ in sweeps]
+    everything: list[RunSpec] = []
+    jobs: list[Job] = []
+    owner: list[tuple[int, int]] = []  # global index -> (sweep, index in that sweep)
+    for number, (specs, out) in enumerate(sweeps):
+        for index, spec in enumerate(specs):
+            owner.append((number, index))
+            everything.append(spec)
+            if resume and is_complete(spec, out):
+                results[number].skipped.append(spec)
+            else:
+                jobs.append((len(everything) - 1, spec, out))
+        out.mkdir(parents=True, exist_ok=True)
+    if longest_first:
+        jobs.sort(key=lambda job: -expected_cost(job[1]))  # stable: ties keep their order
+    progress = SweepProgress(everything, len(jobs), bar=bar, quiet=quiet)
+    interrupted = False
     try:
         with executor:
-            for index, row in executor.run(todo, out, progress.advance):
-                result.ran[index] = row
+            for index, row in executor.run(jobs, progress.advance):
+                number, own = owner[index]
+                results[number].ran[own] = row
                 progress.finished(index, row)
     except KeyboardInterrupt:
-        result.interrupted = True
+        interrupted = True
     finally:
         progress.close()
-        result.rows = collect_rows(out, specs)
-        write_results(out, result.rows)
-    for index, row in sorted(result.ran.items()):
-        if row["status"] != "ok" or row["error"]:  # a run whose policy was not saved too
-            result.failed.append((specs[index].name, str(row["error"])))
-    return result
+        for result, (specs, out) in zip(results, sweeps, strict=True):
+            result.rows = collect_rows(out, specs)
+            write_results(out, result.rows)
+    for result, (specs, _) in zip(results, sweeps, strict=True):
+        result.interrupted = interrupted
+        for index, row in sorted(result.ran.items()):
+            if row["status"] != "ok" or row["error"]:  # a run whose policy was not saved too
+                result.failed.append((specs[index].name, str(row["error"])))
+    return results
+
+
+def expected_cost(spec: RunSpec) -> float:
+    """A run's expected cost, to order runs by: its simulated horizon, times 4 for a
+    learner (a run that saves a policy or whose dispatcher learns, by the registry's
+    family). Only the order of runs depends on it, never a result."""
+    learns = spec.save_policy is not None or spec.recipe.family == "learner"
+    return spec.horizon_s * (4.0 if learns else 1.0)
 
 
 def same_values(a: dict[str, Any], b: dict[str, Any]) -> bool:

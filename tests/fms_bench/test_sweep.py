@@ -13,7 +13,8 @@ from fms.run import simulate
 from fms.scenario import load_scenario
 from fms_bench.cli import main
 from fms_bench.runner import RunSpec, simulate_in_chunks
-from fms_bench.sweep import SweepProgress
+from fms_bench.executors import InProcess
+from fms_bench.sweep import SweepProgress, expected_cost, run_sweep, run_sweeps
 
 SWEEP = ["run", "--dispatcher", "fcfs", "--dispatcher", "nsf", "--seeds", "3", "--horizon", "5000"]
 
@@ -256,3 +257,50 @@ def test_dask_on_an_existing_cluster(in_process: Path, tmp_path: Path) -> None:
     assert _values(_results(out)) == _values(ours)
     prov = json.loads((out / "paper/nsf-v0/seed-2/provenance.json").read_text())
     assert prov["executor"]["scheduler"] == cluster.scheduler_address
+
+
+def test_sweeps_run_on_one_executor_costliest_first_give_each_folder_its_own_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scenario = load_scenario("paper")
+
+    def spec(dispatcher: str, seed: int, horizon: float) -> RunSpec:
+        return RunSpec(scenario=scenario, dispatcher=dispatcher, seed=seed, horizon_s=horizon)
+
+    first = [spec("nsf", 1, 300.0), spec("fcfs", 1, 900.0)]
+    second = [spec("nsf", 2, 600.0)]
+    results = run_sweeps(
+        [(first, tmp_path / "a"), (second, tmp_path / "b")],
+        InProcess(),
+        resume=False,
+        bar=False,
+        quiet=False,
+        longest_first=True,
+    )
+    # One run after another, the longest horizon first, whichever sweep it belongs to.
+    lines = capsys.readouterr().err.splitlines()
+    assert [line.split("] ")[1].split(":")[0] for line in lines] == [
+        "paper fcfs-v0 seed 1",
+        "paper nsf-v0 seed 2",
+        "paper nsf-v0 seed 1",
+    ]
+    assert [sorted(r.ran) for r in results] == [[0, 1], [0]]
+    assert [(row["dispatcher"], row["seed"]) for row in results[0].rows] == [
+        ("nsf-v0", 1),
+        ("fcfs-v0", 1),
+    ]
+    assert [row["dispatcher"] for row in _results(tmp_path / "b")] == ["nsf-v0"]
+    # The same rows as a sweep of its own, run in its own order.
+    alone = run_sweep(first, tmp_path / "alone", InProcess(), resume=False, bar=False, quiet=True)
+    assert _values(_results(tmp_path / "alone")) == _values(_results(tmp_path / "a"))
+    assert not alone.failed and not results[0].failed
+    # Resumed, nothing is left to run in either folder.
+    again = run_sweeps(
+        [(first, tmp_path / "a"), (second, tmp_path / "b")],
+        InProcess(),
+        resume=True,
+        bar=False,
+        quiet=True,
+    )
+    assert [len(r.skipped) for r in again] == [2, 1] and all(not r.ran for r in again)
+    assert expected_cost(spec("nsf", 1, 100.0)) == 100.0

@@ -478,6 +478,11 @@ def train_maskable_ppo(
         pool = list(rules) if action_space == "rule" else list(TEACHERS)
         if h["anchor"] and hint:
             pool = [hint]  # the anchor copies the hint: it is the only teacher it can keep
+        # The hint's rule first, in either space: ``best_of`` keeps the first of equal
+        # scores, and where rules tie exactly (paper-fleet's reassigning rules make the same
+        # decisions there) the documented default teacher is kept, not whichever rule the
+        # list happens to name first (NV, which is far worse on paper-rush).
+        pool.sort(key=lambda rule: rule != h["hint"])
         candidates = {
             rule: validate_rule(scenario, rule, validation, horizon_s) for rule in pool
         }

@@ -62,6 +62,20 @@ def test_a_tiny_training_writes_a_policy_its_curve_and_a_frozen_run(trained: Pat
     assert meta["trained_on"]["settings"]["steps"] == 1024
 
 
+def test_rules_tied_on_validation_keep_the_hint_as_teacher(tmp_path: Path) -> None:
+    # On paper-fleet the reassigning rules make the same decisions, so they tie exactly on
+    # validation; the rule space then keeps MOD STTF (the hint), not the first rule listed.
+    out = tmp_path / "train"
+    argv = ["train", "--dispatcher", "ppo-rule", "--scenario", "paper-fleet", *TINY]
+    assert main([*argv, "--horizon", "3000", "--seeds", "1", "--out", str(out), "--quiet"]) == 0
+    run = out / "paper-fleet" / "ppo-rule-v0" / "seed-1"
+    rows = list(csv.DictReader((run / "training.csv").read_text(encoding="utf-8").splitlines()))
+    selection = json.loads(rows[-1]["selection"])
+    teachers = selection["teachers"]
+    assert teachers["nv-v0"] == teachers["mod-sttf-v0"] == max(teachers.values())
+    assert selection["teacher"] == "mod-sttf-v0"
+
+
 def test_evaluate_runs_the_trained_policy_frozen_on_held_out_seeds(trained: Path) -> None:
     argv = ["evaluate", str(trained), "--rule", "nsf", "--horizon", "3000", "--quiet"]
     assert main(argv) == 0

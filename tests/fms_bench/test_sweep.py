@@ -12,8 +12,8 @@ import pytest
 from fms.run import simulate
 from fms.scenario import load_scenario
 from fms_bench.cli import main
-from fms_bench.runner import RunSpec, simulate_in_chunks
 from fms_bench.executors import InProcess
+from fms_bench.runner import RunSpec, simulate_in_chunks
 from fms_bench.sweep import SweepProgress, expected_cost, run_sweep, run_sweeps
 
 SWEEP = ["run", "--dispatcher", "fcfs", "--dispatcher", "nsf", "--seeds", "3", "--horizon", "5000"]

@@ -164,7 +164,7 @@ class _Share:
 
 
 SPIN_S = 0.002
-"""How long a process polls its pipe before it sleeps on it (``_await``)."""
+"""How long a process polls its pipe before it sleeps on it (``_Waiter``)."""
 
 
 _STEP = pickle.dumps(("step", None))

@@ -69,6 +69,9 @@ plugins:
         python:
           paths: ["."]
           options:
+            # Read the source, never import it: where the learners are compiled in place
+            # (an editable install, setup.py), importing would find the extensions.
+            allow_inspection: false
             docstring_style: google
             members_order: source
             show_source: false

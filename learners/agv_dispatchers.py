@@ -34,7 +34,7 @@ from learners.agv_reward import MixReward
 from learners.agv_zones import MakeWay
 from learners.config import signature_of
 from learners.flatq import FlatQ
-from learners.maxq import HierarchicalAgent
+from learners.maxq import ReferenceAgent
 from learners.policy import (
     PolicyError,
     read_policy,
@@ -96,7 +96,7 @@ class HierarchicalLearner(TeamLearner):
         self.joint = options.joint
         self.legal_only = options.legal_only
         self.plant: Plant | None = None
-        self.agents: list[HierarchicalAgent] = []
+        self.agents: list[ReferenceAgent] = []  # HierarchicalAgent; ReferenceAgent in tests
         self._planning_sweeps: list[int] | None = None
         self.planning_every_s = float(options.planning_every_s)
         self._next_planning = math.inf
@@ -141,12 +141,26 @@ class HierarchicalLearner(TeamLearner):
             return _IDLE if self._make_way is None else self._make_way(agv, _IDLE)
         status = plant.agv_load[agv]
         previous = self._previous_status[agv]
-        event = previous if previous and not status else 0
         self._previous_status[agv] = status
+        state, reward = self.observe(agv, status, previous)
+        now = plant.env.now
+        if now >= self._next_planning:
+            self._plan_now(now)
+        action = self.agents[agv].step(state, reward, now)
+        if action == _IDLE and self._make_way is not None:
+            return self._make_way(agv, action)  # make way rather than idle where one waits
+        return action
+
+    def observe(self, agv: int, status: int, previous: int) -> tuple[AgvState, float]:
+        """What ``agv``'s agent sees now and what its last primitive earned: its state
+        (``learners.agv.Observer``'s, built here, as this runs at every primitive) and its
+        reward. ``status`` is its load now, ``previous`` its load at its last decision."""
+        plant = self.plant
+        assert plant is not None, "bind() first"
+        event = previous if previous and not status else 0
         observe = self._observe
         if plant.levels_version != observe.version:
             observe.refresh()
-        # learners.agv.Observer's state, built here: this runs at every primitive.
         state: AgvState = (
             plant.agv_location[agv],
             plant.agv_heading[agv],
@@ -159,13 +173,7 @@ class HierarchicalLearner(TeamLearner):
         if mix is not None:
             reward = mix(reward, previous, status)
             state = (*state, mix.lagging())  # Root sees what the reward depends on
-        now = plant.env.now
-        if now >= self._next_planning:
-            self._plan_now(now)
-        action = self.agents[agv].step(state, reward, now)
-        if action == _IDLE and self._make_way is not None:
-            return self._make_way(agv, action)  # make way rather than idle where one waits
-        return action
+        return state, reward
 
     def _plan_now(self, now: float) -> None:
         """Periodic planning while learning: a few sweeps to a looser tolerance, since the

@@ -25,7 +25,7 @@ import numpy as np
 from user_errors import UserError
 
 if TYPE_CHECKING:
-    from learners.maxq import HierarchicalAgent
+    from learners.maxq import ReferenceAgent
 
 META = "__meta__"
 """The archive member holding the metadata, a JSON string."""
@@ -123,7 +123,7 @@ def stamp_policy(path: Path, trained_on: dict[str, Any]) -> None:
     write_policy(path, arrays, meta)
 
 
-def save_team_tables(path: Path, agents: Sequence[HierarchicalAgent], meta: dict[str, Any]) -> None:
+def save_team_tables(path: Path, agents: Sequence[ReferenceAgent], meta: dict[str, Any]) -> None:
     """Write every agent's tables (``agent{k}/`` prefixes) and ``meta`` to ``path``."""
     arrays: dict[str, np.ndarray] = {}
     for k, agent in enumerate(agents):
@@ -133,7 +133,7 @@ def save_team_tables(path: Path, agents: Sequence[HierarchicalAgent], meta: dict
 
 def load_team_tables(
     arrays: dict[str, np.ndarray],
-    agents: Sequence[HierarchicalAgent],
+    agents: Sequence[ReferenceAgent],
     expected: dict[str, Any],
     path: Path | None,
 ) -> None:

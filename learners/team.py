@@ -20,6 +20,7 @@ import numpy as np
 
 from learners.maxq import (
     HierarchicalAgent,
+    ReferenceAgent,
     Settings,
     Tables,
     TaskGraph,
@@ -42,14 +43,14 @@ class TeamLearner:
     ``agents`` when it binds, and names itself with ``learner_name``.
     """
 
-    agent_class: type[HierarchicalAgent] = HierarchicalAgent
+    agent_class: type[ReferenceAgent] = HierarchicalAgent
     """The agent ``make_agents`` builds (a test may build the core's ``ReferenceAgent``)."""
     settings: Settings
     """The MAXQ core's settings, shared by every agent of the team."""
     config: dict[str, Any]
     """The settings a saved policy records (the learner's config dataclass, ``recorded``)."""
     graph: TaskGraph
-    agents: list[HierarchicalAgent]
+    agents: list[ReferenceAgent]
     options: Any
     """The learner's config dataclass (its settings as given)."""
     table_settings: tuple[str, ...] = ()

@@ -16,11 +16,10 @@ from __future__ import annotations
 
 from learners.maxq.communication import Communication
 from learners.maxq.graph import State
-from learners.maxq.planning import Planning
 from learners.maxq.update import learn
 
 
-class ReferenceAgent(Communication, Planning):
+class ReferenceAgent(Communication):
     """One agent executing a task graph with MAXQ-Q / Cooperative HRL updates, through the
     general path alone.
 

@@ -16,12 +16,12 @@ from typing import Any
 
 from learners.maxq.core import AgentCore
 from learners.maxq.graph import State
+from learners.maxq.planning import Planning
 from learners.maxq.settings import Settings
 from learners.maxq.update import learn
-from learners.maxq.values import Values
 
 
-class Communication(Values):
+class Communication(Planning):
     """An agent's communication level at its COM-cooperative subtasks."""
 
     def belief(self, task_id: int) -> tuple[int, ...]:

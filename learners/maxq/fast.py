@@ -221,10 +221,16 @@ class HierarchicalAgent(ReferenceAgent):
         return self._end_frames(state, now, ended)
 
     # The general path's updates, written out (``learners.maxq.fast_updates``), and its
-    # planning (``learners.maxq.fast_planning``).
-    _complete = complete
-    _share_transition = share_transition
-    consolidate = planned
+    # planning (``learners.maxq.fast_planning``). Methods that call them, not the functions
+    # assigned as class attributes: a compiled function (mypyc, setup.py) binds no ``self``.
+    def _complete(self, depth: int, start: int, state: State, now: float, ended: bool) -> None:
+        complete(self, depth, start, state, now, ended)
+
+    def _share_transition(self, frame: list[int], state: State, now: float) -> None:
+        share_transition(self, frame, state, now)
+
+    def consolidate(self, *, sweeps: int = 200, tolerance: float = 1e-6) -> int:
+        return planned(self, sweeps=sweeps, tolerance=tolerance)
 
     def _bump_own(self, depth: int) -> None:
         """Tell the teammates that this agent's subtask at ``depth`` changed.

@@ -231,7 +231,7 @@ def _plan(agent: HierarchicalAgent, task_id: int) -> tuple[str, dict[int, float]
             continue
         successor, discount = record
         fixed = fixed_of(successor)
-        terms = None
+        terms: list[tuple[int, int]] | None = None
         if fixed is None:
             terms = []
             for slot, c_key in _child_terms(agent, task_id, successor):
@@ -241,9 +241,9 @@ def _plan(agent: HierarchicalAgent, task_id: int) -> tuple[str, dict[int, float]
                     slots.append(slot)
                     kept.general = kept.general or slot[0] == "value"
                 terms.append((index, c_key))
-        entry = (key, discount, fixed, terms)
-        known[key] = (record, entry)
-        entries.append(entry)
+        task_entry: tuple[Any, ...] = (key, discount, fixed, terms)
+        known[key] = (record, task_entry)
+        entries.append(task_entry)
     return "task", table, entries, (slots, [])
 
 

@@ -11,7 +11,6 @@ reads them by the rules of ``Settings``: ``frozen_unseen`` for unseen entries,
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 from learners.maxq.core import AgentCore
 from learners.maxq.graph import State
@@ -21,11 +20,9 @@ class FrozenRules(AgentCore):
     """The frozen-evaluation rules of an agent (``Settings.frozen_unseen``,
     ``frozen_joint_backoff`` and ``frozen_self_loops``)."""
 
-    if TYPE_CHECKING:
-
-        def value(self, task_id: int, state: State, memo: dict[int, float] | None = None) -> float:
-            """V(i, s) (``learners.maxq.values.Values.value``)."""
-            ...
+    def value(self, task_id: int, state: State, memo: dict[int, float] | None = None) -> float:
+        """V(i, s) (``learners.maxq.values.Values.value`` overrides this)."""
+        raise NotImplementedError
 
     def _untried(self, primitive: int) -> float:
         """V of a primitive in a state where it was never tried.

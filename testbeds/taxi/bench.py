@@ -17,6 +17,7 @@ import os
 import statistics
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from testbeds.taxi.learners import TaxiHRL
@@ -49,6 +50,18 @@ def time_run(controller: Any, *, taxis: int, steps: int, chunks: int, seed: int)
     }
 
 
+def _compiled() -> str:
+    """Whether the MAXQ agent and the taxi's graph run compiled (mypyc, ``setup.py``)."""
+    import learners.maxq.fast
+    import testbeds.taxi.graph
+
+    modules = (learners.maxq.fast, testbeds.taxi.graph)
+    flags = [Path(str(module.__file__)).suffix != ".py" for module in modules]
+    if all(flags):
+        return "compiled (mypyc)"
+    return "partly compiled" if any(flags) else "Python source (not compiled)"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Print the benchmark's table."""
     parser = argparse.ArgumentParser(prog="python -m testbeds.taxi.bench")
@@ -72,7 +85,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     load = os.getloadavg()[0]
     print(
         f"taxi-rate10, {args.steps:,} steps per run, seed {args.seed}, best of {args.repeat}, "
-        f"load {load:.2f}"
+        f"load {load:.2f}, learners {_compiled()}"
     )
     print(
         f"{'learner':<18}{'taxis':>6}{'steps/s':>12}{'last chunk':>12}"

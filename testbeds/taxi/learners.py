@@ -17,7 +17,7 @@ import numpy as np
 import learners.config as config
 from learners.config import signature_of
 from learners.flatq import FlatQ
-from learners.maxq import HierarchicalAgent
+from learners.maxq import ReferenceAgent
 from learners.policy import read_policy, write_policy
 from learners.team import TeamLearner
 from testbeds.taxi.config import MODES, PAPER_EPSILON, TaxiFlatQConfig, TaxiHRLConfig
@@ -48,7 +48,7 @@ class TaxiHRL(TeamLearner):
             cooperative=options.mode in ("coop", "com-coop"), root_state=options.root_state
         )
         self.sim: TaxiSim | None = None
-        self.agents: list[HierarchicalAgent] = []
+        self.agents: list[ReferenceAgent] = []  # HierarchicalAgent; ReferenceAgent in tests
 
     def bind(self, sim: TaxiSim, rng: np.random.Generator) -> None:
         """One learning agent per taxi (one for ``single``), each with its own stream."""

@@ -20,7 +20,7 @@ import numpy as np
 import learners.config as config
 from learners.config import signature_of
 from learners.flatq import FlatQ
-from learners.maxq import HierarchicalAgent
+from learners.maxq import ReferenceAgent
 from learners.policy import PolicyError, read_policy, write_policy
 from learners.team import TeamLearner
 from testbeds.trash.config import TrashFlatQConfig, TrashHRLConfig
@@ -59,7 +59,7 @@ class TrashHRL(TeamLearner):
         self.share_navigation = options.share_navigation
         self.settings = options.learning_settings()
         self.config = options.recorded()
-        self.agents: list[HierarchicalAgent] = []
+        self.agents: list[ReferenceAgent] = []
 
     @property
     def evaluating(self) -> bool:

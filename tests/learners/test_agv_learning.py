@@ -13,7 +13,7 @@ from dispatchers import make
 from fms.run import simulate
 from fms.scenario import load_scenario, replace_in
 from learners.agv_dispatchers import PAPER_EPSILON, HierarchicalLearner
-from learners.maxq import HierarchicalAgent, ReferenceAgent
+from learners.maxq import ReferenceAgent
 from learners.team import TeamLearner
 
 
@@ -156,20 +156,30 @@ def test_learners_never_use_the_plants_reservations() -> None:
     # Claims are the rules' device (a task-level AGV claims what it serves); the learners
     # must coordinate by what they learn, so no claim may ever be open in their runs.
     for name in ("single-hrl", "selfish-hrl", "coop-hrl", "coop-hrl-nav", "flat-q"):
-        learner = make(name)
-        decide = learner.decide
-        open_claims: list[int] = []
+        watched = _ClaimsAtEachDecision(make(name))
+        simulate(load_scenario("paper-slow"), watched, seed=1, horizon_s=3000.0)  # type: ignore[arg-type]
+        assert len(watched.open_claims) > 1000 and not any(watched.open_claims), name
 
-        def watched(agv: int, decide=decide, learner=learner, open_claims=open_claims) -> int:  # type: ignore[no-untyped-def]
-            plant = learner.plant
-            open_claims.append(
-                sum(plant.warehouse_claimed) + sum(plant.input_reserved) + sum(plant.output_claimed)
-            )
-            return decide(agv)
 
-        learner.decide = watched  # type: ignore[method-assign]
-        simulate(load_scenario("paper-slow"), learner, seed=1, horizon_s=3000.0)
-        assert len(open_claims) > 1000 and not any(open_claims), name
+class _ClaimsAtEachDecision:
+    """A learner, as the plant sees it, that also counts the claims open at each decision.
+
+    A wrapper, not a method patched on the learner: a compiled learner (mypyc, setup.py)
+    has no per-instance attributes to patch."""
+
+    def __init__(self, learner: Any) -> None:
+        self.learner = learner
+        self.open_claims: list[int] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.learner, name)
+
+    def decide(self, agv: int) -> int:
+        plant = self.learner.plant
+        self.open_claims.append(
+            sum(plant.warehouse_claimed) + sum(plant.input_reserved) + sum(plant.output_claimed)
+        )
+        return int(self.learner.decide(agv))
 
 
 def test_joint_full_keys_at_32_agvs_survive_a_policy_round_trip(tmp_path: Path) -> None:
@@ -314,20 +324,26 @@ def test_a_frozen_agent_leaves_a_loop_that_changes_nothing(tmp_path: Path) -> No
 
 
 def _root_states_of_agent_0(learner: HierarchicalLearner, seed: int) -> list[tuple[int, ...]]:
-    """The states AGV 0 chooses at Root in, over 5,000 s of ``learner``'s run."""
+    """The states AGV 0 chooses at Root in, over 5,000 s of ``learner``'s run.
+
+    At each of AGV 0's decisions while its agent's stack holds the root alone, what
+    ``HierarchicalLearner.observe`` gives: the state its next ``step`` starts from there
+    (``observe`` changes nothing with the default reward). Read through a wrapper the plant
+    calls, not a method patched on the agents' class: that class is compiled (mypyc,
+    setup.py) and calls its own methods directly."""
     seen: list[tuple[int, ...]] = []
-    agent_step = HierarchicalAgent.step
 
-    def step(agent: HierarchicalAgent, state: Any, reward: float, now: float) -> int:
-        if agent.index == 0 and len(agent.stack) == 1:
-            seen.append(state)
-        return agent_step(agent, state, reward, now)
+    class Watched(_ClaimsAtEachDecision):
+        def decide(self, agv: int) -> int:
+            agent = self.learner.agents[0] if self.learner.agents else None
+            if agv == 0 and agent is not None and len(agent.stack) == 1:
+                plant = self.learner.plant
+                previous = self.learner._previous_status[0]
+                seen.append(self.learner.observe(0, plant.agv_load[0], previous)[0])
+            return int(self.learner.decide(agv))
 
-    HierarchicalAgent.step = step  # type: ignore[method-assign]
-    try:
-        simulate(load_scenario("paper-slow"), learner, seed=seed, horizon_s=5000.0)
-    finally:
-        HierarchicalAgent.step = agent_step  # type: ignore[method-assign]
+    simulate(load_scenario("paper-slow"), Watched(learner), seed=seed, horizon_s=5000.0)  # type: ignore[arg-type]
+    assert seen
     return seen
 
 

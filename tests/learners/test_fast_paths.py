@@ -199,13 +199,21 @@ def test_agv_planning_sweeps_as_the_general_path(mode: str) -> None:
 
 def test_agv_periodic_planning_as_the_general_path() -> None:
     # Planning every 2,000 s while learning, then at the end: what the fast planning keeps
-    # from one call to the next (``fast_planning.Kept``) must follow every new record.
+    # from one call to the next (``fast_planning.Kept``) must follow every new record. The
+    # general run is the reference agent's throughout (its steps and ``Planning.consolidate``):
+    # a compiled agent (mypyc, setup.py) calls its own methods directly, so patching one
+    # method of its class would leave the run on the fast planning.
     results = []
     for general in (False, True):
-        with pytest.MonkeyPatch.context() as patch:
-            if general:
-                patch.setattr(HierarchicalAgent, "consolidate", Planning.consolidate)
-            learner = HierarchicalLearner(mode="coop", planning_every_s=2000.0)
+        learner = HierarchicalLearner(mode="coop", planning_every_s=2000.0)
+        bind = learner.bind
+
+        def bind_and_prepare(plant, rng, bind=bind, learner=learner, general=general):  # type: ignore[no-untyped-def]
+            bind(plant, rng)
+            _prepare(learner.agents, general)
+
+        learner.bind = bind_and_prepare  # type: ignore[method-assign]
+        with _built_with(general):
             run = simulate(load_scenario("paper-slow"), learner, seed=3, horizon_s=8000.0)
             learner.end_training()
         tables = [

@@ -19,6 +19,7 @@ from dispatchers import resolve
 from fms.layout import load_layout
 from fms.metrics import ceiling
 from fms.scenario import load_scenario, suite_scenarios
+from fms_bench import compiled
 from fms_bench.bench import (
     PROTOCOL_HORIZON_S,
     PROTOCOL_SCENARIO,
@@ -81,6 +82,7 @@ def command_bench(args: argparse.Namespace) -> int:
         f"scenario {scenario.name}, dispatcher {resolve(args.dispatcher).id}, seed {args.seed}, "
         f"{args.horizon:g} simulated s (ceiling {bound.per_min:.3f}/min), best of {args.repeat}"
     )
+    print(f"learners:                    {compiled.describe()}")
     if protocol:
         print("workload: the protocol's training run (periodic planning and the final one timed)")
     print(f"primitive actions:           {result.primitive_actions}")

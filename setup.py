@@ -20,8 +20,14 @@ COMPILED = [
     "learners/agv_dispatchers.py",
     "testbeds/taxi/graph.py",
     "testbeds/taxi/learners.py",
+    "fms/plant/state.py",
+    "fms/plant/requests.py",
+    "fms/plant/machines.py",
+    "fms/plant/agvs.py",
+    "fms/plant/model.py",
 ]
-"""What mypyc compiles: the MAXQ agent and the two testbeds' task graphs and glue."""
+"""What mypyc compiles: the MAXQ agent, the two testbeds' task graphs and glue, and the
+plant (``fms/plant/``; its error class, ``fms/plant/errors.py``, stays Python)."""
 
 ext_modules = []
 if os.environ.get("FMS_BENCH_COMPILE", "1") != "0":

@@ -16,8 +16,10 @@ HOT_MODULES = (
     "learners.maxq.fast_steps",
     "learners.agv",
     "testbeds.taxi.graph",
+    "fms.plant.agvs",
 )
-"""A module of each group ``setup.py`` compiles: the MAXQ agent, the AGV graph, the taxi's."""
+"""A module of each group ``setup.py`` compiles: the MAXQ agent, the AGV graph, the taxi's,
+the plant."""
 
 
 def compiled(module: str) -> bool:

@@ -370,11 +370,11 @@ class FleetDispatchEnv(gymnasium.Env[np.ndarray, np.int64]):
         # A rule diverting another vehicle inside decide (MOD STTF's take-over) diverts it
         # before it answers; replayed after the answer is scheduled, the diversion keeps the
         # order of the in-process run (fms.run.Stepper.act).
-        plant.divert = lambda agv, task: diverted.append((agv, task))  # type: ignore[method-assign]
+        plant.held_diversions = diverted
         try:
             task = rule.decide(decision.agv)
         finally:
-            del plant.divert
+            plant.held_diversions = None
         if not isinstance(task, int):
             raise TypeError(f"rule {type(rule).__name__} answered {task!r}, not a task code")
 

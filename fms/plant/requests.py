@@ -173,6 +173,10 @@ class Requests(PlantState):
             ControllerError: ``agv`` is not ``divertible``, or ``task`` is not idle or a
                 task whose request is open.
         """
+        held = self.held_diversions
+        if held is not None:
+            held.append((agv, task))
+            return
         if not self.divertible(agv):
             raise ControllerError(
                 f"AGV {agv} cannot be diverted at t={self.env.now:.3f}: only an empty "

@@ -25,6 +25,7 @@ import simpy
 from fms.actions import EMPTY, Primitive, n_primitive_actions, n_tasks
 from fms.control import Decider, ProcessGenerator
 from fms.layout import Layout
+from fms.plant.errors import InvariantError
 from fms.scenario import Scenario, ScenarioError, check_layout
 from fms.streams import (
     RunStreams,
@@ -72,10 +73,6 @@ class WindowStart:
     started: tuple[int, ...]
     delivered: tuple[int, ...]
     in_system_integral: float
-
-
-class InvariantError(AssertionError):
-    """The plant's state broke a rule that must always hold (a bug, never a user error)."""
 
 
 NO_CLAIM = -1
@@ -312,6 +309,10 @@ class PlantState:
 
         # Diversions and request notices (fms.control): a diverted AGV's pending task.
         self._divert_to = [NO_DIVERSION] * agvs.count
+        self.held_diversions: list[tuple[int, int | None]] | None = None
+        """While a list, ``divert`` appends ``(agv, task)`` to it instead of diverting: a
+        caller that runs a controller's ``decide`` to learn its answer (the fleet-dispatch
+        environment's mixed rules) makes the diversions later, in its own order."""
         self._opened: list[int] = []
         self._notify: Any = None
         # Set by Plant once the controller is bound: its level, and the AGV processes.

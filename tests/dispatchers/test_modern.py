@@ -183,7 +183,7 @@ def test_reassignment_diverts_only_for_a_gain_of_min_gain_moves() -> None:
                     gains.append(plant.distance(node, old) - plant.distance(node, new))
                 divert(agv, task)
 
-            plant.divert = watched  # type: ignore[method-assign]
+            self.plant = _Diverting(plant, watched)  # type: ignore[assignment]
 
     simulate(scenario, Watching(min_gain=2), seed=3, horizon_s=5000.0, debug=True)
     assert gains and min(gains) >= 2
@@ -202,7 +202,7 @@ def test_mod_sttf_relieves_a_farther_empty_vehicle() -> None:
                     relieved.append((agv, plant.agv_task[agv]))
                 divert(agv, task)
 
-            plant.divert = watched  # type: ignore[method-assign]
+            self.plant = _Diverting(plant, watched)  # type: ignore[assignment]
 
     result = simulate(load_scenario("paper-slow"), Watching(), seed=3, horizon_s=5000.0)
     assert relieved and result.plant.diversions == 14
@@ -284,7 +284,7 @@ def test_multi_attribute_without_reassign_diverts_idle_agvs_only() -> None:
                 diverted_tasks.append(plant.agv_task[agv])
                 divert(agv, task)
 
-            plant.divert = watched  # type: ignore[method-assign]
+            self.plant = _Diverting(plant, watched)  # type: ignore[assignment]
 
     scenario = load_scenario("paper-breakdowns")
     simulate(scenario, Watching(reassign=False), seed=3, horizon_s=5000.0)
@@ -292,3 +292,17 @@ def test_multi_attribute_without_reassign_diverts_idle_agvs_only() -> None:
     diverted_tasks.clear()
     simulate(scenario, Watching(), seed=3, horizon_s=5000.0)
     assert set(diverted_tasks) - {IDLE_TASK}  # with reassignment, AGVs on their way too
+
+
+class _Diverting:
+    """The plant as a rule sees it, with its ``divert`` replaced by ``watched``.
+
+    A wrapper, not a method set on the plant: the plant is compiled (mypyc, setup.py) and
+    has no per-instance attributes to patch."""
+
+    def __init__(self, plant: Plant, watched: Any) -> None:
+        self._plant = plant
+        self.divert = watched
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._plant, name)

@@ -141,18 +141,25 @@ def record_run(
     plant.warehouse = [RecordingQueue(arrivals, i) for i in range(plant.n_types)]
     jobs: list[list[float]] = [[] for _ in range(plant.n_types)]
     busy_since = [0.0] * plant.n_types
-    set_state = plant._set_machine_state
+    # After every event, each machine whose state changed (its ``_machine_since`` moved):
+    # a busy spell that ended, a busy spell that began. An observer of the run, not a
+    # method set on the plant, which is compiled (mypyc, setup.py). A machine never ends
+    # and starts a busy spell at one instant (an assembly lasts at least min_duration_s),
+    # so a state seen busy before and after a change is a spell that ended and one that
+    # began.
+    seen = [(plant._machine_since[i], plant.machine_state[i]) for i in range(plant.n_types)]
 
-    def recording_set_state(i: int, state: MachineState) -> None:
-        now = plant.env.now
-        if plant.machine_state[i] == MachineState.BUSY:
-            jobs[i].append(now - busy_since[i])
-        if state == MachineState.BUSY:
-            busy_since[i] = now
-        set_state(i, state)
+    def observe() -> None:
+        for i in range(plant.n_types):
+            since, state = plant._machine_since[i], plant.machine_state[i]
+            if since != seen[i][0]:
+                if seen[i][1] == MachineState.BUSY:
+                    jobs[i].append(since - busy_since[i])
+                if state == MachineState.BUSY:
+                    busy_since[i] = since
+            seen[i] = (since, state)
 
-    plant._set_machine_state = recording_set_state  # type: ignore[method-assign]
-    plant.run(until=horizon)
+    plant.run(until=horizon, observer=observe)
     return plant, arrivals, jobs
 
 

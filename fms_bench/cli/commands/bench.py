@@ -82,7 +82,7 @@ def command_bench(args: argparse.Namespace) -> int:
         f"scenario {scenario.name}, dispatcher {resolve(args.dispatcher).id}, seed {args.seed}, "
         f"{args.horizon:g} simulated s (ceiling {bound.per_min:.3f}/min), best of {args.repeat}"
     )
-    print(f"learners:                    {compiled.describe()}")
+    print(f"hot modules:                 {compiled.describe()}")
     if protocol:
         print("workload: the protocol's training run (periodic planning and the final one timed)")
     print(f"primitive actions:           {result.primitive_actions}")

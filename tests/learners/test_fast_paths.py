@@ -67,6 +67,18 @@ def _prepare(agents: list[ReferenceAgent], general: bool) -> None:
         agent._uniforms[:0] = agent.rng.random(DRAWS).tolist()
 
 
+def _prepare_on_bind(learner: HierarchicalLearner, general: bool) -> None:
+    """Have ``learner`` ``_prepare`` its agents as soon as it binds its plant (it builds
+    them there). The learner's class is a Python class, so its ``bind`` may be wrapped."""
+    bind = learner.bind
+
+    def bind_and_prepare(plant, rng):  # type: ignore[no-untyped-def]
+        bind(plant, rng)
+        _prepare(learner.agents, general)
+
+    learner.bind = bind_and_prepare  # type: ignore[method-assign]
+
+
 def _tables(agents: list[ReferenceAgent]) -> list[dict[int, Any]]:
     """Every V, C and Not-Communicate table, and the planning model where one is kept."""
     tables: list[dict[int, Any]] = []
@@ -155,13 +167,7 @@ def test_agv_fast_paths_choose_and_update_as_the_general_path() -> None:
     tables = []
     for general in (False, True):
         learner = HierarchicalLearner(mode="coop")
-        bind = learner.bind
-
-        def bind_and_prepare(plant, rng, bind=bind, learner=learner, general=general):  # type: ignore[no-untyped-def]
-            bind(plant, rng)
-            _prepare(learner.agents, general)
-
-        learner.bind = bind_and_prepare  # type: ignore[method-assign]
+        _prepare_on_bind(learner, general)
         with _built_with(general):
             simulate(load_scenario("paper-slow"), learner, seed=2, horizon_s=3000.0)
         tables.append(_tables(learner.agents))
@@ -206,13 +212,7 @@ def test_agv_periodic_planning_as_the_general_path() -> None:
     results = []
     for general in (False, True):
         learner = HierarchicalLearner(mode="coop", planning_every_s=2000.0)
-        bind = learner.bind
-
-        def bind_and_prepare(plant, rng, bind=bind, learner=learner, general=general):  # type: ignore[no-untyped-def]
-            bind(plant, rng)
-            _prepare(learner.agents, general)
-
-        learner.bind = bind_and_prepare  # type: ignore[method-assign]
+        _prepare_on_bind(learner, general)
         with _built_with(general):
             run = simulate(load_scenario("paper-slow"), learner, seed=3, horizon_s=8000.0)
             learner.end_training()

@@ -22,6 +22,7 @@ from learners.maxq.fast_planning import consolidate as planned
 from learners.maxq.fast_steps import leaf_best, leaf_step, plain_leaf_step, root_step
 from learners.maxq.fast_updates import complete, share_transition
 from learners.maxq.graph import State, TaskGraph
+from learners.maxq.plain import PlainLeaf, SharedWith
 from learners.maxq.settings import Settings
 from learners.maxq.tables import Tables
 from learners.maxq.team import Team
@@ -126,7 +127,7 @@ class HierarchicalAgent(ReferenceAgent):
         # ``step`` completes the root at once (a root of primitives only is a leaf, and
         # the COM level has its own path).
         self._plain_root = graph.root not in self._com_tasks and not self._leafy[graph.root]
-        self._plain_leaf: list[tuple[Any, ...] | None] = [
+        self._plain_leaf: list[PlainLeaf | None] = [
             self._plain_leaf_entry(task_id) for task_id in range(n_tasks)
         ]
         # What planning keeps of each subtask's recorded entries between its calls
@@ -138,40 +139,33 @@ class HierarchicalAgent(ReferenceAgent):
         task = self.tasks[task_id]
         return task.cooperative or any(self._cooperative_below(c) for c in task.children)
 
-    def _plain_leaf_entry(self, task_id: int) -> tuple[Any, ...] | None:
+    def _plain_leaf_entry(self, task_id: int) -> PlainLeaf | None:
         """What ``plain_leaf_step`` and ``leaf_best`` read of a plain leaf: a
         non-cooperative subtask of primitives with one V key each and an ``options``
         function, whose key does not depend on the child (navigation). None otherwise."""
         task = self.tasks[task_id]
+        options = task.options
         plain = (
             self._leafy[task_id]
             and not task.cooperative
             and not task.key_per_child
-            and task.options is not None
             and all(self._child_constant_key[task_id])
         )
-        if not plain:
+        if not plain or options is None:
             return None
         tables = self.tables
-        return (
-            len(task.children),
+        return PlainLeaf(
+            task_id,
             [tables.v[c] for c in task.children],
-            task.options,
+            options,
             task.key,
             tables.c[task_id],
             [self.tasks[c].action for c in task.children],
             task.children,
-            task_id,
-            tuple(
-                (
-                    self.tasks[o].terminated,
-                    self.tasks[o].pseudo_reward,
-                    tables.c[o],
-                    tables.c[o].get,
-                    o,
-                )
+            [
+                SharedWith(o, self.tasks[o].terminated, self.tasks[o].pseudo_reward, tables.c[o])
                 for o in task.shares_with
-            ),
+            ],
         )
 
     # --------------------------------------------------------------- execution
@@ -332,12 +326,12 @@ class HierarchicalAgent(ReferenceAgent):
         if plain is not None and learning:
             # A plain leaf (navigation) while learning: untried children and unseen entries
             # read 0, every child's V has the one key 0.
-            n_plain, child_values, options_of, key_of, plain_table = plain[:5]
-            base = key_of(state, 0) * n_plain
-            plain_get = plain_table.get
+            base = plain.key(state, 0) * plain.n_children
+            child_values = plain.child_values
+            plain_table = plain.table
             return {
-                pos: child_values[pos].get(0, 0.0) + plain_get(base + pos, 0.0)
-                for pos in options_of(state)
+                pos: child_values[pos].get(0, 0.0) + plain_table.get(base + pos, 0.0)
+                for pos in plain.options(state)
             }
         reuse = learning and self._cacheable[task_id]
         if reuse:

@@ -205,7 +205,8 @@ def _plan(agent: HierarchicalAgent, task_id: int) -> tuple[str, dict[int, float]
 
     entries: list[Any] = []
     if plain is not None:
-        n_children, child_values, options_of, key_of = plain[:4]
+        n_children, child_values = plain.n_children, plain.child_values
+        options_of, key_of = plain.options, plain.key
         for key, record in model[task_id].items():
             last = known.get(key)
             if last is not None and last[0] is record:
@@ -291,8 +292,8 @@ def _child_terms(
                 slot = ("ended",)  # ``value`` of a subtask that has ended: 0
             elif plain is not None:
                 # ``value`` of a plain leaf while learning (``fast_steps.leaf_best``).
-                n_plain, _, options_of, key_of = plain[:4]
-                slot = ("leaf", child, key_of(state, 0) * n_plain, tuple(options_of(state)))
+                base = plain.key(state, 0) * plain.n_children
+                slot = ("leaf", child, base, tuple(plain.options(state)))
             else:
                 slot = ("value", child, state)
         k = key(state, pos) if per_child else own
@@ -313,11 +314,10 @@ def _slot_value(agent: HierarchicalAgent, slot: tuple[Any, ...]) -> float:
     _, child, base, options = slot
     plain = agent._plain_leaf[child]
     assert plain is not None
-    child_values, table = plain[1], plain[4]
-    get = table.get
+    child_values, table = plain.child_values, plain.table
     best = -math.inf  # ``fast_steps.leaf_best``: 0 where no child may be chosen
     for pos in options:
-        q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
+        q = child_values[pos].get(0, 0.0) + table.get(base + pos, 0.0)
         if q > best:
             best = q
     return 0.0 if best == -math.inf else best

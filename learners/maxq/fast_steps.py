@@ -26,25 +26,26 @@ cachegrind on Python 3.11 (wall time on a loaded 2-core machine varies by more t
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from learners.maxq.core import LOWEST
 from learners.maxq.graph import State
+from learners.maxq.plain import PlainLeaf
 
 if TYPE_CHECKING:
     from learners.maxq.fast import HierarchicalAgent
 
 
-def leaf_best(plain: tuple[Any, ...], state: State) -> float:
+def leaf_best(plain: PlainLeaf, state: State) -> float:
     """V(i, s) of a plain leaf (``HierarchicalAgent._plain_leaf``) that has not terminated
     in ``state``, while learning: the best of ``_qs``'s values, untried children and unseen
     entries reading 0 (0 where no child may be chosen, as max(..., default=0.0))."""
-    n_children, child_values, options_of, key_of, table = plain[:5]
-    base = key_of(state, 0) * n_children
-    get = table.get
+    base = plain.key(state, 0) * plain.n_children
+    child_values = plain.child_values
+    table = plain.table
     best = LOWEST
-    for pos in options_of(state):
-        q = child_values[pos].get(0, 0.0) + get(base + pos, 0.0)
+    for pos in plain.options(state):
+        q = child_values[pos].get(0, 0.0) + table.get(base + pos, 0.0)
         if q > best:
             best = q
     return 0.0 if best == LOWEST else best
@@ -197,7 +198,7 @@ def root_step(agent: HierarchicalAgent, state: State, now: float, alpha: float) 
 
 
 def plain_leaf_step(
-    agent: HierarchicalAgent, state: State, now: float, alpha: float, plain: tuple[Any, ...]
+    agent: HierarchicalAgent, state: State, now: float, alpha: float, plain: PlainLeaf
 ) -> int:
     """``leaf_step`` for a non-cooperative leaf whose children's V have one key each
     (navigation): the same updates and choice, with nothing the case does not need, and
@@ -206,16 +207,18 @@ def plain_leaf_step(
     leaf's ``HierarchicalAgent._plain_leaf`` entry."""
     frame = agent.stack[-1]
     last = frame[1]
-    n_children, child_values, options_of, key_of, table, actions, children, task_id, shared = plain
-    options = options_of(state)
-    base = key_of(state, 0) * n_children
+    n_children = plain.n_children
+    table = plain.table
+    task_id = plain.task_id
+    options = plain.options(state)
+    base = plain.key(state, 0) * n_children
     # Every child's V has the one key 0; no update below changes a V. (A loop, not a
     # comprehension: Python 3.11 runs a comprehension as a call of its own.)
-    values = []
-    for v in child_values:
+    values: list[float] = []
+    for v in plain.child_values:
         values.append(v.get(0, 0.0))
     states = agent.states
-    key = key_of(states[-1], 0) * n_children + last
+    key = plain.key(states[-1], 0) * n_children + last
     settings = agent.settings
     if settings.discount == "time":
         discount = settings.gamma ** (now - agent.times[-1])
@@ -224,46 +227,47 @@ def plain_leaf_step(
     replace = agent._replace_first
     # ``_share_transition``, written out: equation 9 in every subtask this one shares
     # its transitions with, before its own. What every one of them reads the same is read
-    # once: each option's V and the key of its completion value in s', the first update's
-    # factor, and the model's record (one tuple for all: it is never changed in place).
+    # once: each option's V, the first update's factor, and the model's record (one tuple
+    # for all: it is never changed in place).
     model = agent.tables.model
     record = (state, discount)
     first = 1.0 if replace and alpha > 0.0 else alpha
     lowest = LOWEST
-    terms = [(values[pos], base + pos) for pos in options]
-    for terminated, pseudo, other, other_get, other_id in shared:
+    for other in plain.shared:
+        terminated = other.terminated
+        other_table = other.table
         if terminated is not None and terminated(state):
+            pseudo = other.pseudo
             target = pseudo(state) if pseudo is not None else 0.0
-        elif terms:
+        elif options:
             target = lowest
-            for v, entry in terms:
-                q = v + other_get(entry, 0.0)
+            for pos in options:
+                q = values[pos] + other_table.get(base + pos, 0.0)
                 if q > target:
                     target = q
         else:
             target = 0.0  # no option: as max(..., default=0.0)
-        old = other_get(key)  # ``learn``, written out (the module's docstring)
+        old = other_table.get(key)  # ``learn``, written out (the module's docstring)
         if old is None:
-            other[key] = first * discount * target
+            other_table[key] = first * discount * target
         else:
-            other[key] = old + alpha * (discount * target - old)
+            other_table[key] = old + alpha * (discount * target - old)
         if model is not None:
-            model[other_id][key] = record
+            model[other.task_id][key] = record
     if not options:
         name = agent.tasks[task_id].name
         raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
-    get = table.get
     best = LOWEST
     best_pos = -1
     ties = 0
     for pos in options:
-        q = values[pos] + get(base + pos, 0.0)
+        q = values[pos] + table.get(base + pos, 0.0)
         if q > best:
             best, best_pos, ties = q, pos, 1
         elif q == best:
             ties += 1
     # Equation 9 for the one state visited during the primitive.
-    old = get(key)  # ``learn``, written out (the module's docstring)
+    old = table.get(key)  # ``learn``, written out (the module's docstring)
     if old is None:
         table[key] = discount * best if replace and alpha > 0.0 else alpha * discount * best
     else:
@@ -275,7 +279,7 @@ def plain_leaf_step(
         # The update changed an entry s' reads: choose from fresh values.
         best, best_pos, ties = LOWEST, -1, 0
         for pos in options:
-            q = values[pos] + get(base + pos, 0.0)
+            q = values[pos] + table.get(base + pos, 0.0)
             if q > best:
                 best, best_pos, ties = q, pos, 1
             elif q == best:
@@ -299,7 +303,7 @@ def plain_leaf_step(
         elif ties == 1:
             pos = best_pos
         else:
-            tied = [p for p in options if values[p] + get(base + p, 0.0) == best]
+            tied = [p for p in options if values[p] + table.get(base + p, 0.0) == best]
             pos = tied[int(uniforms.pop() * len(tied))]
     else:
         agent.pending = -1
@@ -311,9 +315,9 @@ def plain_leaf_step(
     agent.times.append(now)
     if agent.contexts:
         agent._record_contexts()
-    agent.pending = children[pos]
+    agent.pending = plain.children[pos]
     agent.primitive_steps += 1
-    return actions[pos]
+    return plain.actions[pos]
 
 
 def leaf_step(agent: HierarchicalAgent, state: State, now: float) -> int:

@@ -153,9 +153,9 @@ def test_taxi_fast_paths_choose_and_update_as_the_general_path(
 def test_a_wrong_fast_path_is_caught() -> None:
     # A mutant: navigation's fast step forgets the all-goals updates of the other Nav X.
     def forget_sharing(agent: HierarchicalAgent) -> None:
-        agent._plain_leaf = [
-            None if plain is None else (*plain[:-1], ()) for plain in agent._plain_leaf
-        ]
+        for plain in agent._plain_leaf:
+            if plain is not None:
+                plain.shared = []
 
     general = _taxi_run({"mode": "coop"}, taxis=2, general=True)
     mutant = _taxi_run({"mode": "coop"}, taxis=2, general=False, mutate=forget_sharing)

@@ -297,6 +297,7 @@ def build_graph(
                 key=nav_key,
                 key_size=n_nodes * 4,
                 terminated=terminated,
+                terminated_by_key=True,  # the location is in the key
                 options=move_options if legal_only else None,
                 cooperative=cooperative_nav,
                 joint_depth=2 if cooperative_nav else None,

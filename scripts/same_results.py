@@ -25,6 +25,10 @@ Which pairs run is decided here, from this tree's registry and testbeds: a dispa
 on a scenario when its testbed builds a controller for it and, on the plant, the controller
 accepts the plant (as ``fms-bench run`` checks before a sweep).
 
+``--measure KEY`` names a summary key that measures how a run is held rather than what it
+did (``table_bytes``, the learners' table memory, when the tables change representation):
+its changes are counted and printed as such, and every other key is still compared.
+
 Whole, at the default horizons, it takes a few minutes on a 2-core machine.
 """
 
@@ -173,10 +177,38 @@ counted in ``RENAMES_SEEN`` and not reported as differences."""
 RENAMES_SEEN: dict[tuple[str, str, str], int] = {}
 
 
+MEASURES: set[str] = set()
+"""Keys, at any depth of a summary, that measure how a run is held rather than what it did
+(``--measure``: ``table_bytes`` when the tables change representation); their changes are
+counted in ``MEASURES_SEEN`` and not reported as differences."""
+MEASURES_SEEN: dict[str, int] = {}
+
+
+def _without_measures(value: Any) -> Any:
+    """``value`` with the ``MEASURES`` keys of every dict in it left out, counted."""
+    if isinstance(value, dict):
+        return {k: _without_measures(v) for k, v in value.items() if k not in MEASURES}
+    if isinstance(value, list):
+        return [_without_measures(v) for v in value]
+    return value
+
+
+def _count_measures(old: Any, new: Any) -> None:
+    if isinstance(old, dict) and isinstance(new, dict):
+        for key in MEASURES & old.keys() & new.keys():
+            if old[key] != new[key]:
+                MEASURES_SEEN[key] = MEASURES_SEEN.get(key, 0) + 1
+        for key in old.keys() & new.keys():
+            _count_measures(old[key], new[key])
+
+
 def differing(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
-    """``name: old -> new`` for every key, wall time and declared renames aside, whose values
-    differ."""
+    """``name: old -> new`` for every key, wall time, declared renames and measures aside,
+    whose values differ."""
     lines = []
+    if MEASURES:
+        _count_measures(old, new)
+        old, new = _without_measures(old), _without_measures(new)
     for name in dict.fromkeys([*old, *new]):
         if wall_time(name) or old.get(name) == new.get(name):
             continue
@@ -251,7 +283,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="a value the change renames on purpose (e.g. testbed=fms:plant); counted, "
         "not reported as a difference",
     )
+    parser.add_argument(
+        "--measure",
+        action="append",
+        default=[],
+        metavar="KEY",
+        help="a summary key, at any depth, that measures how the run is held, not what it did "
+        "(e.g. table_bytes when the tables change representation); its changes are counted, "
+        "not reported as differences",
+    )
     args = parser.parse_args(argv)
+    MEASURES.update(args.measure)
     for text in args.renamed:
         key, _, values = text.partition("=")
         old_value, _, new_value = values.partition(":")
@@ -304,6 +346,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             shutil.rmtree(work, ignore_errors=True)
     for (key, old_value, new_value), count in sorted(RENAMES_SEEN.items()):
         print(f"renamed on purpose: {key} {old_value!r} -> {new_value!r} in {count} file(s)")
+    for key, count in sorted(MEASURES_SEEN.items()):
+        print(f"measure changed, not compared: {key} in {count} file(s)")
     if differences:
         print(f"{len(differences)} difference(s) in {runs} runs against {args.against}:")
         for line in differences:

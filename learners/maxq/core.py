@@ -20,7 +20,7 @@ import numpy as np
 
 from learners.maxq.graph import State, Subtask, TaskGraph
 from learners.maxq.settings import Settings
-from learners.maxq.tables import Tables
+from learners.maxq.tables import Table, Tables
 from learners.maxq.team import Team
 
 LOWEST = -math.inf
@@ -154,7 +154,7 @@ class AgentCore:
         ]
         # Per subtask, the (subtask, completion table, id) of those it shares its
         # transitions with.
-        self._shared: list[tuple[tuple[Subtask, dict[int, float], int], ...]] = [
+        self._shared: list[tuple[tuple[Subtask, Table, int], ...]] = [
             tuple((tasks[o], tables.c[o], o) for o in task.shares_with) for task in tasks
         ]
         self._context_sizes = (

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from learners.maxq.agent import ReferenceAgent
+from learners.maxq.dense import DenseTable
 from learners.maxq.fast_planning import consolidate as planned
 from learners.maxq.fast_steps import leaf_best, leaf_step, plain_leaf_step, root_step
 from learners.maxq.fast_updates import complete, share_transition
@@ -163,7 +164,14 @@ class HierarchicalAgent(ReferenceAgent):
             [self.tasks[c].action for c in task.children],
             task.children,
             [
-                SharedWith(o, self.tasks[o].terminated, self.tasks[o].pseudo_reward, tables.c[o])
+                SharedWith(
+                    o,
+                    self.tasks[o].terminated,
+                    self.tasks[o].pseudo_reward,
+                    _dense(tables, o),
+                    # Keys of the leaf's own abstraction, which the shared subtask has too.
+                    task.key_size if self.tasks[o].terminated_by_key else 0,
+                )
                 for o in task.shares_with
             ],
         )
@@ -446,3 +454,11 @@ def _negation(predicate: Callable[[State], bool]) -> Callable[[State], bool]:
         return not predicate(state)
 
     return negated
+
+
+def _dense(tables: Tables, task_id: int) -> DenseTable:
+    """The completion table of a subtask that a plain leaf shares its transitions with: dense,
+    as ``Tables`` makes every such subtask's."""
+    table = tables.c[task_id]
+    assert isinstance(table, DenseTable), "a shared subtask's completion table is dense"
+    return table

@@ -26,14 +26,24 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
+from learners.maxq.dense import DenseTable
 from learners.maxq.graph import State
 from learners.maxq.planning import Planning
+from learners.maxq.tables import Table
 
 if TYPE_CHECKING:
     from learners.maxq.fast import HierarchicalAgent
 
+
+LeafEntry = tuple[int, float, float | None, int, tuple[int, ...]]
+"""A plain leaf's planned entry (``_plan``): its key, the successor's discount, the fixed target
+where the successor ends the subtask (else None), the successor's key base and options."""
+
+TaskEntry = tuple[int, float, float | None, list[tuple[int, int]] | None]
+"""Another subtask's planned entry: key, discount, fixed target, and the (slot, key) terms of
+its Q values in the successor (None where the target is fixed)."""
 
 def consolidate(agent: HierarchicalAgent, *, sweeps: int = 200, tolerance: float = 1e-6) -> int:
     """``Planning.consolidate`` (its docstring says what planning does), written out."""
@@ -73,8 +83,43 @@ def consolidate(agent: HierarchicalAgent, *, sweeps: int = 200, tolerance: float
         for task_id, (kind, table, entries, extra) in zip(order, plans, strict=True):
             get = table.get
             changed = False
-            if kind == "leaf":
+            if kind == "leaf" and isinstance(table, DenseTable):
+                # The same sweep over a dense table (navigation's, ``learners.maxq.dense``):
+                # its lists read and written directly.
                 values: list[float] = extra
+                cells = table.slots
+                seen = table.seen
+                for entry in entries:
+                    # The entry's parts, typed, so that the loop runs on unboxed numbers.
+                    d_key, d_discount, d_fixed, d_base, d_options = cast(LeafEntry, entry)
+                    if d_fixed is not None:
+                        target = d_fixed
+                    elif d_options:
+                        target = -math.inf
+                        first = True
+                        for i in range(len(d_options)):
+                            pos = d_options[i]
+                            q = values[pos] + cells[d_base + pos]
+                            if first or q > target:
+                                target, first = q, False
+                    else:
+                        target = 0.0
+                    new = d_discount * target
+                    if seen[d_key]:
+                        was = cells[d_key]
+                        change = abs(new - was)
+                        if not changed and not _same(new, was):
+                            changed = True
+                    else:
+                        change = 0.0
+                        changed = True
+                        seen[d_key] = True
+                        table.order.append(d_key)
+                    if change > moved:
+                        moved = change
+                    cells[d_key] = new
+            elif kind == "leaf":
+                values = extra
                 for key, discount, fixed, base, options in entries:
                     if fixed is not None:
                         target = fixed
@@ -104,26 +149,51 @@ def consolidate(agent: HierarchicalAgent, *, sweeps: int = 200, tolerance: float
                     # them afresh, the tables as they are now.
                     slot_values[:] = [_slot_value(agent, slot) for slot in slots]
                     read_at[task_id] = clock
-                for key, discount, fixed, terms in entries:
-                    if fixed is not None:
-                        target = fixed
-                    elif terms:
-                        target = -math.inf
-                        first = True
-                        for slot, c_key in terms:
-                            q = slot_values[slot] + get(c_key, 0.0)
-                            if first or q > target:
-                                target, first = q, False
-                    else:
-                        target = 0.0
-                    new = discount * target
-                    old = get(key)
-                    change = abs(new - (new if old is None else old))
-                    if change > moved:
-                        moved = change
-                    if not changed and not _same(new, old):
-                        changed = True
-                    table[key] = new
+                read: list[float] = slot_values
+                if isinstance(table, dict):
+                    # A DMi or DAi table: a dict, read as one (typed, not through ``get``).
+                    for entry in entries:
+                        t_key, t_discount, t_fixed, t_terms = cast(TaskEntry, entry)
+                        if t_fixed is not None:
+                            target = t_fixed
+                        elif t_terms:
+                            target = -math.inf
+                            first = True
+                            for term in t_terms:
+                                q = read[term[0]] + table.get(term[1], 0.0)
+                                if first or q > target:
+                                    target, first = q, False
+                        else:
+                            target = 0.0
+                        new = t_discount * target
+                        t_old = table.get(t_key)
+                        change = abs(new - (new if t_old is None else t_old))
+                        if change > moved:
+                            moved = change
+                        if not changed and not _same(new, t_old):
+                            changed = True
+                        table[t_key] = new
+                else:
+                    for key, discount, fixed, terms in entries:
+                        if fixed is not None:
+                            target = fixed
+                        elif terms:
+                            target = -math.inf
+                            first = True
+                            for slot, c_key in terms:
+                                q = read[slot] + get(c_key, 0.0)
+                                if first or q > target:
+                                    target, first = q, False
+                        else:
+                            target = 0.0
+                        new = discount * target
+                        old = get(key)
+                        change = abs(new - (new if old is None else old))
+                        if change > moved:
+                            moved = change
+                        if not changed and not _same(new, old):
+                            changed = True
+                        table[key] = new
             # The reference moves the version once per entry; nothing here reads it between.
             tables.version += len(entries)
             if changed:
@@ -174,7 +244,7 @@ class Kept:
         self.general = False
 
 
-def _plan(agent: HierarchicalAgent, task_id: int) -> tuple[str, dict[int, float], list[Any], Any]:
+def _plan(agent: HierarchicalAgent, task_id: int) -> tuple[str, Table, list[Any], Any]:
     """What a sweep reads of ``task_id``'s recorded entries, in the model's order.
 
     A plain leaf (``HierarchicalAgent._plain_leaf``): ``("leaf", table, entries, values)``,
@@ -216,7 +286,7 @@ def _plan(agent: HierarchicalAgent, task_id: int) -> tuple[str, dict[int, float]
             fixed = fixed_of(successor)
             if fixed is None:
                 base = key_of(successor, 0) * n_children
-                options: Sequence[int] = options_of(successor)
+                options: tuple[int, ...] = tuple(options_of(successor))
             else:
                 base, options = 0, ()
             entry: tuple[Any, ...] = (key, discount, fixed, base, options)
@@ -314,10 +384,17 @@ def _slot_value(agent: HierarchicalAgent, slot: tuple[Any, ...]) -> float:
     _, child, base, options = slot
     plain = agent._plain_leaf[child]
     assert plain is not None
-    child_values, table = plain.child_values, plain.table
+    child_values, table, dense = plain.child_values, plain.table, plain.dense
     best = -math.inf  # ``fast_steps.leaf_best``: 0 where no child may be chosen
-    for pos in options:
-        q = child_values[pos].get(0, 0.0) + table.get(base + pos, 0.0)
-        if q > best:
-            best = q
+    if dense is not None:
+        cells = dense.slots
+        for pos in options:
+            q = child_values[pos].get(0, 0.0) + cells[base + pos]
+            if q > best:
+                best = q
+    else:
+        for pos in options:
+            q = child_values[pos].get(0, 0.0) + table.get(base + pos, 0.0)
+            if q > best:
+                best = q
     return 0.0 if best == -math.inf else best

@@ -26,11 +26,13 @@ cachegrind on Python 3.11 (wall time on a loaded 2-core machine varies by more t
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from learners.maxq.core import LOWEST
+from learners.maxq.dense import DenseTable
 from learners.maxq.graph import State
 from learners.maxq.plain import PlainLeaf
+from learners.maxq.tables import Table
 
 if TYPE_CHECKING:
     from learners.maxq.fast import HierarchicalAgent
@@ -130,6 +132,8 @@ def root_step(agent: HierarchicalAgent, state: State, now: float, alpha: float) 
         own_key = own_key * n_children + pos
     target = max(qs.values()) if qs else 0.0
     settings = agent.settings
+    # Typed: mypy reads float ** float as Any, which would box every product below.
+    discount: float
     if settings.discount == "time":
         discount = settings.gamma ** (now - agent.times[-1])
     else:
@@ -197,6 +201,27 @@ def root_step(agent: HierarchicalAgent, state: State, now: float, alpha: float) 
     return agent._actions[child]
 
 
+def _own_qs(
+    values: list[float],
+    table: Table,
+    dense: DenseTable | None,
+    base: int,
+    options: Sequence[int],
+) -> list[float]:
+    """A plain leaf's Q values in a state, by option: each child's V (``values``) plus its
+    completion value at ``base + position`` (unseen: 0), read from the dense lists where
+    the table is dense."""
+    qs: list[float] = []
+    if dense is not None:
+        cells = dense.slots
+        for pos in options:
+            qs.append(values[pos] + cells[base + pos])
+    else:
+        for pos in options:
+            qs.append(values[pos] + table.get(base + pos, 0.0))
+    return qs
+
+
 def plain_leaf_step(
     agent: HierarchicalAgent, state: State, now: float, alpha: float, plain: PlainLeaf
 ) -> int:
@@ -210,8 +235,13 @@ def plain_leaf_step(
     n_children = plain.n_children
     table = plain.table
     task_id = plain.task_id
-    options = plain.options(state)
-    base = plain.key(state, 0) * n_children
+    chosen_from = plain.options(state)
+    # A tuple, indexed below (the domains' options functions return one).
+    options: tuple[int, ...] = (
+        chosen_from if isinstance(chosen_from, tuple) else tuple(chosen_from)
+    )
+    state_key = plain.key(state, 0)
+    base = state_key * n_children
     # Every child's V has the one key 0; no update below changes a V. (A loop, not a
     # comprehension: Python 3.11 runs a comprehension as a call of its own.)
     values: list[float] = []
@@ -220,6 +250,8 @@ def plain_leaf_step(
     states = agent.states
     key = plain.key(states[-1], 0) * n_children + last
     settings = agent.settings
+    # Typed: mypy reads float ** float as Any, which would box every product below.
+    discount: float
     if settings.discount == "time":
         discount = settings.gamma ** (now - agent.times[-1])
     else:
@@ -230,58 +262,95 @@ def plain_leaf_step(
     # once: each option's V, the first update's factor, and the model's record (one tuple
     # for all: it is never changed in place).
     model = agent.tables.model
-    record = (state, discount)
+    # Any: one Python tuple made here and stored in every model (a typed tuple would be
+    # boxed anew at every store).
+    record: Any = (state, discount)
     first = 1.0 if replace and alpha > 0.0 else alpha
     lowest = LOWEST
+    n_options = len(options)
     for other in plain.shared:
         terminated = other.terminated
-        other_table = other.table
-        if terminated is not None and terminated(state):
+        # Whether ``state`` ends the other subtask: kept per state key where the subtask
+        # declares that its key decides it (``Subtask.terminated_by_key``).
+        ended = other.ended
+        if ended is not None:
+            flag = ended[state_key]
+            if flag < 0:
+                flag = 1 if terminated is not None and terminated(state) else 0
+                ended[state_key] = flag
+            done = flag == 1
+        else:
+            done = terminated is not None and terminated(state)
+        # A shared subtask's table is dense (``learners.maxq.dense``): its lists read and
+        # written directly, an unseen entry reading 0.0 as the dict's default did.
+        dense = other.table
+        slots = dense.slots
+        if done:
             pseudo = other.pseudo
             target = pseudo(state) if pseudo is not None else 0.0
-        elif options:
+        elif n_options:
             target = lowest
-            for pos in options:
-                q = values[pos] + other_table.get(base + pos, 0.0)
+            for i in range(n_options):
+                pos = options[i]
+                q = values[pos] + slots[base + pos]
                 if q > target:
                     target = q
         else:
             target = 0.0  # no option: as max(..., default=0.0)
-        old = other_table.get(key)  # ``learn``, written out (the module's docstring)
-        if old is None:
-            other_table[key] = first * discount * target
+        seen = dense.seen
+        if seen[key]:  # ``learn``, written out (the module's docstring)
+            old = slots[key]
+            slots[key] = old + alpha * (discount * target - old)
         else:
-            other_table[key] = old + alpha * (discount * target - old)
+            slots[key] = first * discount * target
+            seen[key] = True
+            dense.order.append(key)
         if model is not None:
             model[other.task_id][key] = record
     if not options:
         name = agent.tasks[task_id].name
         raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
+    # The leaf's own Q values in s', by option: read once (and again below if the update
+    # changes one of them).
+    own_dense = plain.dense
+    qs = _own_qs(values, table, own_dense, base, options)
     best = LOWEST
     best_pos = -1
     ties = 0
-    for pos in options:
-        q = values[pos] + table.get(base + pos, 0.0)
+    for i in range(len(qs)):
+        q = qs[i]
         if q > best:
-            best, best_pos, ties = q, pos, 1
+            best, best_pos, ties = q, options[i], 1
         elif q == best:
             ties += 1
-    # Equation 9 for the one state visited during the primitive.
-    old = table.get(key)  # ``learn``, written out (the module's docstring)
-    if old is None:
-        table[key] = discount * best if replace and alpha > 0.0 else alpha * discount * best
+    # Equation 9 for the one state visited during the primitive (``learn``, written out: the
+    # module's docstring).
+    if own_dense is not None:
+        cells = own_dense.slots
+        if own_dense.seen[key]:
+            was = cells[key]
+            cells[key] = was + alpha * (discount * best - was)
+        else:
+            cells[key] = discount * best if replace and alpha > 0.0 else alpha * discount * best
+            own_dense.seen[key] = True
+            own_dense.order.append(key)
     else:
-        table[key] = old + alpha * (discount * best - old)
+        own = table.get(key)
+        if own is None:
+            table[key] = discount * best if replace and alpha > 0.0 else alpha * discount * best
+        else:
+            table[key] = own + alpha * (discount * best - own)
     if model is not None:
         model[task_id][key] = (state, discount)
     agent.tables.version += 1
     if key == base + last and last in options:
         # The update changed an entry s' reads: choose from fresh values.
+        qs = _own_qs(values, table, own_dense, base, options)
         best, best_pos, ties = LOWEST, -1, 0
-        for pos in options:
-            q = values[pos] + table.get(base + pos, 0.0)
+        for i in range(len(qs)):
+            q = qs[i]
             if q > best:
-                best, best_pos, ties = q, pos, 1
+                best, best_pos, ties = q, options[i], 1
             elif q == best:
                 ties += 1
     if len(options) == 1:
@@ -303,7 +372,7 @@ def plain_leaf_step(
         elif ties == 1:
             pos = best_pos
         else:
-            tied = [p for p in options if values[p] + table.get(base + p, 0.0) == best]
+            tied = [options[i] for i in range(len(qs)) if qs[i] == best]
             pos = tied[int(uniforms.pop() * len(tied))]
     else:
         agent.pending = -1
@@ -390,6 +459,8 @@ def leaf_step(agent: HierarchicalAgent, state: State, now: float) -> int:
         key = key_of(previous, 0) * n_children + last
         own_entry = base + last
     settings = agent.settings
+    # Typed: mypy reads float ** float as Any, which would box every product below.
+    discount: float
     if settings.discount == "time":
         discount = settings.gamma ** (now - agent.times[-1])
     else:

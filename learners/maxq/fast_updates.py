@@ -170,6 +170,8 @@ def share_transition(agent: HierarchicalAgent, frame: list[int], state: State, n
     base = task.key(state, 0) * n_children
     key = task.key(agent.states[-1], 0) * n_children + last
     settings = agent.settings
+    # Typed: mypy reads float ** float as Any, which would box every product below.
+    discount: float
     if settings.discount == "time":
         discount = settings.gamma ** (now - agent.times[-1])
     else:

@@ -52,6 +52,10 @@ class Subtask:
         joint_members: the subtasks that form a cooperative subtask's U_l, the set whose
             members the teammates are seen running (default: every subtask at
             ``joint_depth``). A teammate running none of them counts as running none.
+        terminated_by_key: ``terminated(s)`` depends on ``key(s, 0)`` alone (navigation:
+            whether the agent stands at the goal, its location part of the key), so a
+            subtask that shares transitions with this one may keep the answer per key
+            rather than ask it at every move (``learners.maxq.plain.SharedWith``).
         shares_with: ids of subtasks that differ from this one only in their termination
             (the same primitive children, the same ``key``, neither cooperative): every
             primitive transition made under this subtask also updates their completion
@@ -79,6 +83,7 @@ class Subtask:
     key_per_child: bool = False
     shares_with: tuple[int, ...] = ()
     joint_members: tuple[int, ...] | None = None
+    terminated_by_key: bool = False
 
     @property
     def primitive(self) -> bool:

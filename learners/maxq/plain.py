@@ -12,7 +12,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+from learners.maxq.dense import DenseTable
 from learners.maxq.graph import State
+from learners.maxq.tables import Table
 
 
 class SharedWith:
@@ -23,6 +25,8 @@ class SharedWith:
         terminated: its termination predicate (None: it never terminates).
         pseudo: its pseudo-reward at termination (None: 0).
         table: its completion values, ``Tables.c[task_id]``.
+        ended: where the subtask declares ``terminated_by_key``, per state key of the
+            leaf whether ``terminated`` holds there: 1, 0, or -1 until first asked; else None.
     """
 
     def __init__(
@@ -30,12 +34,14 @@ class SharedWith:
         task_id: int,
         terminated: Callable[[State], bool] | None,
         pseudo: Callable[[State], float] | None,
-        table: dict[int, float],
+        table: DenseTable,
+        keys: int = 0,
     ) -> None:
         self.task_id = task_id
         self.terminated = terminated
         self.pseudo = pseudo
         self.table = table
+        self.ended: list[int] | None = [-1] * keys if keys > 0 else None
 
 
 class PlainLeaf:
@@ -48,6 +54,8 @@ class PlainLeaf:
         options: the positions that may be chosen in a state (``Subtask.options``).
         key: the leaf's state abstraction (``Subtask.key``; it ignores the position).
         table: the leaf's completion values, ``Tables.c[task_id]``.
+        dense: the same table where it is a ``DenseTable`` (it is where the leaf shares its
+            transitions), else None.
         actions: each child's primitive action code, by position.
         children: the children's ids.
         shared: the subtasks it shares its transitions with, in ``shares_with``'s order.
@@ -59,7 +67,7 @@ class PlainLeaf:
         child_values: list[dict[int, float]],
         options: Callable[[State], Sequence[int]],
         key: Callable[[State, int], int],
-        table: dict[int, float],
+        table: Table,
         actions: list[int],
         children: tuple[int, ...],
         shared: list[SharedWith],
@@ -70,6 +78,7 @@ class PlainLeaf:
         self.options = options
         self.key = key
         self.table = table
+        self.dense = table if isinstance(table, DenseTable) else None
         self.actions = actions
         self.children = children
         self.shared = shared

@@ -1,6 +1,8 @@
 """The learned values: V and C tables per subtask, and their encoding in policy files.
 
-Tables are sparse dicts from int keys to floats, only visited entries stored. A policy file
+Tables are sparse dicts from int keys to floats, only visited entries stored, except the
+completion tables of the subtasks that share their transitions (navigation), which are
+``DenseTable``s (``learners.maxq.dense``) with a dict's interface. A policy file
 (``numpy.savez``) holds each non-empty table as a keys array and a values array; keys wider
 than 64 bits are stored as rows of 64-bit limbs.
 """
@@ -8,14 +10,20 @@ than 64 bits are stored as rows of 64-bit limbs.
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 
 import numpy as np
 
+from learners.maxq.dense import DenseTable
 from learners.maxq.graph import State, TaskGraph
+
+Table = dict[int, float] | DenseTable
+"""A completion table: a dict, or a ``DenseTable`` for the subtasks that share transitions."""
 
 
 class Tables:
-    """The learned values: sparse dicts from int keys to floats, only visited entries stored.
+    """The learned values: sparse dicts from int keys to floats, only visited entries stored
+    (navigation's completion values in ``DenseTable``s, read and written as dicts).
 
     ``v[a]`` holds V(a, s) of primitive ``a``; ``c[i]`` holds C(i, s, child) of composite
     ``i``, keyed ``key * len(children) + child_position``, and for a cooperative subtask
@@ -25,7 +33,15 @@ class Tables:
     def __init__(self, graph: TaskGraph) -> None:
         self.graph = graph
         self.v: list[dict[int, float]] = [{} for _ in graph.subtasks]
-        self.c: list[dict[int, float]] = [{} for _ in graph.subtasks]
+        # Subtasks that share their transitions (navigation: every move updates every
+        # destination's table) hold theirs densely (``learners.maxq.dense``).
+        shared = {o for task in graph.subtasks for o in task.shares_with}
+        self.c: list[Table] = [
+            DenseTable(task.key_size * len(task.children))
+            if (task_id in shared or task.shares_with) and not task.cooperative
+            else {}
+            for task_id, task in enumerate(graph.subtasks)
+        ]
         # COM-Cooperative HRL's Not-Communicate values of a cooperative subtask: its own,
         # selfish C(i, s, a), beside the joint ones in ``c`` (empty otherwise).
         self.n: list[dict[int, float]] = [{} for _ in graph.subtasks]
@@ -45,6 +61,9 @@ class Tables:
         """Memory held by the tables: dicts, int keys and float values."""
         total = 0
         for table in (*self.v, *self.c, *self.n):
+            if isinstance(table, DenseTable):
+                total += table.nbytes()
+                continue
             total += sys.getsizeof(table)
             for key, value in table.items():
                 total += sys.getsizeof(key) + sys.getsizeof(value)
@@ -83,7 +102,7 @@ class Tables:
             if task_name not in names or kind not in ("v", "c", "n"):
                 raise ValueError(f"table {name!r} does not belong to this task graph")
             values = arrays[name[: -len(":keys")] + ":values"]
-            target = {"v": self.v, "c": self.c, "n": self.n}[kind]
+            target: Sequence[Table] = self.c if kind == "c" else self.v if kind == "v" else self.n
             target[names[task_name]].update(zip(_keys_list(keys), values.tolist(), strict=True))
 
 

@@ -9,9 +9,11 @@ write it out, where calling it was measured to cost (their docstrings give the f
 
 from __future__ import annotations
 
+from learners.maxq.tables import Table
+
 
 def learn(
-    table: dict[int, float],
+    table: Table,
     key: int,
     target: float,
     discount: float,
@@ -26,7 +28,8 @@ def learn(
     r is the update with target r and discount 1.
 
     Args:
-        table: the V or C table (a sparse dict, only visited entries stored).
+        table: the V or C table (a sparse dict, only visited entries stored, or a
+            ``DenseTable``).
         key: the entry.
         target: the value after s': the reward, a pseudo-reward, or a best Q.
         discount: gamma^k, or gamma^elapsed under continuous-time discounting.

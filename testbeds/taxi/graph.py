@@ -158,6 +158,7 @@ def taxi_graph(*, cooperative: bool, root_state: str = "waiting") -> TaskGraph:
                 key=cell_key,
                 key_size=CELLS,
                 terminated=arrived,
+                terminated_by_key=True,  # the cell is the key
                 options=every_move,
                 shares_with=tuple(n for n in navs if n != navs[k]),
             )

@@ -336,6 +336,13 @@ class HierarchicalAgent(ReferenceAgent):
             # read 0, every child's V has the one key 0.
             base = plain.key(state, 0) * plain.n_children
             child_values = plain.child_values
+            dense = plain.dense
+            if dense is not None:
+                cells = dense.slots  # unseen entries read 0.0 (``learners.maxq.dense``)
+                return {
+                    pos: child_values[pos].get(0, 0.0) + cells[base + pos]
+                    for pos in plain.options(state)
+                }
             plain_table = plain.table
             return {
                 pos: child_values[pos].get(0, 0.0) + plain_table.get(base + pos, 0.0)

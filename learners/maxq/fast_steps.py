@@ -44,6 +44,16 @@ def leaf_best(plain: PlainLeaf, state: State) -> float:
     entries reading 0 (0 where no child may be chosen, as max(..., default=0.0))."""
     base = plain.key(state, 0) * plain.n_children
     child_values = plain.child_values
+    dense = plain.dense
+    if dense is not None:
+        # The dense table's values directly (``learners.maxq.dense``): unseen reads 0.0.
+        cells = dense.slots
+        best = LOWEST
+        for pos in plain.options(state):
+            q = child_values[pos].get(0, 0.0) + cells[base + pos]
+            if q > best:
+                best = q
+        return 0.0 if best == LOWEST else best
     table = plain.table
     best = LOWEST
     for pos in plain.options(state):

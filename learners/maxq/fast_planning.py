@@ -37,13 +37,18 @@ if TYPE_CHECKING:
     from learners.maxq.fast import HierarchicalAgent
 
 
-LeafEntry = tuple[int, float, float | None, int, tuple[int, ...]]
-"""A plain leaf's planned entry (``_plan``): its key, the successor's discount, the fixed target
-where the successor ends the subtask (else None), the successor's key base and options."""
+Entry = tuple[int, float, float | None, tuple[tuple[int, int], ...] | None]
+"""A planned entry (``_plan``): its key, the successor's discount, the fixed target where the
+successor ends the subtask (else None), and the terms of its Q values in the successor, one
+``(slot, c_key)`` per child that may be chosen, the Q value ``read[slot] + table[c_key]``
+(None where the target is fixed)."""
 
-TaskEntry = tuple[int, float, float | None, list[tuple[int, int]] | None]
-"""Another subtask's planned entry: key, discount, fixed target, and the (slot, key) terms of
-its Q values in the successor (None where the target is fixed)."""
+LeafEntry = tuple[int, float, float | None, int, tuple[int, ...]]
+"""A plain leaf's entry over a dense table, in the form its sweep reads fastest: key,
+discount, fixed target, the successor's key base and its options, the Q value of option
+``pos`` ``read[pos] + table[base + pos]``. Tuples of numbers alone, which the garbage
+collector stops tracking; navigation's models hold the most entries."""
+
 
 def consolidate(agent: HierarchicalAgent, *, sweeps: int = 200, tolerance: float = 1e-6) -> int:
     """``Planning.consolidate`` (its docstring says what planning does), written out."""
@@ -55,6 +60,13 @@ def consolidate(agent: HierarchicalAgent, *, sweeps: int = 200, tolerance: float
         entries and (tasks[t].cooperative or t in agent._com_tasks)
         for t, entries in enumerate(model)
     ):
+        return Planning.consolidate(agent, sweeps=sweeps, tolerance=tolerance)
+    if any(
+        entries and agent._plain_leaf[t] is None and isinstance(agent.tables.c[t], DenseTable)
+        for t, entries in enumerate(model)
+    ):
+        # A dense table under a subtask that is not a plain leaf: navigation with
+        # ``legal_only`` off. No sweep is written out for it.
         return Planning.consolidate(agent, sweeps=sweeps, tolerance=tolerance)
     height: dict[int, int] = {}
 
@@ -80,120 +92,20 @@ def consolidate(agent: HierarchicalAgent, *, sweeps: int = 200, tolerance: float
     while done < sweeps:
         done += 1
         moved = 0.0
-        for task_id, (kind, table, entries, extra) in zip(order, plans, strict=True):
-            get = table.get
-            changed = False
-            if kind == "leaf" and isinstance(table, DenseTable):
-                # The same sweep over a dense table (navigation's, ``learners.maxq.dense``):
-                # its lists read and written directly.
-                values: list[float] = extra
-                cells = table.slots
-                seen = table.seen
-                for entry in entries:
-                    # The entry's parts, typed, so that the loop runs on unboxed numbers.
-                    d_key, d_discount, d_fixed, d_base, d_options = cast(LeafEntry, entry)
-                    if d_fixed is not None:
-                        target = d_fixed
-                    elif d_options:
-                        target = -math.inf
-                        first = True
-                        for i in range(len(d_options)):
-                            pos = d_options[i]
-                            q = values[pos] + cells[d_base + pos]
-                            if first or q > target:
-                                target, first = q, False
-                    else:
-                        target = 0.0
-                    new = d_discount * target
-                    if seen[d_key]:
-                        was = cells[d_key]
-                        change = abs(new - was)
-                        if not changed and not _same(new, was):
-                            changed = True
-                    else:
-                        change = 0.0
-                        changed = True
-                        seen[d_key] = True
-                        table.order.append(d_key)
-                    if change > moved:
-                        moved = change
-                    cells[d_key] = new
-            elif kind == "leaf":
-                values = extra
-                for key, discount, fixed, base, options in entries:
-                    if fixed is not None:
-                        target = fixed
-                    elif options:
-                        # max(qs.values()) of ``_qs``'s plain-leaf values, in its order.
-                        target = -math.inf
-                        first = True
-                        for pos in options:
-                            q = values[pos] + get(base + pos, 0.0)
-                            if first or q > target:
-                                target, first = q, False
-                    else:
-                        target = 0.0
-                    new = discount * target
-                    old = get(key)
-                    change = abs(new - (new if old is None else old))
-                    if change > moved:
-                        moved = change
-                    if not changed and not _same(new, old):
-                        changed = True
-                    table[key] = new
-            else:
-                slots, slot_values = extra
+        for task_id, (table, entries, slots, read) in zip(order, plans, strict=True):
+            if slots is not None:
                 stale = read_at[task_id] < max((moved_at[d] for d in below[task_id]), default=0)
                 if stale or read_at[task_id] < 0:
                     # A table below has moved since the children's values were read: read
                     # them afresh, the tables as they are now.
-                    slot_values[:] = [_slot_value(agent, slot) for slot in slots]
+                    read[:] = [_slot_value(agent, slot) for slot in slots]
                     read_at[task_id] = clock
-                read: list[float] = slot_values
-                if isinstance(table, dict):
-                    # A DMi or DAi table: a dict, read as one (typed, not through ``get``).
-                    for entry in entries:
-                        t_key, t_discount, t_fixed, t_terms = cast(TaskEntry, entry)
-                        if t_fixed is not None:
-                            target = t_fixed
-                        elif t_terms:
-                            target = -math.inf
-                            first = True
-                            for term in t_terms:
-                                q = read[term[0]] + table.get(term[1], 0.0)
-                                if first or q > target:
-                                    target, first = q, False
-                        else:
-                            target = 0.0
-                        new = t_discount * target
-                        t_old = table.get(t_key)
-                        change = abs(new - (new if t_old is None else t_old))
-                        if change > moved:
-                            moved = change
-                        if not changed and not _same(new, t_old):
-                            changed = True
-                        table[t_key] = new
-                else:
-                    for key, discount, fixed, terms in entries:
-                        if fixed is not None:
-                            target = fixed
-                        elif terms:
-                            target = -math.inf
-                            first = True
-                            for slot, c_key in terms:
-                                q = read[slot] + get(c_key, 0.0)
-                                if first or q > target:
-                                    target, first = q, False
-                        else:
-                            target = 0.0
-                        new = discount * target
-                        old = get(key)
-                        change = abs(new - (new if old is None else old))
-                        if change > moved:
-                            moved = change
-                        if not changed and not _same(new, old):
-                            changed = True
-                        table[key] = new
+            if isinstance(table, DenseTable):
+                change, changed = _sweep_dense(table, entries, read)
+            else:
+                change, changed = _sweep_dict(table, entries, read)
+            if change > moved:
+                moved = change
             # The reference moves the version once per entry; nothing here reads it between.
             tables.version += len(entries)
             if changed:
@@ -202,6 +114,78 @@ def consolidate(agent: HierarchicalAgent, *, sweeps: int = 200, tolerance: float
         if moved <= tolerance:
             break
     return done
+
+
+def _sweep_dense(table: DenseTable, entries: list[Any], read: list[float]) -> tuple[float, bool]:
+    """One sweep of a plain leaf's entries over a dense table (navigation's,
+    ``learners.maxq.dense``), its vectors read and written directly: the largest change, and
+    whether any entry moved."""
+    cells = table.slots
+    seen = table.seen
+    moved = 0.0
+    changed = False
+    for entry in entries:
+        # The entry's parts, typed, so that the loop runs on unboxed numbers.
+        key, discount, fixed, base, options = cast(LeafEntry, entry)
+        if fixed is not None:
+            target = fixed
+        elif options:
+            # max(qs.values()) of ``_qs``'s values, in its order; an unseen cell holds 0.0.
+            target = -math.inf
+            first = True
+            for i in range(len(options)):
+                pos = options[i]
+                q = read[pos] + cells[base + pos]
+                if first or q > target:
+                    target, first = q, False
+        else:
+            target = 0.0
+        new = discount * target
+        if seen[key]:
+            was = cells[key]
+            change = abs(new - was)
+            if not changed and not _same(new, was):
+                changed = True
+        else:
+            change = 0.0
+            changed = True
+            seen[key] = True
+            table.order.append(key)
+        if change > moved:
+            moved = change
+        cells[key] = new
+    return moved, changed
+
+
+def _sweep_dict(
+    table: dict[int, float], entries: list[Any], read: list[float]
+) -> tuple[float, bool]:
+    """One sweep of any other subtask's entries (the DMi and DAi tables, and a plain leaf's
+    not held densely), as ``_sweep_dense``."""
+    moved = 0.0
+    changed = False
+    for entry in entries:
+        key, discount, fixed, terms = cast(Entry, entry)
+        if fixed is not None:
+            target = fixed
+        elif terms:
+            target = -math.inf
+            first = True
+            for term in terms:
+                q = read[term[0]] + table.get(term[1], 0.0)
+                if first or q > target:
+                    target, first = q, False
+        else:
+            target = 0.0
+        new = discount * target
+        old = table.get(key)
+        change = abs(new - (new if old is None else old))
+        if change > moved:
+            moved = change
+        if not changed and not _same(new, old):
+            changed = True
+        table[key] = new
+    return moved, changed
 
 
 def _same(new: float, old: float | None) -> bool:
@@ -244,17 +228,19 @@ class Kept:
         self.general = False
 
 
-def _plan(agent: HierarchicalAgent, task_id: int) -> tuple[str, Table, list[Any], Any]:
-    """What a sweep reads of ``task_id``'s recorded entries, in the model's order.
+def _plan(
+    agent: HierarchicalAgent, task_id: int
+) -> tuple[Table, list[Any], list[tuple[Any, ...]] | None, list[float]]:
+    """What a sweep reads of ``task_id``'s recorded entries, in the model's order:
+    ``(table, entries, slots, read)``, each entry an ``Entry`` whose terms ``(slot, c_key)``
+    name a child that may be chosen by the index in ``read`` of its V and the key of its
+    completion value. ``fixed`` is the target where the successor ends the subtask (its
+    pseudo-reward, else 0), None elsewhere.
 
-    A plain leaf (``HierarchicalAgent._plain_leaf``): ``("leaf", table, entries, values)``,
-    each entry ``(key, discount, fixed, base, options)`` and ``values`` its children's V
-    (the one key 0 each). Any other subtask: ``("task", table, entries, (slots, values))``,
-    each entry ``(key, discount, fixed, terms)``, each term ``(slot, c_key)`` of a child
-    that may be chosen: the index in ``slots`` of what its V reads (``_slot_value``; the
-    values are read into ``values`` by the sweeps) and the key of its completion value.
-    ``fixed`` is the target where the successor ends the subtask (its pseudo-reward, else
-    0), None elsewhere.
+    A plain leaf (``HierarchicalAgent._plain_leaf``): ``slots`` is None and ``read`` its
+    children's V (the one key 0 each), which planning cannot move; over a dense table each
+    entry is a ``LeafEntry`` instead, which ``_sweep_dense`` reads. Any other subtask:
+    ``read`` holds the values of what ``slots`` name (``_slot_value``), read by the sweeps.
     """
     task = agent.tasks[task_id]
     table = agent.tables.c[task_id]
@@ -276,6 +262,7 @@ def _plan(agent: HierarchicalAgent, task_id: int) -> tuple[str, Table, list[Any]
     entries: list[Any] = []
     if plain is not None:
         n_children, child_values = plain.n_children, plain.child_values
+        dense = isinstance(table, DenseTable)
         options_of, key_of = plain.options, plain.key
         for key, record in model[task_id].items():
             last = known.get(key)
@@ -284,16 +271,19 @@ def _plan(agent: HierarchicalAgent, task_id: int) -> tuple[str, Table, list[Any]
                 continue
             successor, discount = record
             fixed = fixed_of(successor)
+            entry: LeafEntry | Entry
             if fixed is None:
                 base = key_of(successor, 0) * n_children
-                options: tuple[int, ...] = tuple(options_of(successor))
+                options = tuple(options_of(successor))
             else:
                 base, options = 0, ()
-            entry: tuple[Any, ...] = (key, discount, fixed, base, options)
+            if dense:
+                entry = (key, discount, fixed, base, options)
+            else:
+                entry = (key, discount, fixed, tuple([(pos, base + pos) for pos in options]))
             known[key] = (record, entry)
             entries.append(entry)
-        values = [v.get(0, 0.0) for v in child_values]
-        return "leaf", table, entries, values
+        return table, entries, None, [v.get(0, 0.0) for v in child_values]
     slots, slot_at = kept.slots, kept.slot_at
     for key, record in model[task_id].items():
         last = known.get(key)
@@ -302,20 +292,21 @@ def _plan(agent: HierarchicalAgent, task_id: int) -> tuple[str, Table, list[Any]
             continue
         successor, discount = record
         fixed = fixed_of(successor)
-        terms: list[tuple[int, int]] | None = None
+        terms: tuple[tuple[int, int], ...] | None = None
         if fixed is None:
-            terms = []
+            found: list[tuple[int, int]] = []
             for slot, c_key in _child_terms(agent, task_id, successor):
                 index = slot_at.get(slot)
                 if index is None:
                     index = slot_at[slot] = len(slots)
                     slots.append(slot)
                     kept.general = kept.general or slot[0] == "value"
-                terms.append((index, c_key))
-        task_entry: tuple[Any, ...] = (key, discount, fixed, terms)
+                found.append((index, c_key))
+            terms = tuple(found)
+        task_entry: Entry = (key, discount, fixed, terms)
         known[key] = (record, task_entry)
         entries.append(task_entry)
-    return "task", table, entries, (slots, [])
+    return table, entries, slots, []
 
 
 def _child_terms(

@@ -176,14 +176,24 @@ def test_agv_fast_paths_choose_and_update_as_the_general_path() -> None:
     assert sum(len(table) for table in tables[0]) > 1000
 
 
-@pytest.mark.parametrize("mode", ["coop", "selfish"])
-def test_agv_planning_sweeps_as_the_general_path(mode: str) -> None:
+@pytest.mark.parametrize(
+    ("mode", "settings"),
+    [
+        ("coop", {}),
+        ("selfish", {}),
+        # Navigation's tables as dicts: the plain leaf's dict sweep.
+        ("selfish", {"share_navigation": False}),
+        # Navigation not a plain leaf over dense tables: the reference's sweeps.
+        ("selfish", {"legal_only": False}),
+    ],
+)
+def test_agv_planning_sweeps_as_the_general_path(mode: str, settings: dict[str, Any]) -> None:
     # ``fast_planning.consolidate`` against ``Planning.consolidate``: two learners that
     # learned the same (seeded) run plan their tables, one each way, loosely then to the
     # fixed point, and must end with the same tables, bit for bit, after as many sweeps.
     results = []
     for general in (False, True):
-        learner = HierarchicalLearner(mode=mode, planning="end")
+        learner = HierarchicalLearner(mode=mode, planning="end", **settings)
         simulate(load_scenario("paper-slow"), learner, seed=2, horizon_s=6000.0)
         sweeps = []
         for tolerance in (1e-3, 1e-6):

@@ -24,6 +24,7 @@ COMPILED = [
     "fms/plant/requests.py",
     "fms/plant/machines.py",
     "fms/plant/agvs.py",
+    "fms/plant/draws.py",
     "fms/plant/model.py",
 ]
 """What mypyc compiles: the MAXQ agent, the two testbeds' task graphs and glue, and the

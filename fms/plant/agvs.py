@@ -5,12 +5,11 @@ sections 4 and 5)."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import simpy
 
 from fms.actions import EMPTY, IDLE_TASK
 from fms.control import ControllerError, ProcessGenerator
+from fms.plant.draws import Draws, exponential_draws, normal_draws
 from fms.plant.machines import Machines
 from fms.plant.state import (
     BROKEN,
@@ -26,10 +25,6 @@ from fms.plant.state import (
     AgvActivity,
     MachineState,
     plain_int,
-)
-from fms.streams import (
-    exponentials,
-    standard_normals,
 )
 
 
@@ -116,10 +111,10 @@ class Vehicles(Machines):
 
     def _durations(
         self, k: int
-    ) -> tuple[Iterator[float], float, float, float, float, float, float]:
+    ) -> tuple[Draws, float, float, float, float, float, float]:
         agvs = self.scenario.agvs
         return (
-            standard_normals(self.streams.action_times[k]),
+            normal_draws(self.streams.action_times[k]),
             agvs.primitive_mean_s,
             agvs.load_unload_mean_s,
             agvs.primitive_sd_s,
@@ -169,12 +164,12 @@ class Vehicles(Machines):
         self._broken_since[k] = -1.0
         self.agv_broken[k] = False
 
-    def _agv_wear(self, k: int) -> tuple[bool, Iterator[float], float, float]:
+    def _agv_wear(self, k: int) -> tuple[bool, Draws, float, float]:
         """Whether AGV ``k`` fails, its failure draws, mean time between failures, repair."""
         breakdowns = self.scenario.breakdowns
         return (
             breakdowns.agvs_fail,
-            exponentials(self.streams.agv_failures[k]),
+            exponential_draws(self.streams.agv_failures[k]),
             breakdowns.agv_mtbf_s,
             breakdowns.agv_repair_mean_s,
         )
@@ -193,7 +188,7 @@ class Vehicles(Machines):
         decide = self.controller.decide
         normals, pm, hm, ps, im, isd, floor = self._durations(k)
         failing, wear_draws, mtbf, repair = self._agv_wear(k)
-        wear = mtbf * next(wear_draws) if failing else 0.0
+        wear = mtbf * wear_draws.take() if failing else 0.0
         timed = self.travel_timed
         hop_mean = self._hop_mean
         next_hop = self.layout.next_hop
@@ -227,7 +222,7 @@ class Vehicles(Machines):
                 task, forced = forced, -1
             if task == IDLE_TASK:
                 while True:
-                    d = im + isd * next(normals)
+                    d = im + isd * normals.take()
                     if d >= floor:
                         break
                 action[k] = idle
@@ -270,7 +265,7 @@ class Vehicles(Machines):
                         self._occupancy[nxt] += 1
                     mean = hop_mean[loc][dst] if timed else pm
                     while True:
-                        d = mean + ps * next(normals)
+                        d = mean + ps * normals.take()
                         if d >= floor:
                             break
                     # LEFT/FORWARD/RIGHT are 0/1/2: the heading change -1/0/+1, plus one.
@@ -294,8 +289,8 @@ class Vehicles(Machines):
                         # Rule: an AGV wears while it works; it fails between two actions.
                         wear -= d
                         if wear <= 0.0:
-                            yield from self._agv_breakdown(k, repair * next(wear_draws))
-                            wear = mtbf * next(wear_draws)
+                            yield from self._agv_breakdown(k, repair * wear_draws.take())
+                            wear = mtbf * wear_draws.take()
                     if diverted:
                         break
                 if moves:
@@ -307,7 +302,7 @@ class Vehicles(Machines):
                     break
                 # --- load or unload ---
                 while True:
-                    d = hm + ps * next(normals)
+                    d = hm + ps * normals.take()
                     if d >= floor:
                         break
                 action[k] = unload if load_type < 0 else load + load_type
@@ -325,8 +320,8 @@ class Vehicles(Machines):
                 if failing:
                     wear -= d
                     if wear <= 0.0:
-                        yield from self._agv_breakdown(k, repair * next(wear_draws))
-                        wear = mtbf * next(wear_draws)
+                        yield from self._agv_breakdown(k, repair * wear_draws.take())
+                        wear = mtbf * wear_draws.take()
                 if not done:
                     break
             if diverted:
@@ -341,7 +336,7 @@ class Vehicles(Machines):
         decide = self.controller.decide
         normals, pm, hm, ps, im, isd, floor = self._durations(k)
         failing, wear_draws, mtbf, repair = self._agv_wear(k)
-        wear = mtbf * next(wear_draws) if failing else 0.0
+        wear = mtbf * wear_draws.take() if failing else 0.0
         timed = self.travel_timed
         move_mean = self._move_mean
         branch = self.layout.branch
@@ -376,7 +371,7 @@ class Vehicles(Machines):
             else:
                 mean, sd = hm, ps
             while True:
-                d = mean + sd * next(normals)
+                d = mean + sd * normals.take()
                 if d >= floor:
                     break
             action[k] = a
@@ -420,5 +415,5 @@ class Vehicles(Machines):
             if failing and a != idle:
                 wear -= d
                 if wear <= 0.0:
-                    yield from self._agv_breakdown(k, repair * next(wear_draws))
-                    wear = mtbf * next(wear_draws)
+                    yield from self._agv_breakdown(k, repair * wear_draws.take())
+                    wear = mtbf * wear_draws.take()

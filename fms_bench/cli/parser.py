@@ -173,6 +173,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="also time the run traced (fms-bench run --trace) and print the ratio and the "
         "trace's size per simulated hour",
     )
+    bench.add_argument(
+        "--instructions",
+        action="store_true",
+        help="also count the run's and the bare loop's machine instructions under valgrind "
+        "(callgrind) and print their ratio, which the machine's speed does not move (about "
+        "50 times the run's time)",
+    )
 
     sweep = commands.add_parser(
         "bench-sweep",

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from fms_bench import instructions
 from fms_bench.cli import main
 
 SUMMARY_KEYS = {
@@ -180,6 +181,46 @@ def test_bench_times_the_protocols_training_run(
     assert "best of 1" in printed and "workload: the protocol's training run" in printed
     assert "cost per action / bare event" in printed and "suite scenarios" not in printed
     assert ended == [1]
+
+
+@pytest.mark.skipif(not instructions.available(), reason="valgrind is not installed")
+def test_bench_counts_instructions(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["bench", "--horizon", "200", "--repeat", "1", "--no-suite", "--instructions"]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    figures = {
+        line.split(":")[0].strip(): line.split(":")[1].strip()
+        for line in printed.split("counting ...")[1].splitlines()
+        if ":" in line
+    }
+    per_action = float(figures["per primitive action"].replace(",", ""))
+    per_event = float(figures["per bare SimPy event"].replace(",", ""))
+    ratio = float(figures["cost per action / bare event, in instructions"])
+    # A bare SimPy event is thousands of instructions, and an NSF action costs more than one.
+    assert 1_000 < per_event < per_action
+    assert ratio == pytest.approx(per_action / per_event, abs=0.01)
+
+
+def test_bench_instructions_need_valgrind(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(instructions.shutil, "which", lambda name: None)
+    assert main(["bench", "--horizon", "200", "--instructions"]) == 2
+    error = capsys.readouterr().err
+    assert "--instructions counts instructions under valgrind" in error
+    assert "primitive actions" not in error
+
+
+def test_an_instruction_counted_run_is_the_run(capsys: pytest.CaptureFixture[str]) -> None:
+    # What the counted process runs: the same run as simulate, set-up apart.
+    from dispatchers import make
+    from fms.run import simulate
+    from fms.scenario import load_scenario
+
+    instructions.main(["run", "paper", "nsf", "3", "300"])
+    printed = capsys.readouterr().out
+    result = simulate(load_scenario("paper"), make("nsf-v0"), seed=3, horizon_s=300.0)
+    assert printed == f"primitive actions: {result.summary['primitive_actions']}\n"
 
 
 def test_bench_sweep_prints_wall_times_and_speedups(capsys: pytest.CaptureFixture[str]) -> None:

@@ -19,7 +19,7 @@ from dispatchers import resolve
 from fms.layout import load_layout
 from fms.metrics import ceiling
 from fms.scenario import load_scenario, suite_scenarios
-from fms_bench import compiled
+from fms_bench import compiled, instructions
 from fms_bench.bench import (
     PROTOCOL_HORIZON_S,
     PROTOCOL_SCENARIO,
@@ -69,6 +69,8 @@ def command_bench(args: argparse.Namespace) -> int:
     if args.repeat < 1:
         raise UsageError(f"--repeat must be >= 1 (got {args.repeat})")
     _plant_only("bench", scenario, [args.dispatcher])
+    if args.instructions and not instructions.available():
+        raise UsageError(instructions.VALGRIND_MISSING)
     bound = ceiling(scenario, load_layout(scenario.layout))
     result = run_bench(
         scenario,
@@ -96,6 +98,18 @@ def command_bench(args: argparse.Namespace) -> int:
     if stats and "table_entries" in stats:
         print(f"learned table entries:       {stats['table_entries']:,}")
         print(f"learned table bytes:         {stats.get('table_bytes', 0):,}")
+    if args.instructions:
+        print("instructions (callgrind), set-up subtracted, counting ...", flush=True)
+        counts = instructions.count(
+            args.scenario,
+            dispatcher=args.dispatcher,
+            seed=args.seed,
+            horizon_s=args.horizon,
+            train=protocol,
+        )
+        print(f"  per primitive action:      {counts.per_action:,.0f}")
+        print(f"  per bare SimPy event:      {counts.per_bare_event:,.0f}")
+        print(f"  cost per action / bare event, in instructions: {counts.ratio:.2f}")
     if args.trace:
         check_traceable(scenario)
         traced = run_trace_bench(

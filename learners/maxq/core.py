@@ -81,7 +81,7 @@ class AgentCore:
         self.team = team
         self.index = index
         if settings.planning and tables.model is None:
-            tables.model = [{} for _ in graph.subtasks]
+            tables.model = tables.new_model()
         check_epsilon_names(settings, graph)
         if team is not None:
             team.agents.append(self)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Iterable, Iterator
-from typing import overload
+from typing import Any, overload
 
 from librt.vecs import vec
 
@@ -124,3 +124,97 @@ class DenseTable:
 
     def __repr__(self) -> str:
         return f"DenseTable({dict(self.items())!r}, size={len(self.slots)})"
+
+
+class DenseModel:
+    """Planning's recorded successors for the int keys ``0 .. size - 1`` (``Tables.model``),
+    with a dict's interface, for the subtasks whose completion tables are dense.
+
+    Every navigation move records its successor in the model of every destination (9 on
+    ``paper``, 17 on ``plant8``), as it updates their tables; a dict store hashes the key and
+    boxes it (docs/learners.md, "Navigation's tables, held densely"). Here a record sits in a
+    list at its key (None where nothing is recorded); ``put`` is what the compiled step calls.
+    Iteration follows first-record order, as a dict's does, so planning sweeps the entries in
+    the same order.
+
+    Args:
+        size: the number of keys (as the subtask's ``DenseTable``).
+
+    Attributes:
+        records: each key's record, ``(successor, discount)``, or None.
+        order: the keys recorded, in the order first recorded.
+    """
+
+    def __init__(self, size: int) -> None:
+        # Any: the records are stored as they come, with no check of their shape per store.
+        self.records: list[Any] = [None] * size
+        self.order: list[int] = []
+
+    def put(self, key: int, record: Any) -> None:
+        """Record ``record`` at ``key`` (``model[key] = record``)."""
+        records = self.records
+        if records[key] is None:
+            self.order.append(key)
+        records[key] = record
+
+    def get(self, key: int, default: Any = None) -> Any:
+        """The record at ``key``, or ``default``."""
+        if 0 <= key < len(self.records):
+            record = self.records[key]
+            if record is not None:
+                return record
+        return default
+
+    def __getitem__(self, key: int) -> Any:
+        record = self.get(key)
+        if record is None:
+            raise KeyError(key)
+        return record
+
+    def __setitem__(self, key: int, record: Any) -> None:
+        if not 0 <= key < len(self.records):
+            raise KeyError(f"key {key} outside this dense model's range 0..{len(self.records) - 1}")
+        self.put(key, record)
+
+    def __contains__(self, key: object) -> bool:
+        return isinstance(key, int) and self.get(key) is not None
+
+    def __len__(self) -> int:
+        return len(self.order)
+
+    def __bool__(self) -> bool:
+        return len(self.order) > 0
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(list(self.order))
+
+    def keys(self) -> list[int]:
+        """The keys recorded, in the order first recorded."""
+        return list(self.order)
+
+    def values(self) -> list[Any]:
+        """Their records, in the same order."""
+        records = self.records
+        return [records[key] for key in self.order]
+
+    def items(self) -> list[tuple[int, Any]]:
+        """(key, record) of every key recorded, in the order first recorded."""
+        records = self.records
+        return [(key, records[key]) for key in self.order]
+
+    def clear(self) -> None:
+        """Forget every record."""
+        records = self.records
+        for key in self.order:
+            records[key] = None
+        self.order.clear()
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, DenseModel):
+            return dict(self.items()) == dict(other.items())
+        if isinstance(other, dict):
+            return dict(self.items()) == other
+        return NotImplemented
+
+    def __repr__(self) -> str:
+        return f"DenseModel({dict(self.items())!r}, size={len(self.records)})"

@@ -29,7 +29,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from learners.maxq.core import LOWEST
-from learners.maxq.dense import DenseTable
+from learners.maxq.dense import DenseModel, DenseTable
 from learners.maxq.graph import State
 from learners.maxq.plain import PlainLeaf
 from learners.maxq.tables import Table
@@ -316,7 +316,11 @@ def plain_leaf_step(
             seen[key] = True
             dense.order.append(key)
         if model is not None:
-            model[other.task_id][key] = record
+            recorded = model[other.task_id]
+            if isinstance(recorded, DenseModel):
+                recorded.put(key, record)
+            else:
+                recorded[key] = record
     if not options:
         name = agent.tasks[task_id].name
         raise RuntimeError(f"subtask {name} has no child to choose in state {state!r}")
@@ -351,7 +355,11 @@ def plain_leaf_step(
         else:
             table[key] = own + alpha * (discount * best - own)
     if model is not None:
-        model[task_id][key] = (state, discount)
+        recorded = model[task_id]
+        if isinstance(recorded, DenseModel):
+            recorded.put(key, record)
+        else:
+            recorded[key] = record
     agent.tables.version += 1
     if key == base + last and last in options:
         # The update changed an entry s' reads: choose from fresh values.

@@ -14,11 +14,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from learners.maxq.dense import DenseTable
+from learners.maxq.dense import DenseModel, DenseTable
 from learners.maxq.graph import State, TaskGraph
 
 Table = dict[int, float] | DenseTable
 """A completion table: a dict, or a ``DenseTable`` for the subtasks that share transitions."""
+
+Model = dict[int, tuple[State, float]] | DenseModel
+"""A subtask's planning model (``Tables.model``): a dict, or a ``DenseModel`` where its
+completion table is dense."""
 
 
 class Tables:
@@ -47,11 +51,16 @@ class Tables:
         self.n: list[dict[int, float]] = [{} for _ in graph.subtasks]
         # The last successor seen of each completion entry of a non-cooperative subtask:
         # model[i][entry] = (s', discount), for HierarchicalAgent.consolidate (Dyna's
-        # deterministic model). None when the agent's settings do not record it.
-        self.model: list[dict[int, tuple[State, float]]] | None = None
+        # deterministic model), dense where ``c[i]`` is (``new_model``). None when the
+        # agent's settings do not record it.
+        self.model: list[Model] | None = None
         # Bumped by every update below the root, so that agents may cache the values of
         # subtasks (which no root-level update changes) until it moves.
         self.version = 0
+
+    def new_model(self) -> list[Model]:
+        """An empty planning model: a ``DenseModel`` for each dense completion table."""
+        return [DenseModel(c.size) if isinstance(c, DenseTable) else {} for c in self.c]
 
     def entries(self) -> int:
         """Stored values in all tables."""

@@ -26,9 +26,14 @@ COMPILED = [
     "fms/plant/agvs.py",
     "fms/plant/draws.py",
     "fms/plant/model.py",
+    "fms/run.py",
+    "fms/envs/core.py",
 ]
-"""What mypyc compiles: the MAXQ agent, the two testbeds' task graphs and glue, and the
-plant (``fms/plant/``; its error class, ``fms/plant/errors.py``, stays Python)."""
+"""What mypyc compiles: the MAXQ agent, the two testbeds' task graphs and glue, the plant
+(``fms/plant/``; its error class, ``fms/plant/errors.py``, stays Python), and what the RL
+environments step through: ``fms.run`` (``simulate`` and the ``Stepper``) and
+``fms.envs.core`` (the ``Observer``). The environments' own classes stay Python: they derive
+from Gymnasium's and PettingZoo's, which mypyc cannot compile a subclass of."""
 
 ext_modules = []
 if os.environ.get("FMS_BENCH_COMPILE", "1") != "0":

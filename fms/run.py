@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import simpy
@@ -122,12 +123,15 @@ class _Deferred:
 
     def decide(self, agv: int) -> simpy.Event:
         event = self.answers[agv]
-        if event is not None and event.callbacks is None:
+        # Any: SimPy types ``callbacks`` as a list and sets it to None once the event is
+        # processed; compiled code (setup.py) would check the declared type on reading it.
+        waiting: Any = event
+        if event is not None and waiting.callbacks is None:
             # Its last answer has been processed (Stepper.act sees to that before the AGV
             # can decide again) and nothing refers to it any more: the AGV waits on it
             # again, untriggered, rather than on a new event (a good part of a step's cost).
-            event.callbacks = []
-            event._value = PENDING
+            waiting.callbacks = []
+            waiting._value = PENDING
         else:
             # The AGV's first decision, or its last answer not processed yet (never the case:
             # one decision per AGV at a time, answered before it can decide again): a fresh
@@ -251,9 +255,10 @@ class Stepper:
             # ``Environment.step`` would, without the round trip through the event queue
             # (a good part of a stepped primitive's cost). The AGV resumes with the same
             # state and the same event order as by the queue.
-            event._ok = True
-            event._value = action
-            callbacks, event.callbacks = event.callbacks, None  # type: ignore[assignment]
+            taken: Any = event  # Any: as in ``_Deferred.decide``
+            taken._ok = True
+            taken._value = action
+            callbacks, taken.callbacks = taken.callbacks, None
             for callback in callbacks:
                 callback(event)
             if self.plant.debug:

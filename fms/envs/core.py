@@ -88,8 +88,11 @@ def check_kwargs(cls: type, kwargs: Mapping[str, Any]) -> None:
             )
 
 
-def check_horizon(horizon_s: float) -> float:
-    """``horizon_s`` as a float if it is a positive finite number of seconds."""
+def check_horizon(horizon_s: object) -> float:
+    """``horizon_s`` as a float if it is a positive finite number of seconds.
+
+    Validators take ``object``: compiled (setup.py), a typed parameter would refuse a wrong
+    type itself, with a message that names no argument."""
     if isinstance(horizon_s, bool) or not isinstance(horizon_s, int | float):
         raise TypeError(f"horizon_s must be a number of seconds (got {horizon_s!r})")
     if not (horizon_s > 0 and math.isfinite(horizon_s)):
@@ -97,9 +100,11 @@ def check_horizon(horizon_s: float) -> float:
     return float(horizon_s)
 
 
-def check_render_mode(render_mode: str | None) -> str | None:
+def check_render_mode(render_mode: object) -> str | None:
     """``render_mode`` if it is None or one of ``RENDER_MODES``."""
-    if render_mode is not None and render_mode not in RENDER_MODES:
+    if render_mode is None:
+        return None
+    if not isinstance(render_mode, str) or render_mode not in RENDER_MODES:
         allowed = ", ".join(repr(mode) for mode in RENDER_MODES)
         raise ValueError(f"render_mode must be None or one of {allowed} (got {render_mode!r})")
     return render_mode

@@ -18,8 +18,11 @@ The tests (``tests/learners/test_fast_paths.py``) plan the same tables both ways
 the same tables and sweep counts.
 
 Only a learning agent's planning is written out (the reference says to plan while learning;
-unseen values then read 0); a frozen agent's, and any subtask with joint values, take the
-reference's path.
+unseen values then read 0); a frozen agent's, any subtask with joint values, and a dense
+table under a subtask that is not a plain leaf (navigation with ``legal_only`` off) take the
+reference's path. Two sweeps do the work, one per storage: ``_sweep_dense`` over a plain
+leaf's dense table (navigation's), ``_sweep_dict`` over a dict (the DMi and DAi tables, and a
+plain leaf's held as a dict).
 """
 
 from __future__ import annotations

@@ -17,6 +17,7 @@ import simpy
 from simpy.core import URGENT
 from simpy.events import PENDING
 
+from fms.answer import Answer
 from fms.control import Level
 from fms.layout import Layout, load_layout
 from fms.metrics import TimeseriesRecorder, summarize
@@ -90,32 +91,15 @@ def simulate(
     )
 
 
-class _Answer(simpy.Event):
-    """A deferred decision, answered by the stepper's caller.
-
-    Rule: an answer is processed before any other event due at the same instant, as an
-    in-process controller's answer is (it returns inside the AGV's own resumption). With a
-    plain ``succeed`` the answer would queue behind events already scheduled for now (say a
-    machine woken by the AGV's last unload), and the stepped run would drift from
-    ``simulate``.
-    """
-
-    def answer(self, action: int) -> None:
-        """Trigger the event with ``action`` as its value, ahead of the other events now."""
-        self._ok = True
-        self._value = action
-        self.env.schedule(self, URGENT)
-
-
 @dataclass
 class _Deferred:
     """A controller that defers every decision to the stepper's caller."""
 
     level: Level
-    pending: deque[tuple[int, _Answer]] = field(default_factory=deque)
+    pending: deque[tuple[int, Answer]] = field(default_factory=deque)
     env: simpy.Environment | None = None
 
-    answers: list[_Answer | None] = field(default_factory=list)
+    answers: list[Answer | None] = field(default_factory=list)
 
     def bind(self, plant: Plant, rng: np.random.Generator) -> None:
         self.env = plant.env
@@ -137,7 +121,7 @@ class _Deferred:
             # one decision per AGV at a time, answered before it can decide again): a fresh
             # event, as before.
             assert self.env is not None
-            event = self.answers[agv] = _Answer(self.env)
+            event = self.answers[agv] = Answer(self.env)
         self.pending.append((agv, event))
         return event
 

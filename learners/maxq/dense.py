@@ -22,7 +22,43 @@ from typing import Any, overload
 from librt.vecs import vec
 
 
-class DenseTable:
+class FirstWritten:
+    """What ``DenseTable`` and ``DenseModel`` share: the keys written, in the order first
+    written, and the dict methods read off them (``items`` is each store's own).
+
+    Attributes:
+        order: the keys written, in the order first written.
+    """
+
+    def __init__(self) -> None:
+        self.order: list[int] = []
+
+    def items(self) -> list[tuple[int, Any]]:
+        """(key, value) of every key written, in the order first written."""
+        raise NotImplementedError
+
+    def __len__(self) -> int:
+        return len(self.order)
+
+    def __bool__(self) -> bool:
+        return len(self.order) > 0
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(list(self.order))
+
+    def keys(self) -> list[int]:
+        """The keys written, in the order first written."""
+        return list(self.order)
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, FirstWritten):
+            return dict(self.items()) == dict(other.items())
+        if isinstance(other, dict):
+            return dict(self.items()) == other
+        return NotImplemented
+
+
+class DenseTable(FirstWritten):
     """Values for the int keys ``0 .. size - 1``, with a dict's interface.
 
     Args:
@@ -39,7 +75,7 @@ class DenseTable:
         # code reads and writes an entry without a float object (docs/learners.md).
         self.slots: vec[float] = vec[float]([0.0] * size)
         self.seen: vec[bool] = vec[bool]([False] * size)
-        self.order: list[int] = []
+        super().__init__()
 
     @property
     def size(self) -> int:
@@ -79,25 +115,12 @@ class DenseTable:
     def __contains__(self, key: object) -> bool:
         return isinstance(key, int) and 0 <= key < len(self.slots) and self.seen[key]
 
-    def __len__(self) -> int:
-        return len(self.order)
-
-    def __bool__(self) -> bool:
-        return len(self.order) > 0
-
-    def __iter__(self) -> Iterator[int]:
-        return iter(list(self.order))
-
-    def keys(self) -> list[int]:
-        """The keys written, in the order first written."""
-        return list(self.order)
-
     def values(self) -> list[float]:
         """Their values, in the same order."""
         slots = self.slots
         return [slots[key] for key in self.order]
 
-    def items(self) -> list[tuple[int, float]]:
+    def items(self) -> list[tuple[int, Any]]:
         """(key, value) of every key written, in the order first written."""
         slots = self.slots
         return [(key, slots[key]) for key in self.order]
@@ -115,18 +138,11 @@ class DenseTable:
         for key, value in pairs:
             self[key] = value
 
-    def __eq__(self, other: object) -> bool:
-        if isinstance(other, DenseTable):
-            return dict(self.items()) == dict(other.items())
-        if isinstance(other, dict):
-            return dict(self.items()) == other
-        return NotImplemented
-
     def __repr__(self) -> str:
         return f"DenseTable({dict(self.items())!r}, size={len(self.slots)})"
 
 
-class DenseModel:
+class DenseModel(FirstWritten):
     """Planning's recorded successors for the int keys ``0 .. size - 1`` (``Tables.model``),
     with a dict's interface, for the subtasks whose completion tables are dense.
 
@@ -148,7 +164,7 @@ class DenseModel:
     def __init__(self, size: int) -> None:
         # Any: the records are stored as they come, with no check of their shape per store.
         self.records: list[Any] = [None] * size
-        self.order: list[int] = []
+        super().__init__()
 
     def put(self, key: int, record: Any) -> None:
         """Record ``record`` at ``key`` (``model[key] = record``)."""
@@ -179,19 +195,6 @@ class DenseModel:
     def __contains__(self, key: object) -> bool:
         return isinstance(key, int) and self.get(key) is not None
 
-    def __len__(self) -> int:
-        return len(self.order)
-
-    def __bool__(self) -> bool:
-        return len(self.order) > 0
-
-    def __iter__(self) -> Iterator[int]:
-        return iter(list(self.order))
-
-    def keys(self) -> list[int]:
-        """The keys recorded, in the order first recorded."""
-        return list(self.order)
-
     def values(self) -> list[Any]:
         """Their records, in the same order."""
         records = self.records
@@ -208,13 +211,6 @@ class DenseModel:
         for key in self.order:
             records[key] = None
         self.order.clear()
-
-    def __eq__(self, other: object) -> bool:
-        if isinstance(other, DenseModel):
-            return dict(self.items()) == dict(other.items())
-        if isinstance(other, dict):
-            return dict(self.items()) == other
-        return NotImplemented
 
     def __repr__(self) -> str:
         return f"DenseModel({dict(self.items())!r}, size={len(self.records)})"

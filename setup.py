@@ -28,6 +28,7 @@ COMPILED = [
     "fms/plant/model.py",
     "fms/run.py",
     "fms/envs/core.py",
+    "fms/envs/aec_turns.py",
 ]
 """What mypyc compiles: the MAXQ agent, the two testbeds' task graphs and glue, the plant
 (``fms/plant/``; its error class, ``fms/plant/errors.py``, stays Python), and what the RL

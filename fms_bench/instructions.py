@@ -23,18 +23,13 @@ every time.
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import shutil
-import subprocess
-import sys
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-VALGRIND_MISSING = (
-    "--instructions counts instructions under valgrind (callgrind), which is not on PATH: "
-    "install it (Debian: apt-get install valgrind)"
-)
+from fms.callgrind import VALGRIND_MISSING, available, counted
+
+__all__ = ["VALGRIND_MISSING", "InstructionCounts", "available", "count"]
 
 SETUP_HORIZON_S = 1.0
 """The run whose instructions are subtracted as set-up: the same run, this long."""
@@ -70,11 +65,6 @@ class InstructionCounts:
         return self.model / self.bare
 
 
-def available() -> bool:
-    """Whether valgrind is on PATH."""
-    return shutil.which("valgrind") is not None
-
-
 def count(
     scenario: str, *, dispatcher: str, seed: int, horizon_s: float, train: bool
 ) -> InstructionCounts:
@@ -107,25 +97,9 @@ def count(
 
 def _counted(arguments: list[str]) -> tuple[int, int]:
     """Run this module's ``main`` on ``arguments`` under callgrind: (instructions, actions)."""
-    command = [
-        "valgrind",
-        "--tool=callgrind",
-        "--callgrind-out-file=/dev/null",
-        sys.executable,
-        "-m",
-        "fms_bench.instructions",
-        *arguments,
-    ]
-    environment = {**os.environ, "PYTHONHASHSEED": "0"}
-    done = subprocess.run(command, capture_output=True, text=True, env=environment, check=False)
-    collected = re.search(r"Collected\s*:\s*(\d+)", done.stderr)
-    if done.returncode != 0 or collected is None:
-        raise RuntimeError(
-            f"counting instructions failed ({' '.join(arguments)}): exit {done.returncode}\n"
-            + done.stderr[-2000:]
-        )
-    actions = re.search(r"primitive actions: (\d+)", done.stdout)
-    return int(collected.group(1)), int(actions.group(1)) if actions else 0
+    instructions, output = counted("fms_bench.instructions", arguments)
+    actions = re.search(r"primitive actions: (\d+)", output)
+    return instructions, int(actions.group(1)) if actions else 0
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -22,6 +22,7 @@ from pettingzoo.utils.wrappers.order_enforcing import (
 )
 
 from fms.control import Level
+from fms.envs.aec_turns import Turns
 from fms.envs.core import (
     DEFAULT_HORIZON_S,
     RENDER_MODES,
@@ -127,7 +128,7 @@ class FmsAecEnv(AECEnv[str, Observation, int]):
         self._np_random: np.random.Generator | None = None
         self.episode_seed: int | None = None
         self._stepper: Stepper | None = None
-        self._seen_reward = [0.0] * len(self.possible_agents)
+        self._turns: Turns | None = None
         self._n_actions = self.observer.n_actions
         self._done = False
 
@@ -176,7 +177,6 @@ class FmsAecEnv(AECEnv[str, Observation, int]):
             debug=self.debug,
         )
         self.observer.bind(stepper.plant)
-        self._seen_reward = [0.0] * len(self.possible_agents)
         self.agents = self.possible_agents[:]
         self.rewards = dict.fromkeys(self.agents, 0.0)
         self._cumulative_rewards = dict.fromkeys(self.agents, 0.0)
@@ -185,18 +185,20 @@ class FmsAecEnv(AECEnv[str, Observation, int]):
         self.infos = {agent: info_of(stepper.plant) for agent in self.agents}
         self._skip_agent_selection = None
         self._done = False
-        self._advance(stepper.plant, stepper.next_agent())
-
-    def _advance(self, plant: Plant, k: int | None) -> None:
-        """Select AGV ``k``, the next to decide, or truncate everyone (None: the horizon)."""
-        if k is None:
-            self._done = True
-            self.truncations = dict.fromkeys(self.agents, True)
-            self.infos = {agent: info_of(plant) for agent in self.agents}
-            self.agent_selection = self.agents[0]
+        self._turns = Turns(
+            stepper, self.possible_agents, self.rewards, self._cumulative_rewards, self.infos
+        )
+        if (agent := self._turns.first()) is not None:
+            self.agent_selection = agent
         else:
-            agent = self.agent_selection = self.possible_agents[k]
-            self.infos[agent] = info_of(plant)
+            self._truncate(stepper.plant)
+
+    def _truncate(self, plant: Plant) -> None:
+        """The horizon is reached: truncate everyone."""
+        self._done = True
+        self.truncations = dict.fromkeys(self.agents, True)
+        self.infos = {agent: info_of(plant) for agent in self.agents}
+        self.agent_selection = self.agents[0]
 
     def step(self, action: int | np.integer | None) -> None:
         """Answer the selected AGV's decision and run on to the next decision.
@@ -220,30 +222,12 @@ class FmsAecEnv(AECEnv[str, Observation, int]):
                 f"action {action!r} for {agent} is outside its action space: allowed "
                 f"0..{self._n_actions - 1} ({self.level.value} level)"
             )
-        stepper = self._stepper
-        assert stepper is not None
-        cumulative = self._cumulative_rewards
-        cumulative[agent] = 0.0
-        stepper.act(a)
-        k = stepper.next_agent()
-        # Every agent's reward accrues as its actions complete: the reward of this step is
-        # what each AGV's reward total gained while the plant ran to the next decision.
-        plant = stepper.plant
-        totals = plant.reward_total
-        seen = self._seen_reward
-        rewards = self.rewards
-        for name, total, before in zip(self.possible_agents, totals, seen, strict=True):
-            reward = total - before
-            rewards[name] = reward
-            if reward:
-                cumulative[name] += reward
-        seen[:] = totals
-        if k is None:
-            self._advance(plant, k)
+        turns = self._turns
+        assert turns is not None
+        if (selected := turns.step(agent, a)) is not None:
+            self.agent_selection = selected
         else:
-            # _advance's common case, inline (it runs once a step).
-            agent = self.agent_selection = self.possible_agents[k]
-            self.infos[agent] = info_of(plant)
+            self._truncate(turns.stepper.plant)
 
     def last(
         self, observe: bool = True

@@ -18,6 +18,10 @@ Workloads (none imports a dispatcher: ``fms`` never does):
 
 Times are CPU seconds of this process (``time.process_time``), the best of ``--repeat``
 alternating runs, so other work on a shared machine does not count against either path.
+The machine's own speed still moves from one second to the next, so ``--instructions`` also
+counts each workload's instructions under valgrind (``fms.callgrind``): in process and through
+the AEC API, each minus the same run 1 simulated second long (imports and set-up), per step,
+and their ratio, which does not move from run to run.
 """
 
 from __future__ import annotations
@@ -26,10 +30,12 @@ import argparse
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
+from fms import callgrind
 from fms.actions import EMPTY, IDLE_TASK, Primitive, load_action
 from fms.control import Level
 from fms.envs.aec import aec_env
@@ -298,22 +304,114 @@ def run_workload(
     )
 
 
-def run_bench(scenario: Scenario, *, seed: int, horizon_s: float, repeat: int) -> list[Timing]:
-    """Every workload on ``scenario`` for ``horizon_s`` simulated seconds."""
-    layout = load_layout(scenario.layout)
-    workloads: list[
-        tuple[str, Callable[[], NearestTask | NearestByPrimitives | RandomLegal], Level]
-    ] = [
+def _workloads(
+    seed: int,
+) -> list[tuple[str, Callable[[], NearestTask | NearestByPrimitives | RandomLegal], Level]]:
+    """Each workload's name, its controller's maker and its level."""
+    return [
         ("task / nearest", NearestTask, Level.TASK),
         ("primitive / nearest", NearestByPrimitives, Level.PRIMITIVE),
         ("primitive / random", lambda: RandomLegal(seed=seed), Level.PRIMITIVE),
     ]
+
+
+def run_bench(scenario: Scenario, *, seed: int, horizon_s: float, repeat: int) -> list[Timing]:
+    """Every workload on ``scenario`` for ``horizon_s`` simulated seconds."""
+    layout = load_layout(scenario.layout)
     return [
         run_workload(
             name, make, level, scenario, layout, seed=seed, horizon_s=horizon_s, repeat=repeat
         )
-        for name, make, level in workloads
+        for name, make, level in _workloads(seed)
     ]
+
+
+SETUP_HORIZON_S = 1.0
+"""The run whose instructions are subtracted as set-up: the same workload, this long."""
+
+PATHS = ("in-process", "aec")
+"""The two paths ``--instructions`` counts."""
+
+
+@dataclass(frozen=True)
+class Counts:
+    """One workload's instructions on both paths, set-up subtracted.
+
+    Attributes:
+        workload: its name.
+        steps: environment steps (decisions) of the run, set-up's subtracted.
+        in_process: instructions of the in-process run.
+        aec: instructions of the run through the AEC API.
+    """
+
+    workload: str
+    steps: int
+    in_process: int
+    aec: int
+
+    @property
+    def ratio(self) -> float:
+        """AEC cost / in-process cost for the same decisions, in instructions."""
+        return self.aec / self.in_process
+
+
+def count_instructions(scenario: str, *, seed: int, horizon_s: float) -> list[Counts]:
+    """Count every workload's instructions on both paths (four processes a workload, two at
+    a time), each minus its set-up (the same run, ``SETUP_HORIZON_S`` long)."""
+    names = [name for name, _, _ in _workloads(seed)]
+    run = ["--scenario", scenario, "--seed", str(seed)]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {
+            (name, path, horizon): pool.submit(
+                callgrind.counted,
+                "fms.envs.bench",
+                [*run, "--horizon", repr(horizon), "--count", path, "--workload", name],
+            )
+            for name in names
+            for path in PATHS
+            for horizon in (horizon_s, SETUP_HORIZON_S)
+        }
+        done = {key: future.result() for key, future in futures.items()}
+
+    def net(name: str, path: str) -> tuple[int, int]:
+        """(instructions, steps) of one path, set-up subtracted."""
+        full, out = done[name, path, horizon_s]
+        setup, setup_out = done[name, path, SETUP_HORIZON_S]
+        return full - setup, int(out.split()[-1]) - int(setup_out.split()[-1])
+
+    counts = []
+    for name in names:
+        in_process, steps = net(name, "in-process")
+        aec, _ = net(name, "aec")
+        counts.append(Counts(workload=name, steps=steps, in_process=in_process, aec=aec))
+    return counts
+
+
+def _run_counted(scenario: Scenario, workload: str, path: str, seed: int, horizon_s: float) -> int:
+    """One counted process: the workload on one path; prints and returns its steps."""
+    layout = load_layout(scenario.layout)
+    _, make, level = next(w for w in _workloads(seed) if w[0] == workload)
+    if path == "aec":
+        _, steps, _ = _through_aec(scenario, layout, make(), level, seed, horizon_s)
+    else:
+        _, steps, _ = _in_process(scenario, layout, make(), seed, horizon_s)
+    print(f"steps: {steps}")
+    return steps
+
+
+def format_counts(counts: Sequence[Counts]) -> str:
+    """The counts as a text table."""
+    lines = [f"{'workload':<22}{'steps':>8}{'AEC instr/step':>16}{'in-process':>12}{'ratio':>7}"]
+    for c in counts:
+        lines.append(
+            f"{c.workload:<22}{c.steps:>8}{c.aec / c.steps:>16,.0f}"
+            f"{c.in_process / c.steps:>12,.0f}{c.ratio:>7.2f}"
+        )
+    lines.append(
+        "instructions under callgrind, set-up subtracted; ratio = AEC / in-process, "
+        "for the same decisions"
+    )
+    return "\n".join(lines)
 
 
 def format_table(timings: Sequence[Timing]) -> str:
@@ -344,6 +442,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--horizon", type=float, default=2000.0, help="simulated seconds")
     parser.add_argument("--repeat", type=int, default=3, help="runs of each path; best kept")
+    parser.add_argument(
+        "--instructions",
+        action="store_true",
+        help="also count each path's instructions under valgrind (about two minutes)",
+    )
+    # One counted process of --instructions (internal).
+    parser.add_argument("--count", choices=PATHS, help=argparse.SUPPRESS)
+    parser.add_argument("--workload", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.repeat < 1 or not args.horizon > 0:
         parser.error("--repeat must be >= 1 and --horizon > 0")
@@ -351,6 +457,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = load_scenario(args.scenario)
     except ScenarioError as error:
         print(f"error: {error}", file=sys.stderr)
+        return 2
+    if args.count is not None:
+        _run_counted(scenario, args.workload, args.count, args.seed, args.horizon)
+        return 0
+    if args.instructions and not callgrind.available():
+        print(f"error: {callgrind.VALGRIND_MISSING}", file=sys.stderr)
         return 2
     timings = run_bench(scenario, seed=args.seed, horizon_s=args.horizon, repeat=args.repeat)
     print(
@@ -365,6 +477,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"primitive level through the AEC API: at least {slowest:,.0f} steps/s "
         f"(target {TARGET_PRIMITIVE_STEPS_PER_S:,}: {verdict})"
     )
+    if args.instructions:
+        print("counting instructions under callgrind ...", flush=True)
+        counts = count_instructions(args.scenario, seed=args.seed, horizon_s=args.horizon)
+        print(format_counts(counts))
     return 0 if all(t.same_run for t in timings) else 1
 
 

@@ -306,15 +306,18 @@ class Observer:
         if plant.levels_version != self._shared_version:
             self._shared_values()
         vector = self._template.copy()
-        vector[0] = plant.agv_location[k]
-        vector[1] = plant.agv_heading[k]
-        vector[2] = plant.agv_load[k]
+        # Written through a memoryview of the copy: an item set there packs the int straight
+        # into the buffer, half the cost of ndarray's own item set (measured in instructions;
+        # a slice written from a list would convert the list to an array first).
+        entries = vector.data
+        entries[0] = plant.agv_location[k]
+        entries[1] = plant.agv_heading[k]
+        entries[2] = plant.agv_load[k]
         task = plant.agv_task
         action = plant.agv_action
-        # Item by item: a slice written from a list converts the list to an array first.
         for task_at, action_at, j in self._other_entries[k]:
-            vector[task_at] = task[j] + 1
-            vector[action_at] = action[j] + 1
+            entries[task_at] = task[j] + 1
+            entries[action_at] = action[j] + 1
         if not self._task_level:
             loc = plant.agv_location[k]
             if not self._at_station[loc]:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from fms import callgrind
 from fms_bench import instructions
 from fms_bench.cli import main
 
@@ -204,7 +205,7 @@ def test_bench_counts_instructions(capsys: pytest.CaptureFixture[str]) -> None:
 def test_bench_instructions_need_valgrind(
     capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(instructions.shutil, "which", lambda name: None)
+    monkeypatch.setattr(callgrind.shutil, "which", lambda name: None)
     assert main(["bench", "--horizon", "200", "--instructions"]) == 2
     error = capsys.readouterr().err
     assert "--instructions counts instructions under valgrind" in error

@@ -34,7 +34,8 @@ COMPILED = [
 (``fms/plant/``; its error class, ``fms/plant/errors.py``, stays Python), and what the RL
 environments step through: ``fms.run`` (``simulate`` and the ``Stepper``) and
 ``fms.envs.core`` (the ``Observer``). The environments' own classes stay Python: they derive
-from Gymnasium's and PettingZoo's, which mypyc cannot compile a subclass of."""
+from Gymnasium's and PettingZoo's, which mypyc cannot compile a subclass of; the AEC
+environment's hot methods come from compiled first bases (``fms.envs.aec_turns``)."""
 
 ext_modules = []
 if os.environ.get("FMS_BENCH_COMPILE", "1") != "0":

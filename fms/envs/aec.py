@@ -22,7 +22,7 @@ from pettingzoo.utils.wrappers.order_enforcing import (
 )
 
 from fms.control import Level
-from fms.envs.aec_turns import Turns
+from fms.envs.aec_turns import AecSteps, Observation, OrderedSteps, TurnIterator, Turns
 from fms.envs.core import (
     DEFAULT_HORIZON_S,
     RENDER_MODES,
@@ -43,11 +43,8 @@ from fms.plant import Plant
 from fms.run import RunResult, Stepper
 from fms.scenario import Scenario
 
-Observation = dict[str, np.ndarray]
-"""An observation: ``{"observation": int64 vector, "action_mask": int8 vector}``."""
 
-
-class FmsAecEnv(AECEnv[str, Observation, int]):
+class FmsAecEnv(AecSteps, AECEnv[str, Observation, int]):
     """The AGV plant as a PettingZoo AEC environment (use ``aec_env`` for the wrapped one).
 
     Agents are ``"agv_0"`` .. ``"agv_{n-1}"``. At ``level="task"`` an action is one of Root's
@@ -193,72 +190,9 @@ class FmsAecEnv(AECEnv[str, Observation, int]):
         else:
             self._truncate(stepper.plant)
 
-    def _truncate(self, plant: Plant) -> None:
-        """The horizon is reached: truncate everyone."""
-        self._done = True
-        self.truncations = dict.fromkeys(self.agents, True)
-        self.infos = {agent: info_of(plant) for agent in self.agents}
-        self.agent_selection = self.agents[0]
-
-    def step(self, action: int | np.integer | None) -> None:
-        """Answer the selected AGV's decision and run on to the next decision.
-
-        Args:
-            action: an action of the environment's level; None for an agent that is
-                already truncated (PettingZoo's convention).
-        """
-        if self._done:
-            self._was_dead_step(action)
-            return
-        agent = self.agent_selection
-        if action.__class__ is int:
-            a = action
-        elif action is None or isinstance(action, bool) or not isinstance(action, np.integer):
-            raise ValueError(f"{agent} is not truncated: its action must be an int, not {action!r}")
-        else:
-            a = int(action)
-        if not 0 <= a < self._n_actions:
-            raise ValueError(
-                f"action {action!r} for {agent} is outside its action space: allowed "
-                f"0..{self._n_actions - 1} ({self.level.value} level)"
-            )
-        turns = self._turns
-        assert turns is not None
-        if (selected := turns.step(agent, a)) is not None:
-            self.agent_selection = selected
-        else:
-            self._truncate(turns.stepper.plant)
-
-    def last(
-        self, observe: bool = True
-    ) -> tuple[Observation | None, float, bool, bool, dict[str, Any]]:
-        """Observation, reward since its last step, termination, truncation, info of the agent
-        to act now (``AECEnv.last``, without its detour through ``observe``'s checks)."""
-        agent = self.agent_selection
-        assert agent is not None
-        if not observe:
-            observation = None
-        elif (k := self._index.get(agent)) is not None:
-            observation = self.observer.observation(k)
-        else:
-            observation = self.observe(agent)  # raises, naming the agents
-        return (
-            observation,
-            self._cumulative_rewards[agent],
-            self.terminations[agent],
-            self.truncations[agent],
-            self.infos[agent],
-        )
-
-    def observe(self, agent: str) -> Observation:
-        """``agent``'s observation now: its view of the plant and its action mask."""
-        try:
-            k = self._index[agent]
-        except KeyError:
-            raise ValueError(
-                f"unknown agent {agent!r}; agents: {', '.join(self.possible_agents)}"
-            ) from None
-        return self.observer.observation(k)
+    def _dead_step(self, action: object) -> None:
+        """``step`` of an agent already truncated (``AecSteps.step``): PettingZoo's own."""
+        self._was_dead_step(action)
 
     def state(self) -> np.ndarray:
         """The global state (``observer.state_fields``), for centralised training."""
@@ -290,13 +224,14 @@ def raw_env(**kwargs: Any) -> FmsAecEnv:
     return FmsAecEnv(**kwargs)
 
 
-class OrderEnforcing(wrappers.OrderEnforcingWrapper[str, Observation, int]):
+class OrderEnforcing(OrderedSteps, wrappers.OrderEnforcingWrapper[str, Observation, int]):
     """PettingZoo's ``OrderEnforcingWrapper`` with its hot paths made direct.
 
     The same checks (``reset`` before anything else, one ``step`` per ``agent_iter`` item, a
     warning for a ``step`` after every agent is done), but ``agent_iter``, ``last``, ``step``
     and the attributes read at every step go straight to the environment rather than through
-    ``__getattr__``, which otherwise costs a good part of the plant's own step.
+    ``__getattr__``, which otherwise costs a good part of the plant's own step; ``last`` and
+    ``step`` are compiled (``fms.envs.aec_turns.OrderedSteps``).
 
     Args:
         env: the environment to wrap.
@@ -306,7 +241,7 @@ class OrderEnforcing(wrappers.OrderEnforcingWrapper[str, Observation, int]):
         super().__init__(env)
         self._raw = env
 
-    def _live(self, name: str) -> FmsAecEnv:
+    def _live(self, name: str) -> AecSteps:
         if not self._has_reset:
             raise AttributeError(f"{name} cannot be accessed before reset")
         return self._raw
@@ -351,45 +286,15 @@ class OrderEnforcing(wrappers.OrderEnforcingWrapper[str, Observation, int]):
             EnvLogger.error_agent_iter_before_reset()
         return _Iterable(self, max_iter)
 
-    def last(
-        self, observe: bool = True
-    ) -> tuple[Observation | None, float, bool, bool, dict[str, Any]]:
-        """Observation, reward since its last step, termination, truncation, info of the agent
-        to act now."""
-        if not self._has_reset:
-            raise AttributeError("agent_selection cannot be accessed before reset")
-        return self._raw.last(observe)
-
-    def step(self, action: int | np.integer | None) -> None:
-        """Answer the selected agent's decision (``FmsAecEnv.step``)."""
-        if not self._has_reset:
-            EnvLogger.error_step_before_reset()
-        env = self._raw
-        self._has_updated = True
-        if not env.agents:
-            EnvLogger.warn_step_after_terminated_truncated()
-            return
-        env.step(action)
-
 
 class _Iterable(AECOrderEnforcingIterable[str, Observation, int]):
     def __iter__(self) -> _Iterator:
         return _Iterator(self.env, self.max_iter)
 
 
-class _Iterator(AECOrderEnforcingIterator[str, Observation, int]):
-    """``AECOrderEnforcingIterator`` reading the unwrapped environment directly."""
-
-    def __next__(self) -> str:
-        wrapper = self.env
-        raw = wrapper._raw
-        if not raw.agents or self.iters_til_term <= 0:
-            raise StopIteration
-        self.iters_til_term -= 1
-        assert wrapper._has_updated, "need to call step() or reset() in a loop over `agent_iter`"
-        wrapper._has_updated = False
-        agent: str = raw.agent_selection
-        return agent
+class _Iterator(TurnIterator, AECOrderEnforcingIterator[str, Observation, int]):
+    """``AECOrderEnforcingIterator`` reading the unwrapped environment directly (its
+    ``__next__`` compiled: ``fms.envs.aec_turns.TurnIterator``)."""
 
 
 def aec_env(**kwargs: Any) -> AECEnv[str, Observation, int]:

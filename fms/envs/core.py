@@ -234,8 +234,9 @@ class Observer:
             for heading, moves in enumerate(per_heading):
                 self._move_rows[node, heading, :3] = moves
                 self._move_rows[node, heading, Primitive.IDLE] = 1
-        # The same rows as separate arrays: copying one costs less than indexing the 3-D array.
-        self._move_masks = [[row for row in per_node] for per_node in self._move_rows]
+        # Each row's copy method, bound once: copying a row costs less than indexing the 3-D
+        # array, and a call of the bound method skips the method's look-up by name.
+        self._move_mask_copies = [[row.copy for row in per_node] for per_node in self._move_rows]
         self._task_level = level == Level.TASK
         self._at_station = [False] * len(layout.node_ids)
         for node in stations.values():
@@ -247,10 +248,16 @@ class Observer:
         self._queues: list[deque[Any]] = []
         self._shared: list[int] = []
         self._shared_version = -1
-        # An observation vector with the shared entries of the current levels (the AGV's own
-        # entries and the others' are overwritten at each observation): copying it and
-        # writing the few per-AGV entries costs less than converting a whole list.
+        # An observation vector with the shared entries of the current levels; each
+        # observation writes the AGV's own entries and the others' into it (every one of
+        # them, whichever AGV observes) and hands out a copy: that costs less than
+        # converting a whole list. Written through a memoryview kept for it: an item set
+        # there packs the int straight into the buffer, half the cost of ndarray's own item
+        # set (measured in instructions), and a view made at each observation costs as much
+        # as four item sets.
         self._template = np.zeros(len(fields), np.int64)
+        self._entries = self._template.data
+        self._copy_template = self._template.copy
         self._others_at = 3 + 6 * n
         # Per AGV, (entry of the other's task, entry of its action, the other AGV).
         self._other_entries = [
@@ -305,11 +312,7 @@ class Observer:
         assert plant is not None, "bind() first"
         if plant.levels_version != self._shared_version:
             self._shared_values()
-        vector = self._template.copy()
-        # Written through a memoryview of the copy: an item set there packs the int straight
-        # into the buffer, half the cost of ndarray's own item set (measured in instructions;
-        # a slice written from a list would convert the list to an array first).
-        entries = vector.data
+        entries = self._entries
         entries[0] = plant.agv_location[k]
         entries[1] = plant.agv_heading[k]
         entries[2] = plant.agv_load[k]
@@ -318,13 +321,14 @@ class Observer:
         for task_at, action_at, j in self._other_entries[k]:
             entries[task_at] = task[j] + 1
             entries[action_at] = action[j] + 1
+        vector = self._copy_template()
         if not self._task_level:
             loc = plant.agv_location[k]
             if not self._at_station[loc]:
                 # mask_array's common case, inline: moves and idle only.
                 return {
                     "observation": vector,
-                    "action_mask": self._move_masks[loc][plant.agv_heading[k]].copy(),
+                    "action_mask": self._move_mask_copies[loc][plant.agv_heading[k]](),
                 }
         return {"observation": vector, "action_mask": self.mask_array(k)}
 
@@ -338,7 +342,7 @@ class Observer:
         # Moves and idle as the layout allows them: a precomputed row. Away from every
         # station nothing else can succeed; at one, the loads and the unload that would
         # succeed are marked as mask_values marks them.
-        mask = self._move_masks[loc][plant.agv_heading[k]].copy()
+        mask = self._move_mask_copies[loc][plant.agv_heading[k]]()
         if not self._at_station[loc]:
             return mask
         load = plant.agv_load[k]
@@ -468,7 +472,7 @@ class Observer:
 
 def info_of(plant: Plant) -> dict[str, float | int]:
     """What ``infos`` carry: simulated time, deliveries and throughput per minute so far."""
-    now = float(plant.env.now)
+    now = float(plant.env._now)  # the attribute: Environment.now is a Python property
     delivered = plant.assemblies_delivered
     return {
         "time_s": now,

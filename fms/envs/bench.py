@@ -251,14 +251,16 @@ def _through_aec(
     plant = env.unwrapped.plant
     controller.bind(plant, np.random.default_rng(seed))
     index = {name: k for k, name in enumerate(env.possible_agents)}
+    # The loop a user writes: which controller it is, is known before it starts.
+    random = controller if isinstance(controller, RandomLegal) else None
     steps = 0
     for agent in env.agent_iter():
         observation, _, terminated, truncated, _ = env.last()
         if terminated or truncated:
             env.step(None)
             continue
-        if isinstance(controller, RandomLegal):
-            action = controller.choose(observation["action_mask"].tolist())
+        if random is not None:
+            action = random.choose(observation["action_mask"].tolist())
         else:
             action = controller.decide(index[agent])
         env.step(action)

@@ -22,6 +22,10 @@ VALGRIND_MISSING = (
 )
 
 
+BLAS_THREADS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+"""The environment of a counted process: one thread in whichever BLAS numpy was built with."""
+
+
 def available() -> bool:
     """Whether valgrind is on PATH."""
     return shutil.which("valgrind") is not None
@@ -31,7 +35,10 @@ def counted(module: str, arguments: list[str]) -> tuple[int, str]:
     """Run ``python -m module arguments`` under callgrind: (instructions, its standard output).
 
     The process runs with ``PYTHONHASHSEED=0``, so that string hashing, and with it the
-    collector's timing, is the same every time.
+    collector's timing, is the same every time, and with one BLAS thread
+    (``BLAS_THREADS``): numpy's OpenBLAS otherwise starts threads at import that spin for
+    as long as the scheduler lets them, and their instructions made a count move by 2 % from
+    one run of the same code to the next (0.001 % with one thread).
 
     Raises:
         RuntimeError: the process failed, with the end of what valgrind printed.
@@ -45,7 +52,7 @@ def counted(module: str, arguments: list[str]) -> tuple[int, str]:
         module,
         *arguments,
     ]
-    environment = {**os.environ, "PYTHONHASHSEED": "0"}
+    environment = {**os.environ, "PYTHONHASHSEED": "0", **BLAS_THREADS}
     done = subprocess.run(command, capture_output=True, text=True, env=environment, check=False)
     collected = re.search(r"Collected\s*:\s*(\d+)", done.stderr)
     if done.returncode != 0 or collected is None:

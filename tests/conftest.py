@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import os
+
+# One BLAS thread, as the command line has (fms_bench/__init__.py): before numpy loads.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 from dataclasses import dataclass
 from pathlib import Path
 

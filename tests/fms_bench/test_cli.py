@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -250,3 +253,18 @@ def test_bench_reports_the_suite_scenarios_speeds(capsys: pytest.CaptureFixture[
         "plant8-zones",
     ]
     assert all(int(row.split()[1].replace(",", "")) > 0 for row in rows)
+
+
+@pytest.mark.parametrize(("given", "expected"), [(None, "1"), ("2", "2")])
+def test_the_command_line_runs_one_blas_thread_unless_told(
+    given: str | None, expected: str
+) -> None:
+    # OpenBLAS's idle threads took time slices from the sweep's workers (fms_bench/__init__.py).
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if given is not None:
+        env["OPENBLAS_NUM_THREADS"] = given
+    code = "import fms_bench, numpy, os; print(os.environ['OPENBLAS_NUM_THREADS'])"
+    done = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    assert done.stdout.strip() == expected

@@ -56,3 +56,28 @@ def test_instructions_need_valgrind(
     monkeypatch.setattr(callgrind.shutil, "which", lambda name: None)
     assert bench.main(["--horizon", "150", "--instructions"]) == 2
     assert "--instructions counts instructions under valgrind" in capsys.readouterr().err
+
+
+def test_a_counted_process_runs_with_one_blas_thread(monkeypatch: pytest.MonkeyPatch) -> None:
+    # OpenBLAS's spinning threads made the same code's count move by 2 % from run to run.
+    seen: dict[str, object] = {}
+
+    class Done:
+        returncode = 0
+        stderr = "==1== Collected : 1234"
+        stdout = "steps: 5\n"
+
+    def run(command: list[str], **kwargs: object) -> Done:
+        seen.update(command=command, env=kwargs["env"])
+        return Done()
+
+    monkeypatch.setattr(callgrind.subprocess, "run", run)
+    assert callgrind.counted("fms.envs.bench", ["--count", "aec"]) == (1234, "steps: 5\n")
+    env = seen["env"]
+    assert isinstance(env, dict)
+    assert env["PYTHONHASHSEED"] == "0"
+    assert env["OPENBLAS_NUM_THREADS"] == env["OMP_NUM_THREADS"] == env["MKL_NUM_THREADS"] == "1"
+    command = seen["command"]
+    assert isinstance(command, list)
+    assert command[:2] == ["valgrind", "--tool=callgrind"]
+    assert command[-3:] == ["fms.envs.bench", "--count", "aec"]

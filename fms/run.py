@@ -185,6 +185,11 @@ class Stepper:
         self.horizon_s = horizon_s
         self._recorder = TimeseriesRecorder(self.plant, scenario.metrics.window_s)
         self.plant.env.process(self._recorder.process())
+        # SimPy's event queue and step method, read once: the environment keeps the same
+        # queue list all its life, and looking both up again at every decision cost about
+        # 300 instructions a step (python -m fms.envs.bench --instructions).
+        self._queue: list[Any] = self.plant.env._queue
+        self._env_step = self.plant.env.step
 
     @property
     def timeseries(self) -> list[tuple[float, ...]]:
@@ -202,8 +207,8 @@ class Stepper:
         opened = self.openings
         debug = self.plant.debug
         horizon = self.horizon_s
-        queue = env._queue  # read as env.peek() does, without its call at every event
-        step = env.step
+        queue = self._queue  # read as env.peek() does, without its call at every event
+        step = self._env_step
         while True:
             # An opening first: if one was delivered while an answer was being taken up, it
             # happened before any decision still pending was asked.
@@ -232,7 +237,7 @@ class Stepper:
             raise RuntimeError("no AGV is awaiting a decision; call next_agent() first")
         _, event = pending.popleft()
         env = self.plant.env
-        queue = env._queue
+        queue = self._queue
         if then is None and (not queue or queue[0][0] > env._now or queue[0][1] != URGENT):
             # Nothing is due now ahead of an urgent event scheduled now, so scheduling the
             # answer would make it the very next event processed: process it here, as

@@ -240,6 +240,9 @@ class OrderEnforcing(OrderedSteps, wrappers.OrderEnforcingWrapper[str, Observati
     def __init__(self, env: FmsAecEnv) -> None:
         super().__init__(env)
         self._raw = env
+        # A subclass's own step or last is called as a method; AecSteps' as a function.
+        kind = type(env)
+        self._direct = kind.step is AecSteps.step and kind.last is AecSteps.last
 
     def _live(self, name: str) -> AecSteps:
         if not self._has_reset:

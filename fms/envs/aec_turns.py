@@ -169,6 +169,9 @@ class OrderedSteps:
     _raw: AecSteps
     _has_reset: bool
     _has_updated: bool
+    # Whether the environment's step and last are AecSteps' own (not a subclass's override),
+    # so that they can be called as functions: set by the wrapper when it wraps.
+    _direct: bool
 
     def step(self, action: int | np.integer | None) -> None:
         """Answer the selected agent's decision (``FmsAecEnv.step``)."""
@@ -179,14 +182,17 @@ class OrderedSteps:
         if not env.agents:
             EnvLogger.warn_step_after_terminated_truncated()
             return
-        aec_step(env, action)
+        if self._direct:
+            aec_step(env, action)
+        else:
+            env.step(action)
 
     def last(self, observe: bool = True) -> StepResult:
         """Observation, reward since its last step, termination, truncation, info of the agent
         to act now."""
         if not self._has_reset:
             raise AttributeError("agent_selection cannot be accessed before reset")
-        return aec_last(self._raw, observe)
+        return aec_last(self._raw, observe) if self._direct else self._raw.last(observe)
 
 
 @mypyc_attr(allow_interpreted_subclasses=True)

@@ -16,6 +16,7 @@ import dispatchers
 from dispatchers.rules import NearestStationFirst
 from fms.actions import Primitive
 from fms.envs import FmsAecEnv, aec_env, raw_env
+from fms.envs.aec import OrderEnforcing
 from fms.envs.bench import NearestByPrimitives
 from fms.layout import Layout
 from fms.run import simulate
@@ -399,3 +400,26 @@ def test_observation_arrays_agree_with_observation_values(level: str, scenario: 
         env.step(action)
         steps += 1
     assert steps > 100
+
+
+def test_the_wrapper_calls_a_subclasss_own_step_and_last(layout: Layout) -> None:
+    # The wrapper calls the compiled step and last directly, unless a subclass overrides them.
+    calls: list[str] = []
+
+    class Counting(FmsAecEnv):
+        def step(self, action: int | np.integer | None) -> None:
+            calls.append("step")
+            super().step(action)
+
+        def last(self, observe: bool = True) -> Any:
+            calls.append("last")
+            return super().last(observe)
+
+    env = OrderEnforcing(Counting(scenario="paper", layout=layout, horizon_s=50.0))
+    env.reset(seed=1)
+    for _ in env.agent_iter(max_iter=3):
+        _, _, terminated, truncated, _ = env.last()
+        env.step(None if terminated or truncated else 0)
+    assert calls == ["last", "step"] * 3
+    plain = OrderEnforcing(FmsAecEnv(scenario="paper", layout=layout, horizon_s=50.0))
+    assert plain._direct and not env._direct
